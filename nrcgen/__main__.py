@@ -1,0 +1,3 @@
+from nrcgen.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,187 @@
+"""The ``nrcgen`` command: a thin layer over the API that reads files, prints, sets exit codes.
+
+Every :class:`NrcgenError` becomes one line on stderr and exit code 2; anything else is a
+bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+from nrcgen import __version__
+from nrcgen.analysis import Analysis, analyze
+from nrcgen.config import load_design
+from nrcgen.errors import NrcgenError
+
+#: Significant digits of floats in JSON output: keeps output stable across BLAS builds
+#: (eigenvalues differ in the last bits) while far finer than any engineering use.
+JSON_DIGITS = 10
+
+
+def round_floats(value: object, digits: int = JSON_DIGITS) -> object:
+    """Round every float in a JSON-like structure to ``digits`` significant digits."""
+    if isinstance(value, float):
+        if value == 0.0 or not math.isfinite(value):
+            return value
+        return float(f"{value:.{digits}g}")
+    if isinstance(value, dict):
+        return {key: round_floats(item, digits) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [round_floats(item, digits) for item in value]
+    return value
+
+
+def to_json(data: object) -> str:
+    """Deterministic JSON: sorted keys, rounded floats, no NaN (null instead)."""
+    return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def _fmt(value: object, unit: str = "", digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}{unit}"
+    return f"{value}{unit}"
+
+
+def _loop_state(loop: dict[str, object]) -> str:
+    if loop.get("marginal"):
+        return "marginal"
+    return "stable" if loop["stable"] else "UNSTABLE"
+
+
+def format_analysis(result: Analysis) -> str:
+    """A readable summary of the continuous analysis for a person."""
+    inner, outer, dual, tune = result.inner_loop, result.outer_loop, result.dual_loop, result.tuning
+    if inner.marginal:
+        inner_state = "marginal (pole at s = 0: gamma = 1)"
+    else:
+        inner_state = "stable" if inner.stable else "UNSTABLE"
+    rows = [
+        ("design", result.design),
+        ("sample time", _fmt(result.sample_time_s * 1e6, " us")),
+        ("gamma = k |G(0)|", _fmt(result.gamma, digits=8)),
+        ("k", _fmt(result.k, digits=8)),
+        ("", ""),
+        ("inner loop G_d = G/(1 + G C_d)", inner_state),
+        (
+            "  resonant pair damping ratio",
+            _fmt(inner.resonant_damping_ratio)
+            + ("  (completely damped)" if inner.resonant_completely_damped else ""),
+        ),
+        (
+            "  resonant poles",
+            ", ".join(f"{re:.1f}{im:+.1f}j rad/s" for re, im in inner.resonant_poles_rad_s),
+        ),
+        (
+            "  complete damping needs n >=",
+            _fmt(inner.complete_damping_n_min)
+            + f"  (n = {_fmt(tune['n'])}: rule "
+            + ("met)" if inner.complete_damping_rule_met else "NOT met)"),
+        ),
+        (
+            "  DC gain g/(1 - gamma)",
+            _fmt(inner.dc_gain) if inner.dc_gain is not None else "infinite (gamma = 1)",
+        ),
+        (
+            "  slow pole",
+            _fmt(inner.slow_pole_hz, " Hz")
+            + (
+                f", time constant {_fmt(inner.slow_pole_time_constant_s, ' s')}"
+                if inner.slow_pole_time_constant_s
+                else ""
+            ),
+        ),
+        (
+            "  delay Pade order (poles)",
+            f"{inner.delay_pade_order}"
+            f"  (phase error {inner.delay_pade_phase_error_deg:.2g} deg in the loop band)",
+        ),
+    ]
+    for load in inner.load_robustness:
+        rows.append(
+            (
+                f"  load eta = {load['eta']:g}",
+                f"zeta_d = {_fmt(load['resonant_damping_ratio'])}, rule n >= "
+                f"{_fmt(load['rule_n_min'])} {'met' if load['rule_met'] else 'NOT met'}, "
+                f"{_loop_state(load)}",
+            )
+        )
+    rows += [
+        ("", ""),
+        ("outer loop L = C_t G_d", "stable" if outer.stable else "UNSTABLE"),
+        (
+            "  gain margin",
+            _fmt(outer.gain_margin_db, " dB")
+            + (f" at {_fmt(outer.gain_margin_hz, ' Hz')}" if outer.gain_margin_hz else ""),
+        ),
+        (
+            "  phase margin",
+            _fmt(outer.phase_margin_deg, " deg")
+            + (f" at {_fmt(outer.crossover_hz, ' Hz')}" if outer.crossover_hz else ""),
+        ),
+        ("", ""),
+        ("dual loop T_yr", "stable" if dual.stable else "UNSTABLE"),
+        ("  bandwidth +-1 dB", _fmt(dual.bandwidth_1db_hz, " Hz")),
+        ("  bandwidth +-3 dB", _fmt(dual.bandwidth_3db_hz, " Hz")),
+        ("  peak |T_yr|", f"{_fmt(dual.peak_db, ' dB')} at {_fmt(dual.peak_hz, ' Hz')}"),
+        ("  peak |S_yn|", _fmt(dual.sensitivity_peak_db, " dB")),
+    ]
+    if "nu" in tune:
+        n_range = tune["n_range_pm60"]
+        rows.append(("  nu = f1/f_crossover", _fmt(tune["nu"])))
+        rows.append(
+            (
+                "  ideal-loop n range for PM >= 60",
+                f"{_fmt(n_range[0])} .. {_fmt(n_range[1])}" if n_range else "none",
+            )
+        )
+    if "kp_loop" in tune:
+        rows.append(
+            (
+                f"  kp for {_fmt(tune['target_bandwidth_hz'], ' Hz')} crossover",
+                f"{_fmt(tune['kp_loop'])} (paper's 1/|G_d|: {_fmt(tune['kp_paper'])})",
+            )
+        )
+    width = max(len(label) for label, _ in rows)
+    return "\n".join(f"{label:<{width}}  {value}".rstrip() for label, value in rows) + "\n"
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    design = load_design(args.design)
+    result = analyze(design)
+    sys.stdout.write(to_json(result.to_dict()) if args.json else format_analysis(result))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="nrcgen",
+        description="Bit-true fixed-point C and VHDL from an NRC + tracking controller design.",
+    )
+    parser.add_argument("--version", action="version", version=f"nrcgen {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True)
+    analyze_cmd = commands.add_parser("analyze", help="continuous dual-loop analysis")
+    analyze_cmd.add_argument("design", help="design.yaml")
+    analyze_cmd.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    analyze_cmd.set_defaults(run=_cmd_analyze)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args))
+    except NrcgenError as exc:
+        print(f"nrcgen: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

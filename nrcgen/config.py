@@ -1,0 +1,619 @@
+"""design.yaml: the typed, immutable design object and its validation.
+
+The schema is ``shared/design-schema.yaml`` (documented in ``docs/design-file.md``).
+Pydantic checks shape, types and local ranges (``extra="forbid"``, strict types, finite
+numbers); :func:`_check_design` checks the rules that involve several fields (Nyquist,
+k versus gamma, gamma > 1). Every failure becomes one :class:`DesignError` line of the
+form ``<file>: <yaml.path>: <what> must be <expected>, not <actual>``.
+
+Hz and seconds at the file's edge; the ``*_rad_s`` properties give rad/s for the code.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
+
+from nrcgen.errors import DesignError
+from nrcgen.identifiers import identifier_problem
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _list_to_tuple(value: Any) -> Any:
+    """YAML gives lists; the frozen design keeps tuples (strict mode accepts only tuples)."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+ListOf = BeforeValidator(_list_to_tuple)
+Rounding = Literal["truncate", "round-half-up", "round-half-even"]
+Overflow = Literal["saturate", "wrap"]
+Method = Literal["tustin", "zoh", "matched"]
+Target = Literal["c", "vhdl"]
+
+#: Word lengths nrcgen accepts for any fixed-point format (accumulators go to 64 bits).
+WORD_MIN, WORD_MAX = 2, 64
+#: |1 - gamma| below this is gamma = 1 (k given as 1/g in decimal rarely hits 1 exactly).
+GAMMA_ONE_TOLERANCE = 1e-12
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+def _word_length(value: int) -> int:
+    if not WORD_MIN <= value <= WORD_MAX:
+        raise ValueError(f"must be in {WORD_MIN}..{WORD_MAX}, not {value!r}")
+    return value
+
+
+def _positive(value: float | None) -> float | None:
+    if value is not None and not value > 0:
+        raise ValueError(f"must be > 0, not {value!r}")
+    return value
+
+
+class Mode(_Section):
+    """One second-order mode w * wm^2 / (s^2 + 2 zeta wm s + wm^2)."""
+
+    freq_hz: Finite
+    zeta: Finite
+    weight: Finite = 1.0
+
+    _freq = field_validator("freq_hz")(_positive)
+
+    @field_validator("zeta")
+    @classmethod
+    def _zeta(cls, value: float) -> float:
+        if not 0.0 < value < 1.0:
+            raise ValueError(f"must be in (0, 1), not {value!r}")
+        return value
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, value: float) -> float:
+        if value == 0.0:
+            raise ValueError(f"must be nonzero (omit the mode instead), not {value!r}")
+        return value
+
+    @property
+    def omega_rad_s(self) -> float:
+        return 2.0 * math.pi * self.freq_hz
+
+
+class Plant(_Section):
+    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau)."""
+
+    gain: Finite
+    modes: Annotated[tuple[Mode, ...], ListOf, Field(min_length=1)]
+    actuator_hz: Finite | None = None
+    delay_s: Finite = 0.0
+
+    _gain = field_validator("gain")(_positive)
+    _actuator = field_validator("actuator_hz")(_positive)
+
+    @field_validator("delay_s")
+    @classmethod
+    def _delay(cls, value: float) -> float:
+        if value < 0.0:
+            raise ValueError(f"must be >= 0, not {value!r}")
+        return value
+
+    @property
+    def omega_1_rad_s(self) -> float:
+        """The dominant resonance the NRC is tuned to (the first mode)."""
+        return self.modes[0].omega_rad_s
+
+    @property
+    def actuator_rad_s(self) -> float | None:
+        return None if self.actuator_hz is None else 2.0 * math.pi * self.actuator_hz
+
+
+class Damping(_Section):
+    """NRC C_d(s) = k (s - wa)/(s + wa) [wl/(s + wl)], wa = n w1, wl = l w1 (Sec. III)."""
+
+    n: Finite
+    k: Finite | None = None
+    gamma: Finite | None = None
+    taming_l: Finite | None = None
+
+    _n = field_validator("n")(_positive)
+    _k = field_validator("k")(_positive)
+    _gamma = field_validator("gamma")(_positive)
+    _taming = field_validator("taming_l")(_positive)
+
+
+class Notch(_Section):
+    """N(s) = ((s/wN)^2 + s/(q_num wN) + 1) / ((s/wN)^2 + s/(q_den wN) + 1)."""
+
+    freq_hz: Finite
+    q_num: Finite
+    q_den: Finite
+
+    _checks = field_validator("freq_hz", "q_num", "q_den")(_positive)
+
+    @property
+    def omega_rad_s(self) -> float:
+        return 2.0 * math.pi * self.freq_hz
+
+
+class Tracking(_Section):
+    """C_t(s) = kp (1 + wi/s) prod N_i(s) wlp/(s + wlp) (Sec. IV-A, V-D)."""
+
+    kp: Finite
+    wi_hz: Finite = 0.0
+    notches: Annotated[tuple[Notch, ...], ListOf] = ()
+    lowpass_hz: Finite | None = None
+
+    _kp = field_validator("kp")(_positive)
+    _lowpass = field_validator("lowpass_hz")(_positive)
+
+    @field_validator("wi_hz")
+    @classmethod
+    def _wi(cls, value: float) -> float:
+        if value < 0.0:
+            raise ValueError(f"must be >= 0 (0: no integrator), not {value!r}")
+        return value
+
+    @property
+    def omega_i_rad_s(self) -> float:
+        return 2.0 * math.pi * self.wi_hz
+
+    @property
+    def lowpass_rad_s(self) -> float | None:
+        return None if self.lowpass_hz is None else 2.0 * math.pi * self.lowpass_hz
+
+
+class Discretization(_Section):
+    method: Method = "tustin"
+    prewarp_hz: Finite | None = None
+
+    _prewarp = field_validator("prewarp_hz")(_positive)
+
+
+class FormatSpec(_Section):
+    """A LabVIEW FXP type <signed, word length, integer word length (incl. sign bit)>."""
+
+    signed: bool = True
+    word: int
+    integer: int
+
+    _word = field_validator("word")(_word_length)
+
+    @field_validator("integer")
+    @classmethod
+    def _integer(cls, value: int, info: Any) -> int:
+        word = info.data.get("word")
+        if word is not None and value > word:
+            raise ValueError(f"must be at most word ({word}), not {value!r}")
+        if word is not None and value < -WORD_MAX:
+            raise ValueError(f"must be at least {-WORD_MAX}, not {value!r}")
+        return value
+
+    @property
+    def full_scale(self) -> float:
+        """Largest magnitude of the format, 2^(integer - 1) for signed (value units)."""
+        return 2.0 ** (self.integer - 1) if self.signed else 2.0**self.integer
+
+
+class CoefficientSpec(_Section):
+    word: int = 25
+
+    _word = field_validator("word")(_word_length)
+
+
+class SignalSpec(_Section):
+    max_word: int = 48
+
+    _word = field_validator("max_word")(_word_length)
+
+
+class InputBounds(_Section):
+    reference: Finite | None = None
+    measured: Finite | None = None
+
+    _bounds = field_validator("reference", "measured")(_positive)
+
+
+def _default_format(word: int) -> FormatSpec:
+    return FormatSpec(signed=True, word=word, integer=4)
+
+
+class FixedPoint(_Section):
+    reference: FormatSpec = Field(default_factory=lambda: _default_format(20))
+    measured: FormatSpec = Field(default_factory=lambda: _default_format(20))
+    command: FormatSpec = Field(default_factory=lambda: _default_format(16))
+    coefficients: CoefficientSpec = Field(default_factory=CoefficientSpec)
+    signals: SignalSpec = Field(default_factory=SignalSpec)
+    input_bounds: InputBounds | None = None
+    rounding: Rounding = "round-half-even"
+    overflow: Overflow = "saturate"
+    error_budget_lsb: Finite = 1.0
+
+    _budget = field_validator("error_budget_lsb")(_positive)
+
+
+class Vhdl(_Section):
+    clock_hz: Finite = 40.0e6
+
+    _clock = field_validator("clock_hz")(_positive)
+
+
+class Accept(_Section):
+    """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
+
+    unstable_inner_loop: bool = False
+
+
+class AnalysisOptions(_Section):
+    """Options of the continuous analysis (extension)."""
+
+    pade_order: int | None = None
+    load_eta: Annotated[tuple[Finite, ...], ListOf] = (0.75, 0.5)
+    target_bandwidth_hz: Finite | None = None
+
+    _target = field_validator("target_bandwidth_hz")(_positive)
+
+    @field_validator("pade_order")
+    @classmethod
+    def _pade(cls, value: int | None) -> int | None:
+        if value is not None and not 1 <= value <= 10:
+            raise ValueError(f"must be in 1..10 or null (automatic), not {value!r}")
+        return value
+
+    @field_validator("load_eta")
+    @classmethod
+    def _eta(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        for eta in value:
+            if not 0.0 < eta <= 1.0:
+                raise ValueError(f"every value must be in (0, 1], not {eta!r}")
+        return value
+
+
+class Design(_Section):
+    """The whole design file; the one immutable object that flows through every stage."""
+
+    name: str
+    description: str = ""
+    sample_time_s: Finite
+    plant: Plant
+    damping: Damping
+    tracking: Tracking
+    discretization: Discretization = Field(default_factory=Discretization)
+    fixed_point: FixedPoint = Field(default_factory=FixedPoint)
+    targets: Annotated[tuple[Target, ...], ListOf] = ("c", "vhdl")
+    vhdl: Vhdl = Field(default_factory=Vhdl)
+    accept: Accept = Field(default_factory=Accept)
+    analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
+
+    _ts = field_validator("sample_time_s")(_positive)
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value: str) -> str:
+        problem = identifier_problem(value)
+        if problem is not None:
+            raise ValueError(problem)
+        return value
+
+    @field_validator("targets")
+    @classmethod
+    def _targets(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if not value:
+            raise ValueError("must name at least one of 'c', 'vhdl', not []")
+        if len(set(value)) != len(value):
+            raise ValueError(f"must not repeat a target, not {list(value)!r}")
+        return value
+
+    # Derived quantities (rad/s inside) -------------------------------------------------
+    @property
+    def nyquist_hz(self) -> float:
+        return 0.5 / self.sample_time_s
+
+    @property
+    def omega_a_rad_s(self) -> float:
+        """NRC corner wa = n w1 (Eq. NMPC_n_eq)."""
+        return self.damping.n * self.plant.omega_1_rad_s
+
+    @property
+    def omega_l_rad_s(self) -> float | None:
+        """Tamed-NRC low-pass corner wl = l w1, or None (untamed)."""
+        l_factor = self.damping.taming_l
+        return None if l_factor is None else l_factor * self.plant.omega_1_rad_s
+
+    @property
+    def gamma(self) -> float:
+        """gamma = k |G(0)| (Eq. NMPC_Gain_Eq); |G(0)| = plant.gain by construction."""
+        if self.damping.gamma is not None:
+            return self.damping.gamma
+        assert self.damping.k is not None
+        return self.damping.k * self.plant.gain
+
+    @property
+    def k(self) -> float:
+        """NRC gain k = gamma / |G(0)|."""
+        if self.damping.k is not None:
+            return self.damping.k
+        assert self.damping.gamma is not None
+        return self.damping.gamma / self.plant.gain
+
+    @property
+    def gamma_is_one(self) -> bool:
+        """The paper's tuning gamma = 1: the inner loop has a pole at s = 0."""
+        return abs(self.gamma - 1.0) <= GAMMA_ONE_TOLERANCE
+
+
+# ---------------------------------------------------------------------------------------
+# Loading and error messages
+
+#: Aliases a design file may use; a "billion laughs" file needs many more.
+MAX_YAML_ALIASES = 50
+
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+_YAML12_FLOAT = re.compile(
+    r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.VERBOSE,
+)
+
+
+class _AliasLimitError(yaml.YAMLError):
+    """Raised by the loader when a file uses more than MAX_YAML_ALIASES aliases."""
+
+
+class _DesignLoader(yaml.SafeLoader):
+    """SafeLoader (no object construction) with YAML 1.2 floats and an alias limit.
+
+    PyYAML's YAML 1.1 resolver reads ``40.0e6`` or ``1e-5`` as strings; engineers write
+    them as numbers. Aliases are counted so that an alias bomb fails fast.
+    """
+
+    yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag != _FLOAT_TAG]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self._alias_count = getattr(self, "_alias_count", 0) + 1
+            if self._alias_count > MAX_YAML_ALIASES:
+                mark = self.peek_event().start_mark
+                raise _AliasLimitError(
+                    f"line {mark.line + 1}: more than {MAX_YAML_ALIASES} YAML aliases "
+                    "(refused: an alias bomb or a file that is not a design)"
+                )
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        """Refuse duplicate keys: PyYAML would silently keep the last one."""
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:
+                duplicate = False
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+        return super().construct_mapping(node, deep=deep)
+
+
+_DesignLoader.add_implicit_resolver(_FLOAT_TAG, _YAML12_FLOAT, list("-+0123456789."))
+
+
+_TYPE_WORDS = {
+    "float_type": "must be a number",
+    "int_type": "must be an integer",
+    "int_from_float": "must be an integer",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "finite_number": "must be a finite number",
+    "model_type": "must be a mapping",
+    "model_attributes_type": "must be a mapping",
+    "dict_type": "must be a mapping",
+    "tuple_type": "must be a list",
+    "list_type": "must be a list",
+}
+
+
+def _yaml_path(loc: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        else:
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts) or "(top level)"
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The pydantic model that owns the last key of ``loc`` (for listing valid keys)."""
+    model: Any = Design
+    for item in loc[:-1]:
+        if isinstance(item, int):
+            continue
+        field = model.model_fields.get(item)
+        if field is None:
+            return None
+        annotation = field.annotation
+        model = _inner_model(annotation)
+        if model is None:
+            return None
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _inner_model(annotation: Any) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in getattr(annotation, "__args__", ()) or ():
+        found = _inner_model(arg)
+        if found is not None:
+            return found
+    metadata_origin = getattr(annotation, "__origin__", None)
+    if metadata_origin is not None and metadata_origin is not annotation:
+        return _inner_model(metadata_origin)
+    return None
+
+
+def _first_error_message(error: ValidationError) -> str:
+    """One line for the first pydantic error: ``yaml.path: what must be, not actual``."""
+    errors = error.errors(include_url=False)
+    # An unknown key usually explains a "missing" one (a typo): report it first.
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    loc = tuple(err["loc"])
+    kind = err["type"]
+    value = err.get("input")
+    path = _yaml_path(loc)
+    if kind == "extra_forbidden":
+        owner = _model_at(loc)
+        valid = ", ".join(sorted(owner.model_fields)) if owner is not None else "?"
+        return f"{path}: unknown key {loc[-1]!r}; valid keys: {valid}"
+    if kind == "missing":
+        return f"{path}: missing required key"
+    if kind == "value_error":
+        message = str(err["msg"]).removeprefix("Value error, ")
+        return f"{path}: {message}"
+    if kind == "literal_error":
+        expected = err.get("ctx", {}).get("expected", "")
+        return f"{path}: must be one of {expected}, not {value!r}"
+    if kind in ("too_short", "too_long"):
+        return f"{path}: {err['msg'].lower()}, not {value!r}"
+    words = _TYPE_WORDS.get(kind, err["msg"].lower())
+    return f"{path}: {words}, not {value!r}"
+
+
+def _read_text(path: Path) -> str:
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise DesignError(f"{path}: cannot read: is a directory") from None
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DesignError(
+            f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})"
+        ) from None
+
+
+def parse_design(text: str, source: str = "<design>") -> Design:
+    """Parse and validate design YAML text; ``source`` names it in error messages."""
+    try:
+        raw = yaml.load(text, Loader=_DesignLoader)  # noqa: S506 (a SafeLoader)
+    except _AliasLimitError as exc:
+        raise DesignError(f"{source}: {exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise DesignError(f"{source}: {where}YAML syntax error: {problem}") from None
+    if raw is None:
+        raise DesignError(f"{source}: the file is empty (expected a design mapping)")
+    if not isinstance(raw, dict):
+        raise DesignError(
+            f"{source}: must be a YAML mapping of design keys, not {type(raw).__name__}"
+        )
+    bad_key = next((key for key in raw if not isinstance(key, str)), None)
+    if bad_key is not None:
+        raise DesignError(f"{source}: keys must be strings, not {bad_key!r}")
+    try:
+        design = Design.model_validate(raw)
+    except ValidationError as exc:
+        raise DesignError(f"{source}: {_first_error_message(exc)}") from None
+    problem = _check_design(design)
+    if problem is not None:
+        raise DesignError(f"{source}: {problem}")
+    return design
+
+
+def load_design(path: str | Path) -> Design:
+    """Read and validate a design file; raises :class:`DesignError` with one clear line."""
+    path = Path(path)
+    return parse_design(_read_text(path), str(path))
+
+
+def _design_frequencies(design: Design) -> list[tuple[str, float]]:
+    """Every frequency (Hz) of the design with its YAML path, for the Nyquist check."""
+    freqs: list[tuple[str, float]] = []
+    for index, mode in enumerate(design.plant.modes):
+        freqs.append((f"plant.modes[{index}].freq_hz", mode.freq_hz))
+    if design.plant.actuator_hz is not None:
+        freqs.append(("plant.actuator_hz", design.plant.actuator_hz))
+    f1 = design.plant.modes[0].freq_hz
+    freqs.append(("damping.n", design.damping.n * f1))
+    if design.damping.taming_l is not None:
+        freqs.append(("damping.taming_l", design.damping.taming_l * f1))
+    if design.tracking.wi_hz > 0:
+        freqs.append(("tracking.wi_hz", design.tracking.wi_hz))
+    for index, notch in enumerate(design.tracking.notches):
+        freqs.append((f"tracking.notches[{index}].freq_hz", notch.freq_hz))
+    if design.tracking.lowpass_hz is not None:
+        freqs.append(("tracking.lowpass_hz", design.tracking.lowpass_hz))
+    if design.discretization.prewarp_hz is not None:
+        freqs.append(("discretization.prewarp_hz", design.discretization.prewarp_hz))
+    if design.analysis.target_bandwidth_hz is not None:
+        freqs.append(("analysis.target_bandwidth_hz", design.analysis.target_bandwidth_hz))
+    return freqs
+
+
+def _check_design(design: Design) -> str | None:
+    """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
+    nyquist = design.nyquist_hz
+    for path, freq in _design_frequencies(design):
+        if freq >= nyquist:
+            derived = path in ("damping.n", "damping.taming_l")
+            what = f"puts a corner at {freq:g} Hz, which" if derived else "must be"
+            verb = " must be" if derived else ""
+            return (
+                f"{path}: {what}{verb} below Nyquist ({nyquist:g} Hz for sample_time_s "
+                f"{design.sample_time_s:g}), not {freq:g} Hz"
+            )
+    damping = design.damping
+    if (damping.k is None) == (damping.gamma is None):
+        which = "both" if damping.k is not None else "neither"
+        return f"damping: give exactly one of k and gamma, not {which}"
+    weights = sum(mode.weight for mode in design.plant.modes)
+    if not weights > 0:
+        return f"plant.modes: the weights must sum to > 0 (G(0) = gain), not {weights!r}"
+    if design.gamma > 1.0 + GAMMA_ONE_TOLERANCE and not design.accept.unstable_inner_loop:
+        which = "gamma" if damping.gamma is not None else "k"
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be <= 1 (above 1 the inner loop is "
+            f"unstable; set accept.unstable_inner_loop: true to accept it), "
+            f"not {design.gamma:.6g}"
+        )
+    if design.discretization.prewarp_hz is not None and design.discretization.method != "tustin":
+        return (
+            "discretization.prewarp_hz: must be null unless method is 'tustin', "
+            f"not {design.discretization.prewarp_hz!r} with {design.discretization.method!r}"
+        )
+    bounds = design.fixed_point.input_bounds
+    if bounds is not None:
+        for key in ("reference", "measured"):
+            bound = getattr(bounds, key)
+            full = getattr(design.fixed_point, key).full_scale
+            if bound is not None and bound > full:
+                return (
+                    f"fixed_point.input_bounds.{key}: must be at most the {key} format's "
+                    f"full scale ({full:g}), not {bound!r}"
+                )
+    return None

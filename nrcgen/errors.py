@@ -1,0 +1,19 @@
+"""The one exception hierarchy of nrcgen; the CLI catches NrcgenError only."""
+
+from __future__ import annotations
+
+
+class NrcgenError(Exception):
+    """Base of every error nrcgen reports to a user as one line (exit code 2)."""
+
+
+class DesignError(NrcgenError, ValueError):
+    """The design file is unreadable, malformed or describes a design nrcgen refuses."""
+
+
+class QuantizationError(NrcgenError):
+    """A fixed-point format cannot represent the design (range, budget, word limits)."""
+
+
+class VerificationError(NrcgenError):
+    """Generated code disagrees with the bit-true model, or a tool needed to check it failed."""

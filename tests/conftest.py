@@ -1,0 +1,52 @@
+"""Shared fixtures: the shipped examples as YAML dicts and designs built from them."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from nrcgen.config import Design, parse_design
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
+
+
+def example_dict(name: str = "p621_nrc") -> dict[str, Any]:
+    return yaml.safe_load((ROOT / "examples" / f"{name}.yaml").read_text())
+
+
+def design_from(data: dict[str, Any], source: str = "test.yaml") -> Design:
+    return parse_design(yaml.safe_dump(data, sort_keys=False), source)
+
+
+def one_mode_design(
+    *,
+    freq_hz: float = 739.0,
+    zeta: float = 0.01,
+    n: float = 3.0,
+    gamma: float = 1.0,
+    gain: float = 1.0,
+    delay_s: float = 0.0,
+    **extra: Any,
+) -> Design:
+    """The paper's analytic case: one mode, no actuator, optional delay, PI tracker."""
+    data: dict[str, Any] = {
+        "name": "one_mode",
+        "sample_time_s": 30e-6,
+        "plant": {"gain": gain, "modes": [{"freq_hz": freq_hz, "zeta": zeta}], "delay_s": delay_s},
+        "damping": {"n": n, "gamma": gamma},
+        "tracking": {"kp": 0.7, "wi_hz": 28.0},
+        "accept": {"unstable_inner_loop": True},
+    }
+    for key, value in extra.items():
+        data[key] = value
+    return design_from(copy.deepcopy(data))
+
+
+@pytest.fixture
+def p621() -> Design:
+    return design_from(example_dict())

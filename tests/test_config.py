@@ -1,0 +1,400 @@
+"""design.yaml validation: every refusal pinned by its one-line message."""
+
+from __future__ import annotations
+
+import copy
+import re
+from collections.abc import Callable
+from typing import Any
+
+import pytest
+import yaml
+
+from nrcgen.config import load_design, parse_design
+from nrcgen.errors import DesignError
+from tests.conftest import EXAMPLES, example_dict
+
+Mutation = Callable[[dict[str, Any]], None]
+
+
+def _set(path: str, value: Any) -> Mutation:
+    def mutate(data: dict[str, Any]) -> None:
+        node: Any = data
+        keys = path.split(".")
+        for key in keys[:-1]:
+            node = node[int(key)] if key.isdigit() else node.setdefault(key, {})
+        last = keys[-1]
+        if last.isdigit():
+            node[int(last)] = value
+        else:
+            node[last] = value
+
+    return mutate
+
+
+def _delete(path: str) -> Mutation:
+    def mutate(data: dict[str, Any]) -> None:
+        node: Any = data
+        keys = path.split(".")
+        for key in keys[:-1]:
+            node = node[int(key)] if key.isdigit() else node[key]
+        del node[keys[-1]]
+
+    return mutate
+
+
+def _both(*mutations: Mutation) -> Mutation:
+    def mutate(data: dict[str, Any]) -> None:
+        for m in mutations:
+            m(data)
+
+    return mutate
+
+
+CASES: list[tuple[str, Mutation, str]] = [
+    (
+        "unknown key",
+        _set("plant.mdoes", 1),
+        r"plant\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, gain, modes",
+    ),
+    (
+        "unknown top key",
+        _set("sampletime", 1),
+        r"sampletime: unknown key 'sampletime'; valid keys: accept, ",
+    ),
+    (
+        "unknown key in list item",
+        _set("plant.modes.1.wieght", 1),
+        r"plant\.modes\[1\]\.wieght: unknown key 'wieght'; valid keys: freq_hz, weight, zeta",
+    ),
+    ("missing", _delete("plant.gain"), r"plant\.gain: missing required key"),
+    ("string for number", _set("plant.gain", "0.5"), r"plant\.gain: must be a number, not '0\.5'"),
+    ("bool for number", _set("tracking.kp", True), r"tracking\.kp: must be a number, not True"),
+    (
+        "float for int",
+        _set("fixed_point.command.word", 16.0),
+        r"fixed_point\.command\.word: must be an integer, not 16\.0",
+    ),
+    ("nan", _set("tracking.kp", float("nan")), r"tracking\.kp: must be a finite number, not nan"),
+    (
+        "inf",
+        _set("plant.delay_s", float("inf")),
+        r"plant\.delay_s: must be a finite number, not inf",
+    ),
+    (
+        "zero frequency",
+        _set("plant.modes.0.freq_hz", 0.0),
+        r"plant\.modes\[0\]\.freq_hz: must be > 0, not 0\.0",
+    ),
+    (
+        "negative frequency",
+        _set("tracking.notches.1.freq_hz", -2600.0),
+        r"tracking\.notches\[1\]\.freq_hz: must be > 0, not -2600\.0",
+    ),
+    ("zero sample time", _set("sample_time_s", 0.0), r"sample_time_s: must be > 0, not 0\.0"),
+    (
+        "negative sample time",
+        _set("sample_time_s", -3e-5),
+        r"sample_time_s: must be > 0, not -3e-05",
+    ),
+    (
+        "zeta zero",
+        _set("plant.modes.0.zeta", 0.0),
+        r"plant\.modes\[0\]\.zeta: must be in \(0, 1\), not 0\.0",
+    ),
+    (
+        "zeta one",
+        _set("plant.modes.2.zeta", 1.0),
+        r"plant\.modes\[2\]\.zeta: must be in \(0, 1\), not 1\.0",
+    ),
+    ("negative delay", _set("plant.delay_s", -1e-6), r"plant\.delay_s: must be >= 0, not -1e-06"),
+    (
+        "mode at nyquist",
+        _set("plant.modes.3.freq_hz", 16666.666666666668),
+        r"plant\.modes\[3\]\.freq_hz: must be below Nyquist "
+        r"\(16666\.7 Hz for sample_time_s 3e-05\), "
+        r"not 16666\.7 Hz",
+    ),
+    (
+        "notch above nyquist",
+        _set("tracking.notches.0.freq_hz", 20000.0),
+        r"tracking\.notches\[0\]\.freq_hz: must be below Nyquist .*not 20000 Hz",
+    ),
+    (
+        "lowpass above nyquist",
+        _set("tracking.lowpass_hz", 17000.0),
+        r"tracking\.lowpass_hz: must be below Nyquist",
+    ),
+    (
+        "nrc corner above nyquist",
+        _set("damping.n", 23.0),
+        r"damping\.n: puts a corner at 16997 Hz, which must be below Nyquist",
+    ),
+    (
+        "taming corner above nyquist",
+        _set("damping.taming_l", 30.0),
+        r"damping\.taming_l: puts a corner at 22170 Hz, which must be below Nyquist",
+    ),
+    (
+        "prewarp above nyquist",
+        _set("discretization.prewarp_hz", 16666.67),
+        r"discretization\.prewarp_hz: must be below Nyquist",
+    ),
+    (
+        "actuator above nyquist",
+        _set("plant.actuator_hz", 40000.0),
+        r"plant\.actuator_hz: must be below Nyquist",
+    ),
+    (
+        "k and gamma",
+        _set("damping.gamma", 0.999),
+        r"damping: give exactly one of k and gamma, not both",
+    ),
+    (
+        "neither k nor gamma",
+        _delete("damping.k"),
+        r"damping: give exactly one of k and gamma, not neither",
+    ),
+    (
+        "gamma above one",
+        _both(_delete("damping.k"), _set("damping.gamma", 1.05)),
+        r"damping\.gamma: gamma = k\*\|G\(0\)\| must be <= 1 \(above 1 the inner loop is unstable; "
+        r"set accept\.unstable_inner_loop: true to accept it\), not 1\.05",
+    ),
+    (
+        "k above one over g",
+        _set("damping.k", 2.0),
+        r"damping\.k: gamma = k\*\|G\(0\)\| must be <= 1 .*not 1\.0472",
+    ),
+    ("negative k", _set("damping.k", -1.9), r"damping\.k: must be > 0, not -1\.9"),
+    (
+        "bad name",
+        _set("name", "P621 nrc"),
+        r"name: must match \[a-z\]\[a-z0-9_\]\{0,31\}, not 'P621 nrc'",
+    ),
+    ("code in name", _set("name", 'x; system("rm")'), r"name: must match .*, not 'x; system"),
+    ("comment in name", _set("name", "a*/b"), r"name: must match"),
+    ("long name", _set("name", "a" * 33), r"name: must match"),
+    ("unicode look-alike", _set("name", "p621_nrс"), r"name: must match"),
+    (
+        "c keyword",
+        _set("name", "volatile"),
+        r"name: must not be a C or VHDL reserved word, not 'volatile'",
+    ),
+    (
+        "vhdl keyword",
+        _set("name", "signal"),
+        r"name: must not be a C or VHDL reserved word, not 'signal'",
+    ),
+    (
+        "vhdl library name",
+        _set("name", "numeric_std"),
+        r"name: must not be a C or VHDL reserved word",
+    ),
+    ("double underscore", _set("name", "a__b"), r"name: must not contain '__' or end with '_'"),
+    ("trailing underscore", _set("name", "ab_"), r"name: must not contain '__' or end with '_'"),
+    ("name not a string", _set("name", 12), r"name: must be a string, not 12"),
+    (
+        "word 1",
+        _set("fixed_point.command.word", 1),
+        r"fixed_point\.command\.word: must be in 2\.\.64, not 1",
+    ),
+    (
+        "word 0",
+        _set("fixed_point.measured.word", 0),
+        r"fixed_point\.measured\.word: must be in 2\.\.64, not 0",
+    ),
+    (
+        "word 65",
+        _set("fixed_point.reference.word", 65),
+        r"fixed_point\.reference\.word: must be in 2\.\.64, not 65",
+    ),
+    (
+        "word 1000",
+        _set("fixed_point.coefficients.word", 1000),
+        r"fixed_point\.coefficients\.word: must be in 2\.\.64, not 1000",
+    ),
+    (
+        "max word 65",
+        _set("fixed_point.signals.max_word", 65),
+        r"fixed_point\.signals\.max_word: must be in 2\.\.64, not 65",
+    ),
+    (
+        "integer above word",
+        _set("fixed_point.command", {"signed": True, "word": 16, "integer": 17}),
+        r"fixed_point\.command\.integer: must be at most word \(16\), not 17",
+    ),
+    (
+        "bad rounding",
+        _set("fixed_point.rounding", "nearest"),
+        r"fixed_point\.rounding: must be one of 'truncate', 'round-half-up' or 'round-half-even', "
+        r"not 'nearest'",
+    ),
+    (
+        "bad overflow",
+        _set("fixed_point.overflow", "clip"),
+        r"fixed_point\.overflow: must be one of 'saturate' or 'wrap', not 'clip'",
+    ),
+    (
+        "bad method",
+        _set("discretization.method", "euler"),
+        r"discretization\.method: must be one of 'tustin', 'zoh' or 'matched', not 'euler'",
+    ),
+    (
+        "prewarp with zoh",
+        _both(_set("discretization.method", "zoh"), _set("discretization.prewarp_hz", 1000.0)),
+        r"discretization\.prewarp_hz: must be null unless method is 'tustin', "
+        r"not 1000\.0 with 'zoh'",
+    ),
+    (
+        "empty targets",
+        _set("targets", []),
+        r"targets: must name at least one of 'c', 'vhdl', not \[\]",
+    ),
+    (
+        "bad target",
+        _set("targets", ["c", "verilog"]),
+        r"targets\[1\]: must be one of 'c' or 'vhdl', not 'verilog'",
+    ),
+    ("repeated target", _set("targets", ["c", "c"]), r"targets: must not repeat a target"),
+    ("modes empty", _set("plant.modes", []), r"plant\.modes: "),
+    ("modes not a list", _set("plant.modes", {"freq_hz": 739.0}), r"plant\.modes: must be a list"),
+    ("plant not a mapping", _set("plant", 3), r"plant: must be a mapping, not 3"),
+    (
+        "zero weight",
+        _set("plant.modes.1.weight", 0.0),
+        r"plant\.modes\[1\]\.weight: must be nonzero \(omit the mode instead\), not 0\.0",
+    ),
+    (
+        "weights sum",
+        _set("plant.modes.0.weight", -0.2),
+        r"plant\.modes: the weights must sum to > 0",
+    ),
+    (
+        "negative wi",
+        _set("tracking.wi_hz", -1.0),
+        r"tracking\.wi_hz: must be >= 0 \(0: no integrator\)",
+    ),
+    (
+        "budget zero",
+        _set("fixed_point.error_budget_lsb", 0.0),
+        r"fixed_point\.error_budget_lsb: must be > 0",
+    ),
+    ("clock zero", _set("vhdl.clock_hz", 0.0), r"vhdl\.clock_hz: must be > 0"),
+    (
+        "input bound above full scale",
+        _set("fixed_point.input_bounds", {"measured": 9.0}),
+        r"fixed_point\.input_bounds\.measured: must be at most the measured format's full scale "
+        r"\(8\), not 9\.0",
+    ),
+    (
+        "pade order",
+        _set("analysis", {"pade_order": 11}),
+        r"analysis\.pade_order: must be in 1\.\.10",
+    ),
+    (
+        "load eta",
+        _set("analysis", {"load_eta": [0.5, 1.5]}),
+        r"analysis\.load_eta: every value must be in \(0, 1\], not 1\.5",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("mutation", "expected"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+)
+def test_refusal_message(mutation: Mutation, expected: str) -> None:
+    data = copy.deepcopy(example_dict())
+    mutation(data)
+    text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    with pytest.raises(DesignError) as info:
+        parse_design(text, "bad.yaml")
+    message = str(info.value)
+    assert "\n" not in message
+    assert re.match(r"bad\.yaml: " + expected, message), message
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("", r"bad\.yaml: the file is empty"),
+        ("# only a comment\n", r"bad\.yaml: the file is empty"),
+        ("name: [1, 2\n", r"bad\.yaml: line 2, column 1: YAML syntax error: expected ',' or ']'"),
+        ("name: a\n  bad: indent\n", r"bad\.yaml: line 2, column 6: YAML syntax error: "),
+        (
+            "name: a\nname: b\n",
+            r"bad\.yaml: line 2, column 1: YAML syntax error: duplicate key 'name'",
+        ),
+        ("- 1\n- 2\n", r"bad\.yaml: must be a YAML mapping of design keys, not list"),
+        ("just text\n", r"bad\.yaml: must be a YAML mapping of design keys, not str"),
+        ("1: a\n", r"bad\.yaml: keys must be strings, not 1"),
+        (
+            "x: !!python/object/apply:os.system ['true']\n",
+            r"bad\.yaml: line 1, column 4: YAML syntax error: could not determine a constructor",
+        ),
+    ],
+)
+def test_unparsable_text(text: str, expected: str) -> None:
+    with pytest.raises(DesignError, match="^" + expected):
+        parse_design(text, "bad.yaml")
+
+
+def test_alias_bomb_is_refused_fast() -> None:
+    """The classic billion laughs: 9 levels of 10 aliases under a key the schema knows."""
+    lines = ["name: lol", "x: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    for prev, cur in zip("abcdefgh", "bcdefghi", strict=True):
+        lines.append(f"{cur}: &{cur} [" + ", ".join([f"*{prev}"] * 10) + "]")
+    lines.append("plant: {modes: *i}")
+    with pytest.raises(DesignError, match=r"^bad\.yaml: line \d+: .*more than 50 YAML aliases"):
+        parse_design("\n".join(lines) + "\n", "bad.yaml")
+
+
+def test_files_that_cannot_be_read(tmp_path: Any) -> None:
+    with pytest.raises(
+        DesignError, match=r"missing\.yaml: cannot read: No such file or directory$"
+    ):
+        load_design(tmp_path / "missing.yaml")
+    with pytest.raises(DesignError, match=r": cannot read: is a directory$"):
+        load_design(tmp_path)
+    junk = tmp_path / "junk.yaml"
+    junk.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(DesignError, match=r"junk\.yaml: not UTF-8 text \(byte 0x89 at offset 0\)$"):
+        load_design(junk)
+
+
+def test_yaml12_floats_and_the_schema_values() -> None:
+    design = parse_design((EXAMPLES[0].parent / "p621_nrc.yaml").read_text(), "p621_nrc.yaml")
+    assert design.vhdl.clock_hz == 40.0e6
+    assert design.sample_time_s == 30.0e-6
+    assert design.gamma == pytest.approx(1.9095 * 0.5236, rel=1e-15)
+    assert design.k == 1.9095
+    assert design.omega_a_rad_s == pytest.approx(8 * 2 * 3.141592653589793 * 739.0)
+    assert design.plant.modes[0].weight == 1.0  # the default
+
+
+def test_gamma_one_is_accepted_and_k_derived() -> None:
+    data = example_dict()
+    del data["damping"]["k"]
+    data["damping"]["gamma"] = 1.0
+    design = parse_design(yaml.safe_dump(data), "g1.yaml")
+    assert design.gamma_is_one
+    assert design.k == pytest.approx(1.0 / 0.5236, rel=1e-15)
+
+
+def test_gamma_above_one_accepted_explicitly() -> None:
+    data = example_dict()
+    data["damping"]["k"] = 2.0
+    data["accept"] = {"unstable_inner_loop": True}
+    design = parse_design(yaml.safe_dump(data), "g.yaml")
+    assert design.gamma == pytest.approx(1.0472)
+
+
+def test_design_is_immutable(p621: Any) -> None:
+    with pytest.raises(Exception, match="frozen"):
+        p621.plant.gain = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_examples_validate(path: Any) -> None:
+    design = load_design(path)
+    assert design.name == path.stem
