@@ -16,6 +16,7 @@ from nrcgen import __version__
 from nrcgen.analysis import Analysis, analyze
 from nrcgen.config import load_design
 from nrcgen.errors import NrcgenError
+from nrcgen.gamma_matching import GammaMatching, analyze_gamma
 
 #: Significant digits of floats in JSON output: keeps output stable across BLAS builds
 #: (eigenvalues differ in the last bits) while far finer than any engineering use.
@@ -153,10 +154,40 @@ def format_analysis(result: Analysis) -> str:
     return "\n".join(f"{label:<{width}}  {value}".rstrip() for label, value in rows) + "\n"
 
 
+def format_gamma(gamma: GammaMatching) -> str:
+    """The gamma ~ 1 section of the readable output."""
+    fmt = gamma.k_format
+    sampled = "stable" if gamma.inner_loop["stable"] else "UNSTABLE"
+    unstable_df1 = [row["frac_bits"] for row in gamma.gamma_table if not row["df1_round_stable"]]
+    lines = [
+        "",
+        "gamma ~ 1 in fixed point (NRC all-pass, directed rounding)",
+        f"  gamma requested / effective      {gamma.gamma_requested:.10g} / "
+        f"{gamma.gamma_effective:.10g}  (1 - gamma_eff = {gamma.one_minus_gamma_effective:.3g})",
+        f"  k -> k_q                         {gamma.k:.10g} -> {gamma.k_quantized:.10g} "
+        f"(raw {gamma.k_quantized_raw}, {fmt['label']})",
+        f"  rounding                         {gamma.directed_rounding}",
+        f"  sampled inner loop               {sampled}"
+        f", slow pole {gamma.inner_loop['slow_pole_hz']:.4g} Hz",
+        f"  plant DC-gain error tolerated    {gamma.plant_dc_gain_error_tolerated:.3g}",
+        "  DF1 round-to-nearest unstable at "
+        + (
+            ", ".join(str(b) for b in unstable_df1) + " fraction bits"
+            if unstable_df1
+            else "no width in 8..32"
+        ),
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     result = analyze(design)
-    sys.stdout.write(to_json(result.to_dict()) if args.json else format_analysis(result))
+    gamma = analyze_gamma(design)
+    if args.json:
+        sys.stdout.write(to_json(result.to_dict() | {"fixed": gamma.to_dict()}))
+    else:
+        sys.stdout.write(format_analysis(result) + format_gamma(gamma))
     return 0
 
 

@@ -46,6 +46,11 @@ def test_analyze_json_contract(path: Path) -> None:
         assert key in data["outer_loop"]
     for key in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db"):
         assert key in data["dual_loop"]
+    fixed = data["fixed"]
+    assert fixed["gamma_effective"] <= fixed["gamma_requested"]
+    assert fixed["nrc_structure"] == "allpass"
+    assert fixed["inner_loop"]["stable"] is True
+    assert [row["frac_bits"] for row in fixed["gamma_table"]] == list(range(8, 33))
     # deterministic: a second run prints the same bytes
     assert _run("analyze", str(path), "--json").stdout == result.stdout
 
