@@ -13,7 +13,8 @@ quantized coefficients: gamma_eff > 1 makes the inner loop unstable.
   requested: one LSB lower).
 
 Stability is judged on the sampled loop: the plant discretized exactly for a zero-order
-hold (fractional delay included) with the quantized NRC in feedback.
+hold (fractional delay included) with the quantized NRC in feedback. The taming low-pass
+of a tamed NRC (DC gain 1, so gamma_eff is unchanged) is not yet in that loop.
 """
 
 from __future__ import annotations
