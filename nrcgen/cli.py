@@ -9,14 +9,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 
 from nrcgen import __version__
 from nrcgen.analysis import Analysis, analyze
 from nrcgen.config import load_design
+from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.gamma_matching import GammaMatching, analyze_gamma
+from nrcgen.quantize import FixedDesign, quantize
 
 #: Significant digits of floats in JSON output: keeps output stable across BLAS builds
 #: (eigenvalues differ in the last bits) while far finer than any engineering use.
@@ -180,14 +185,105 @@ def format_gamma(gamma: GammaMatching) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_fixed(fixed: FixedDesign) -> str:
+    """Node formats, proven ranges and the command error bound, for a person."""
+    lines = [
+        "",
+        f"fixed point ({fixed.rounding.value}, {fixed.overflow}; "
+        f"NRC {fixed.program.nrc_structure})",
+        f"  |u_fixed - u_float| <= {fixed.error_bound_command_lsb:.4f} command LSB "
+        f"(budget {fixed.design.fixed_point.error_budget_lsb:g})",
+    ]
+    width = max(len(n.name) for n in fixed.nodes)
+    for node in fixed.nodes:
+        kind = "rounded" if node.rounded else "exact"
+        lines.append(
+            f"  {node.name:<{width}}  {node.fmt.label:<10} |x| <= "
+            f"{node.range_bound:<10.5g} {kind}, accumulator {node.accumulator_bits} bits"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def fixed_report(gamma: GammaMatching, fixed: FixedDesign) -> dict[str, object]:
+    """The ``fixed`` object of ``analyze --json``: the gamma analysis and the formats."""
+    return gamma.to_dict() | fixed.to_dict()
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     result = analyze(design)
     gamma = analyze_gamma(design)
+    fixed = quantize(design)
     if args.json:
-        sys.stdout.write(to_json(result.to_dict() | {"fixed": gamma.to_dict()}))
+        sys.stdout.write(to_json(result.to_dict() | {"fixed": fixed_report(gamma, fixed)}))
     else:
-        sys.stdout.write(format_analysis(result) + format_gamma(gamma))
+        sys.stdout.write(format_analysis(result) + format_gamma(gamma) + format_fixed(fixed))
+    return 0
+
+
+def read_stimulus(path: Path, fixed: FixedDesign) -> tuple[list[int], list[int]]:
+    """Lines ``reference measured`` as raw integer codes; blank lines and # comments skipped."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise NrcgenError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    reference: list[int] = []
+    measured: list[int] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split("#", 1)[0].split()
+        if not fields:
+            continue
+        try:
+            if len(fields) != 2:
+                raise ValueError
+            codes = [int(field, 10) for field in fields]
+        except ValueError:
+            raise NrcgenError(
+                f"{path}: line {number}: expected two integer codes 'reference measured', "
+                f"not {line.strip()!r}"
+            ) from None
+        for name, code in zip(("reference", "measured"), codes, strict=True):
+            fmt = fixed.input_formats[name]
+            if not fmt.raw_min <= code <= fmt.raw_max:
+                raise NrcgenError(
+                    f"{path}: line {number}: {name} code must be in "
+                    f"{fmt.raw_min}..{fmt.raw_max} ({fmt.label}), not {code}"
+                )
+        reference.append(codes[0])
+        measured.append(codes[1])
+    return reference, measured
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write a file through a temporary in the same directory: never half-written."""
+    directory = path.parent
+    if not directory.is_dir():
+        raise NrcgenError(f"{path}: cannot write: {directory} is not a directory")
+    try:
+        handle, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        Path(tmp).replace(path)
+    except OSError as exc:
+        raise NrcgenError(f"{path}: cannot write: {exc.strerror or exc}") from None
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    design = load_design(args.design)
+    fixed = quantize(design)
+    reference, measured = read_stimulus(Path(args.stimulus), fixed)
+    if args.engine == "bittrue":
+        result = simulate_bittrue(fixed, reference, measured)
+        text = "".join(f"{code}\n" for code in result.command)
+    else:
+        result = simulate_float(fixed, reference, measured)
+        text = "".join(f"{value!r}\n" for value in map(float, result.command))
+    write_atomically(Path(args.output), text)
+    events = ", ".join(f"{name} {count}" for name, count in sorted(result.overflows.items()))
+    print(
+        f"{len(reference)} samples ({args.engine}); overflow/saturation events: {events or 'none'}",
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -202,6 +298,16 @@ def build_parser() -> argparse.ArgumentParser:
     analyze_cmd.add_argument("design", help="design.yaml")
     analyze_cmd.add_argument("--json", action="store_true", help="one JSON object on stdout")
     analyze_cmd.set_defaults(run=_cmd_analyze)
+    simulate_cmd = commands.add_parser("simulate", help="run the fixed-point controller")
+    simulate_cmd.add_argument("design", help="design.yaml")
+    simulate_cmd.add_argument(
+        "--stimulus", required=True, help="lines 'reference measured' of raw input codes"
+    )
+    simulate_cmd.add_argument(
+        "--output", required=True, help="raw command codes (bittrue) or command values (float)"
+    )
+    simulate_cmd.add_argument("--engine", choices=("bittrue", "float"), default="bittrue")
+    simulate_cmd.set_defaults(run=_cmd_simulate)
     return parser
 
 

@@ -42,6 +42,7 @@ Rounding = Literal["truncate", "round-half-up", "round-half-even"]
 Overflow = Literal["saturate", "wrap"]
 Method = Literal["tustin", "zoh", "matched"]
 Target = Literal["c", "vhdl"]
+NrcStructure = Literal["auto", "allpass", "split", "df1"]
 
 #: Word lengths nrcgen accepts for any fixed-point format (accumulators go to 64 bits).
 WORD_MIN, WORD_MAX = 2, 64
@@ -156,9 +157,11 @@ class Tracking(_Section):
     wi_hz: Finite = 0.0
     notches: Annotated[tuple[Notch, ...], ListOf] = ()
     lowpass_hz: Finite | None = None
+    integrator_limit: Finite | None = None
 
     _kp = field_validator("kp")(_positive)
     _lowpass = field_validator("lowpass_hz")(_positive)
+    _limit = field_validator("integrator_limit")(_positive)
 
     @field_validator("wi_hz")
     @classmethod
@@ -241,6 +244,7 @@ class FixedPoint(_Section):
     rounding: Rounding = "round-half-even"
     overflow: Overflow = "saturate"
     error_budget_lsb: Finite = 1.0
+    nrc_structure: NrcStructure = "auto"
 
     _budget = field_validator("error_budget_lsb")(_positive)
 
@@ -606,6 +610,15 @@ def _check_design(design: Design) -> str | None:
             "discretization.prewarp_hz: must be null unless method is 'tustin', "
             f"not {design.discretization.prewarp_hz!r} with {design.discretization.method!r}"
         )
+    structure = design.fixed_point.nrc_structure
+    if structure == "allpass" and design.discretization.method == "zoh":
+        return (
+            "fixed_point.nrc_structure: must be 'auto', 'split' or 'df1' with method 'zoh' "
+            "(the ZOH NRC is not an all-pass), not 'allpass'"
+        )
+    limit = design.tracking.integrator_limit
+    if limit is not None and design.tracking.wi_hz == 0:
+        return f"tracking.integrator_limit: must be null without an integrator, not {limit!r}"
     bounds = design.fixed_point.input_bounds
     if bounds is not None:
         for key in ("reference", "measured"):

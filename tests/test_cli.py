@@ -83,3 +83,62 @@ def test_missing_file_exit_2() -> None:
     assert result.returncode == 2
     assert result.stderr.startswith("nrcgen: error: no/such.yaml: cannot read:")
     assert len(result.stderr.splitlines()) == 1
+
+
+def test_simulate_bittrue_and_float(tmp_path: Path) -> None:
+    stimulus = tmp_path / "stim.txt"
+    stimulus.write_text("# reference measured\n1000 0\n\n2000 -5  # step\n" + "0 0\n" * 10)
+    out = tmp_path / "u.txt"
+    result = _run(
+        "simulate", "examples/p621_nrc.yaml", "--stimulus", str(stimulus), "--output", str(out)
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == "12 samples (bittrue); overflow/saturation events: none\n"
+    codes = [int(v) for v in out.read_text().split()]
+    from nrcgen import load_design
+    from nrcgen.engine import simulate_bittrue, simulate_float
+    from nrcgen.quantize import quantize
+
+    fixed = quantize(load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    r = [1000, 2000] + [0] * 10
+    y = [0, -5] + [0] * 10
+    assert codes == simulate_bittrue(fixed, r, y).command
+    result = _run(
+        "simulate",
+        "examples/p621_nrc.yaml",
+        "--stimulus",
+        str(stimulus),
+        "--output",
+        str(out),
+        "--engine",
+        "float",
+    )
+    assert result.returncode == 0
+    values = [float(v) for v in out.read_text().split()]
+    assert values == list(simulate_float(fixed, r, y).command)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("1 x\n", r"line 1: expected two integer codes 'reference measured', not '1 x'"),
+        ("1 2 3\n", r"line 1: expected two integer codes"),
+        (
+            "0 0\n600000 0\n",
+            r"line 2: reference code must be in -524288\.\.524287 \(<±20,4>\), "
+            r"not 600000",
+        ),
+    ],
+)
+def test_simulate_bad_stimulus(tmp_path: Path, content: str, message: str) -> None:
+    stimulus = tmp_path / "stim.txt"
+    stimulus.write_text(content)
+    out = tmp_path / "u.txt"
+    result = _run(
+        "simulate", "examples/p621_nrc.yaml", "--stimulus", str(stimulus), "--output", str(out)
+    )
+    assert result.returncode == 2
+    import re
+
+    assert re.match(r"nrcgen: error: .*stim\.txt: " + message, result.stderr), result.stderr
+    assert not out.exists()

@@ -1,0 +1,217 @@
+"""The bit-true and float engines: against scipy, against each other within the proven bound."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.quantize import FixedDesign, quantize
+from tests.conftest import design_from, example_dict
+
+ROUNDINGS = ("truncate", "round-half-up", "round-half-even")
+OVERFLOWS = ("saturate", "wrap")
+METHODS = ("tustin", "zoh", "matched")
+STRUCTURES = ("auto", "split", "df1")
+
+
+def _design(name: str = "p621_nrc", **fixed_point: object):
+    """An example with fixed-point overrides; truncation (error up to 1 LSB at the command
+    alone) gets a 2-LSB budget, since 1 LSB leaves nothing for the internal nodes."""
+    data = example_dict(name)
+    data.setdefault("fixed_point", {}).update(fixed_point)
+    if fixed_point.get("rounding") == "truncate" and "error_budget_lsb" not in fixed_point:
+        data["fixed_point"]["error_budget_lsb"] = 2.0
+    return design_from(data)
+
+
+def _random_codes(fixed: FixedDesign, n: int, seed: int, scale: float = 1.0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for name in ("reference", "measured"):
+        fmt = fixed.input_formats[name]
+        out.append(
+            [
+                int(v)
+                for v in rng.integers(int(fmt.raw_min * scale), int(fmt.raw_max * scale) + 1, n)
+            ]
+        )
+    return out
+
+
+def _lfilter_reference(fixed: FixedDesign, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """u = C_t(r - y) - C_d(y) as a cascade of scipy lfilter sections, same coefficients."""
+    q = {c.name: c.quantized for c in fixed.coefficients.values()}
+    program = fixed.program
+    e = r - y
+    names = [n.name for n in program.nodes]
+    if "pi_integrator" in names:  # pi = kp e + I, I = I[-1] + ki e[-1]
+        x = scipy.signal.lfilter([q["pi_kp"], q["pi_ki"] - q["pi_kp"]], [1.0, -1.0], e)
+    else:
+        x = q["pi_kp"] * e
+    for i in itertools.count():
+        if f"notch{i}" not in names:
+            break
+        b = [q[f"notch{i}_b{j}"] for j in range(3)]
+        a = [1.0, q[f"notch{i}_a1"], q[f"notch{i}_a2"]]
+        x = scipy.signal.lfilter(b, a, x)
+
+    def lowpass(section: str, signal: np.ndarray) -> np.ndarray:
+        if f"{section}_beta" in q:
+            beta = q[f"{section}_beta"]
+            return scipy.signal.lfilter([beta, beta], [1.0, -(1 - 2 * beta)], signal)
+        c = q[f"{section}_c"]
+        return scipy.signal.lfilter([0.0, c], [1.0, -(1 - c)], signal)
+
+    if "lowpass" in names:
+        x = lowpass("lowpass", x)
+    if program.nrc_structure == "allpass":
+        alpha = q["nrc_alpha"]
+        cd = q["nrc_k"] * scipy.signal.lfilter([alpha, -1.0], [1.0, -alpha], y)
+    elif program.nrc_structure == "split":
+        cd = q["nrc_k"] * (y - 2 * lowpass("nrc_lowpass", y))
+    else:
+        cd = scipy.signal.lfilter([q["nrc_b0"], q["nrc_b1"]], [1.0, q["nrc_a1"]], y)
+    if "nrc_taming" in names:
+        cd = lowpass("nrc_taming", cd)
+    return x - cd
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("structure", STRUCTURES)
+def test_float_engine_matches_lfilter(method: str, structure: str) -> None:
+    data = example_dict()
+    data["discretization"] = {"method": method}
+    data["fixed_point"]["nrc_structure"] = structure
+    data["damping"]["taming_l"] = 4.0
+    data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
+    fixed = quantize(design_from(data))
+    r_codes, y_codes = _random_codes(fixed, 3000, seed=3, scale=0.01)  # no clamp, no saturation
+    result = simulate_float(fixed, r_codes, y_codes)
+    r = np.array(r_codes) * float(fixed.input_formats["reference"].lsb)
+    y = np.array(y_codes) * float(fixed.input_formats["measured"].lsb)
+    expected = _lfilter_reference(fixed, r, y)
+    assert not result.overflows
+    scale = np.max(np.abs(expected))
+    np.testing.assert_allclose(result.command, expected, rtol=0, atol=1e-12 * scale)
+
+
+def _check_bound(fixed: FixedDesign, r_codes: list[int], y_codes: list[int]) -> float:
+    bit = simulate_bittrue(fixed, r_codes, y_codes)
+    flt = simulate_float(fixed, r_codes, y_codes)
+    lsb = float(fixed.command_format.lsb)
+    error = np.abs(np.array(bit.command) * lsb - flt.command)
+    worst = int(np.argmax(error))
+    assert error[worst] <= fixed.error_bound_command, (
+        f"sample {worst}: |u_fixed - u_float| = {error[worst] / lsb:.4f} LSB > bound "
+        f"{fixed.error_bound_command_lsb:.4f} LSB"
+    )
+    internal = {k: v for k, v in bit.overflows.items() if k != "command"}
+    assert not internal, f"internal overflow: {internal}"
+    return float(error[worst] / fixed.error_bound_command)
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
+@pytest.mark.parametrize("overflow", OVERFLOWS)
+def test_error_within_bound_random_full_scale(rounding: str, overflow: str) -> None:
+    fixed = quantize(_design(rounding=rounding, overflow=overflow))
+    assert fixed.error_bound_command_lsb <= fixed.design.fixed_point.error_budget_lsb
+    ratio = _check_bound(fixed, *_random_codes(fixed, 4000, seed=11))
+    print(f"{rounding}/{overflow}: measured/bound = {ratio:.3f}")
+    assert ratio > 0.2  # the bound is not absurdly loose
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
+def test_error_within_bound_steps_and_small_signals(rounding: str) -> None:
+    fixed = quantize(_design("textbook_nrc", rounding=rounding))
+    fmt = fixed.input_formats["reference"]
+    n = 3000
+    r = [fmt.raw_max // 4 if (k // 500) % 2 else -fmt.raw_max // 4 for k in range(n)]
+    y = [int(0.9 * v) for v in r]
+    ratio = _check_bound(fixed, r, y)
+    small = _random_codes(fixed, n, seed=5, scale=1e-3)
+    ratio_small = _check_bound(fixed, *small)
+    print(f"{rounding}: steps {ratio:.3f}, small signals {ratio_small:.3f}")
+
+
+def test_error_bound_holds_on_worst_case_error_stimulus() -> None:
+    """Drive the inputs with the signs of the reversed impulse response r, y -> command."""
+    fixed = quantize(_design(rounding="truncate"))
+    r_codes, y_codes = _worst_case_codes(fixed, "command", length=600, repeats=3)
+    _check_bound(fixed, r_codes, y_codes)
+
+
+def _impulse(fixed: FixedDesign, node: str, source: str, length: int) -> np.ndarray:
+    from nrcgen.quantize import linear_model
+
+    model = linear_model(fixed.program, {c.name: c.quantized for c in fixed.coefficients.values()})
+    i = model.nodes.index(node)
+    j = model.sources.index(source)
+    h = [model.d[i, j]]
+    x = model.b[:, j].copy()
+    for _ in range(length - 1):
+        h.append(model.c[i] @ x)
+        x = model.a @ x
+    return np.array(h)
+
+
+def _worst_case_codes(fixed: FixedDesign, node: str, length: int, repeats: int = 1):
+    codes = []
+    for source in ("reference", "measured"):
+        fmt = fixed.input_formats[source]
+        h = _impulse(fixed, node, source, length)
+        signs = np.sign(h[::-1])
+        seq = [int(fmt.raw_max if s > 0 else (fmt.raw_min if s < 0 else 0)) for s in signs]
+        codes.append(seq * repeats)
+    return codes
+
+
+@pytest.mark.parametrize("node", ["notch0", "notch1", "lowpass", "nrc_allpass", "nrc", "error"])
+def test_range_proof_is_tight_and_holds(node: str) -> None:
+    """Without an integrator (no clamp source) the worst-case stimulus reaches the bound."""
+    data = example_dict()
+    data["tracking"]["wi_hz"] = 0.0
+    fixed = quantize(design_from(data))
+    length = 800
+    r_codes, y_codes = _worst_case_codes(fixed, node, length)
+    result = simulate_bittrue(fixed, r_codes, y_codes, trace=True)
+    assert result.traces is not None
+    lsb = float(fixed.node(node).fmt.lsb)
+    peak = max(abs(v) for v in result.traces[node]) * lsb
+    bound = fixed.node(node).range_bound
+    print(f"{node}: peak {peak:.6g} / bound {bound:.6g} = {peak / bound:.4f}")
+    assert peak <= bound
+    assert peak >= 0.97 * bound
+
+
+def test_random_stimuli_never_overflow_any_node() -> None:
+    for seed, name in [(1, "p621_nrc"), (2, "textbook_nrc")]:
+        fixed = quantize(_design(name))
+        result = simulate_bittrue(fixed, *_random_codes(fixed, 3000, seed=seed), trace=True)
+        assert result.traces is not None
+        for node in fixed.nodes:
+            if node.name == "command":
+                continue
+            peak = max(abs(v) for v in result.traces[node.name]) * float(node.fmt.lsb)
+            assert peak <= node.range_bound, node.name
+
+
+def test_integrator_is_clamped_and_counts_command_saturation() -> None:
+    fixed = quantize(_design())
+    fmt = fixed.input_formats["reference"]
+    n = 4000
+    result = simulate_bittrue(fixed, [fmt.raw_max // 2] * n, [0] * n, trace=True)
+    assert result.traces is not None
+    clamp = fixed.node("pi_integrator").clamp_raw
+    assert max(result.traces["pi_integrator"]) == clamp
+    assert result.overflows.get("command", 0) > 0
+    assert set(result.command[-10:]) == {fixed.command_format.raw_max}
+
+
+def test_input_codes_outside_their_format_are_refused() -> None:
+    fixed = quantize(_design())
+    with pytest.raises(ValueError, match="reference code 524288 is outside"):
+        simulate_bittrue(fixed, [1 << 19], [0])
