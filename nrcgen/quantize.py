@@ -427,3 +427,52 @@ def accumulator(
         coef = abs(coeffs[term.coefficient].raw) if term.coefficient else 1
         total += (abs(term.gain) * coef * operand_max) << (acc_frac - term_frac(term))
     return acc_frac, total.bit_length() + 1
+
+
+Coefficients = tuple[tuple[float, ...], tuple[float, ...]]
+
+
+def fixed_sections(fixed: FixedDesign) -> tuple[list[Coefficients], list[Coefficients]]:
+    """(b, a) in z^-1 of every section as the quantized structure computes it (float).
+
+    Tracker cascade (PI, notches, low-pass) and damping cascade (NRC, taming): the transfer
+    functions the sampled-loop analysis needs to judge the quantized controller.
+    """
+    q = {c.name: c.quantized for c in fixed.coefficients.values()}
+    names = {n.name for n in fixed.program.nodes}
+
+    def lowpass(section: str) -> Coefficients:
+        if f"{section}_beta" in q:
+            beta = q[f"{section}_beta"]
+            return (beta, beta), (1.0, -(1.0 - 2.0 * beta))
+        c = q[f"{section}_c"]
+        return (0.0, c), (1.0, -(1.0 - c))
+
+    tracker: list[Coefficients] = []
+    if "pi_integrator" in names:
+        tracker.append(((q["pi_kp"], q["pi_ki"] - q["pi_kp"]), (1.0, -1.0)))
+    else:
+        tracker.append(((q["pi_kp"],), (1.0,)))
+    index = 0
+    while f"notch{index}" in names:
+        s = f"notch{index}"
+        tracker.append(
+            ((q[f"{s}_b0"], q[f"{s}_b1"], q[f"{s}_b2"]), (1.0, q[f"{s}_a1"], q[f"{s}_a2"]))
+        )
+        index += 1
+    if "lowpass" in names:
+        tracker.append(lowpass("lowpass"))
+    damping: list[Coefficients] = []
+    structure = fixed.program.nrc_structure
+    if structure == "allpass":
+        k, alpha = q["nrc_k"], q["nrc_alpha"]
+        damping.append(((k * alpha, -k), (1.0, -alpha)))
+    elif structure == "split":
+        (lb0, lb1), (_, a1) = lowpass("nrc_lowpass")
+        k, pole = q["nrc_k"], -a1
+        damping.append(((k * (1 - 2 * lb0), k * (-pole - 2 * lb1)), (1.0, -pole)))
+    else:
+        damping.append(((q["nrc_b0"], q["nrc_b1"]), (1.0, q["nrc_a1"])))
+    if "nrc_taming" in names:
+        damping.append(lowpass("nrc_taming"))
+    return tracker, damping

@@ -215,3 +215,29 @@ def test_input_codes_outside_their_format_are_refused() -> None:
     fixed = quantize(_design())
     with pytest.raises(ValueError, match="reference code 524288 is outside"):
         simulate_bittrue(fixed, [1 << 19], [0])
+
+
+@pytest.mark.parametrize(
+    ("method", "structure"),
+    [("tustin", "auto"), ("zoh", "auto"), ("matched", "df1"), ("tustin", "split")],
+)
+def test_fixed_sections_are_the_transfer_functions_the_float_engine_runs(method, structure):
+    from nrcgen.quantize import fixed_sections
+
+    data = example_dict()
+    data["discretization"] = {"method": method}
+    data["fixed_point"]["nrc_structure"] = structure
+    data["damping"]["taming_l"] = 3.0
+    data["accept"] = {"unstable_inner_loop": True}
+    fixed = quantize(design_from(data))
+    tracker, damping = fixed_sections(fixed)
+    r_codes, y_codes = _random_codes(fixed, 2000, seed=8, scale=0.01)
+    r = np.array(r_codes) * float(fixed.input_formats["reference"].lsb)
+    y = np.array(y_codes) * float(fixed.input_formats["measured"].lsb)
+    x, cd = r - y, y
+    for b, a in tracker:
+        x = scipy.signal.lfilter(b, a, x)
+    for b, a in damping:
+        cd = scipy.signal.lfilter(b, a, cd)
+    result = simulate_float(fixed, r_codes, y_codes)
+    np.testing.assert_allclose(result.command, x - cd, rtol=0, atol=1e-12 * np.max(np.abs(x - cd)))
