@@ -14,13 +14,15 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from nrcgen import __version__
-from nrcgen.analysis import Analysis, analyze
+from nrcgen.analysis import Analysis
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
-from nrcgen.gamma_matching import GammaMatching, analyze_gamma
+from nrcgen.gamma_matching import GammaMatching
+from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign, quantize
 
 #: Significant digits of floats in JSON output: keeps output stable across BLAS builds
@@ -204,20 +206,43 @@ def format_fixed(fixed: FixedDesign) -> str:
     return "\n".join(lines) + "\n"
 
 
-def fixed_report(gamma: GammaMatching, fixed: FixedDesign) -> dict[str, object]:
-    """The ``fixed`` object of ``analyze --json``: the gamma analysis and the formats."""
-    return gamma.to_dict() | fixed.to_dict()
+def format_sampled(title: str, loops: dict[str, Any]) -> str:
+    """Sampled-loop margins and bandwidths (float discrete or quantized controller)."""
+    inner, outer, dual = loops["inner_loop"], loops["outer_loop"], loops["dual_loop"]
+    state = "stable" if inner["stable"] else ("marginal" if inner.get("marginal") else "UNSTABLE")
+    return (
+        "\n".join(
+            [
+                "",
+                title,
+                f"  inner loop {state}, slow pole {_fmt(inner['slow_pole_hz'], ' Hz')}, "
+                f"resonant damping ratio {_fmt(inner['resonant_damping_ratio'])}",
+                f"  outer loop {'stable' if outer['stable'] else 'UNSTABLE'}: GM "
+                f"{_fmt(outer['gain_margin_db'], ' dB')}, "
+                f"PM {_fmt(outer['phase_margin_deg'], ' deg')} "
+                f"at {_fmt(outer['crossover_hz'], ' Hz')}",
+                f"  dual loop: +-1 dB {_fmt(dual['bandwidth_1db_hz'], ' Hz')}, +-3 dB "
+                f"{_fmt(dual['bandwidth_3db_hz'], ' Hz')}, peak {_fmt(dual['peak_db'], ' dB')}",
+            ]
+        )
+        + "\n"
+    )
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = load_design(args.design)
-    result = analyze(design)
-    gamma = analyze_gamma(design)
-    fixed = quantize(design)
+    result = analyze_design(design)
     if args.json:
-        sys.stdout.write(to_json(result.to_dict() | {"fixed": fixed_report(gamma, fixed)}))
+        sys.stdout.write(to_json(result.to_dict()))
     else:
-        sys.stdout.write(format_analysis(result) + format_gamma(gamma) + format_fixed(fixed))
+        method = design.discretization.method
+        sys.stdout.write(
+            format_analysis(result.continuous)
+            + format_sampled(f"sampled loop ({method}, float controller)", result.discrete)
+            + format_gamma(result.gamma)
+            + format_fixed(result.fixed)
+            + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
+        )
     return 0
 
 

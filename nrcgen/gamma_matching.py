@@ -24,86 +24,16 @@ from dataclasses import asdict, dataclass
 from fractions import Fraction
 
 import numpy as np
-import scipy.linalg
 
-from nrcgen import models
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
 from nrcgen.fixedpoint import FxFormat, Rounding, integer_bits_for, quantize_value
 
+# The sampled plant and the first-order inner loop live in nrcgen.sampled (re-exported).
+from nrcgen.sampled import SampledPlant as SampledPlant
+from nrcgen.sampled import inner_loop_poles_z, sampled_plant
+
 TABLE_FRAC_BITS = tuple(range(8, 33))
-
-
-@dataclass(frozen=True)
-class SampledPlant:
-    """x[k+1] = phi x[k] + gamma_u u[k], y[k] = c x[k] (past inputs in the state)."""
-
-    phi: np.ndarray
-    gamma_u: np.ndarray
-    c: np.ndarray
-
-
-def _zoh_integrals(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{A t}, int_0^t e^{A s} ds B) from one block matrix exponential."""
-    n = a.shape[0]
-    block = np.zeros((n + 1, n + 1))
-    block[:n, :n], block[:n, n:] = a * t, b * t
-    expm = scipy.linalg.expm(block)
-    return expm[:n, :n], expm[:n, n:]
-
-
-def sampled_plant(design: Design) -> SampledPlant:
-    """The plant discretized exactly for a ZOH command at T, the delay tau = d T + tau_f.
-
-    x[k+1] = Phi x[k] + Gamma_0 u[k-d] + Gamma_1 u[k-d-1] with
-    Gamma_0 = int_0^{T - tau_f} e^{A s} ds B,
-    Gamma_1 = e^{A (T - tau_f)} int_0^{tau_f} e^{A s} ds B;
-    the d + 1 past inputs are states.
-    """
-    plant = design.plant.model_copy(update={"delay_s": 0.0})
-    cont = models.plant_ss(plant, 0)
-    t = design.sample_time_s
-    whole = math.floor(design.plant.delay_s / t + 1e-12)
-    frac = design.plant.delay_s - whole * t
-    phi, _ = _zoh_integrals(cont.a, cont.b, t)
-    e_late, gamma0 = _zoh_integrals(cont.a, cont.b, t - frac)
-    _, head = _zoh_integrals(cont.a, cont.b, frac)
-    gamma1 = e_late @ head
-    n = cont.order
-    taps = whole + 1  # u[k-1] .. u[k-d-1]
-    size = n + taps
-    big_phi = np.zeros((size, size))
-    big_gamma = np.zeros((size, 1))
-    big_phi[:n, :n] = phi
-    # input history: states n .. n+taps-1 hold u[k-1] .. u[k-taps]
-    if whole == 0:
-        big_gamma[:n] = gamma0
-        big_phi[:n, n] = gamma1[:, 0]
-    else:
-        big_phi[:n, n + whole - 1] = gamma0[:, 0]
-        big_phi[:n, n + whole] = gamma1[:, 0]
-    big_gamma[n, 0] = 1.0
-    for i in range(1, taps):
-        big_phi[n + i, n + i - 1] = 1.0
-    c = np.hstack([cont.c, np.zeros((1, taps))])
-    return SampledPlant(big_phi, big_gamma, c)
-
-
-def inner_loop_poles_z(
-    plant: SampledPlant, b: tuple[float, ...], a: tuple[float, ...]
-) -> np.ndarray:
-    """z-plane poles of the sampled inner loop u = d - C_d(z) y, C_d = b/a (first order)."""
-    b0, b1 = b
-    a1 = a[1]
-    # controller: xc[k+1] = -a1 xc + (b1 - a1 b0) y;  v = xc + b0 y;  u = -v
-    ac, bc = -a1, b1 - a1 * b0
-    n = plant.phi.shape[0]
-    closed = np.zeros((n + 1, n + 1))
-    closed[:n, :n] = plant.phi - b0 * (plant.gamma_u @ plant.c)
-    closed[:n, n] = -plant.gamma_u[:, 0]
-    closed[n, :n] = bc * plant.c[0]
-    closed[n, n] = ac
-    return scipy.linalg.eigvals(closed)
 
 
 def nrc_discrete(design: Design) -> tuple[float, float, float]:

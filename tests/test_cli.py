@@ -46,7 +46,25 @@ def test_analyze_json_contract(path: Path) -> None:
         assert key in data["outer_loop"]
     for key in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db"):
         assert key in data["dual_loop"]
+    discrete = data["discrete"]
+    assert discrete["method"] == "tustin" and discrete["prewarp_hz"] is None
+    assert len(discrete["inner_loop"]["slow_pole_z"]) == 2
+    for key in ("gain_margin_db", "phase_margin_deg", "crossover_hz"):
+        assert key in discrete["outer_loop"]
+    for key in ("bandwidth_1db_hz", "bandwidth_3db_hz", "stable"):
+        assert key in discrete["dual_loop"]
+    assert {s["name"] for s in discrete["sections"]} >= {"pi", "nrc"}
     fixed = data["fixed"]
+    for key in ("slow_pole_z", "slow_pole_hz", "time_constant_s", "stable"):
+        assert key in fixed["inner_loop"]
+    assert fixed["outer_loop"]["stable"] and fixed["dual_loop"]["stable"]
+    assert fixed["error_bound_command_lsb"] <= 1.0
+    assert fixed["error_bound_command"] == pytest.approx(fixed["error_bound_command_lsb"] * 2**-12)
+    names = [node["name"] for node in fixed["nodes"]]
+    assert names[-1] == "command" and "nrc" in names
+    for node in fixed["nodes"]:
+        assert set(node["format"]) == {"signed", "word", "integer"}
+        assert node["range_bound"] > 0
     assert fixed["gamma_effective"] <= fixed["gamma_requested"]
     assert fixed["nrc_structure"] == "allpass"
     assert fixed["inner_loop"]["stable"] is True

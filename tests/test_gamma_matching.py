@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from nrcgen import gamma_matching as gm
-from nrcgen import models
+from nrcgen import models, sampled
 from nrcgen.discretization import nrc_allpass_alpha
 from tests.conftest import design_from, example_dict
 
@@ -95,7 +95,7 @@ def test_slow_pole_and_steady_state_error(p621) -> None:
 
 def test_sampled_plant_matches_lsim_on_the_sample_instants(p621) -> None:
     """ZOH plant with fractional delay against scipy lsim of the continuous plant."""
-    plant = gm.sampled_plant(p621)
+    plant = sampled.sampled_plant(p621)
     t_s, steps = p621.sample_time_s, 120
     rng = np.random.default_rng(1)
     u = rng.standard_normal(steps)

@@ -1,0 +1,75 @@
+"""The analysis stages composed: continuous, sampled (float discrete), fixed (quantized).
+
+``analyze_design`` is what ``nrcgen analyze --json`` prints; each part comes from its own
+stage module, this one only puts them together and refuses a quantized controller whose
+sampled inner loop is unstable (never emitted silently).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from nrcgen.analysis import Analysis, analyze
+from nrcgen.config import Design
+from nrcgen.discretization import DiscreteSection
+from nrcgen.errors import QuantizationError
+from nrcgen.gamma_matching import GammaMatching, analyze_gamma
+from nrcgen.quantize import FixedDesign, fixed_sections, quantize
+from nrcgen.sampled import DiscreteController, analyze_sampled, discrete_controller, section_errors
+
+
+@dataclass(frozen=True)
+class DesignAnalysis:
+    continuous: Analysis
+    discrete: dict[str, object]
+    gamma: GammaMatching
+    fixed: FixedDesign
+    fixed_loops: dict[str, object]
+
+    def to_dict(self) -> dict[str, object]:
+        fixed = self.gamma.to_dict() | self.fixed.to_dict()
+        for key in ("inner_loop", "outer_loop", "dual_loop"):
+            fixed[key] = self.fixed_loops[key]
+        return self.continuous.to_dict() | {"discrete": self.discrete, "fixed": fixed}
+
+
+def fixed_controller(fixed: FixedDesign) -> DiscreteController:
+    """The quantized structures as discrete sections (float coefficients = the codes)."""
+    design = fixed.design
+    prewarp = design.discretization.prewarp_hz
+
+    def section(coeffs: tuple[tuple[float, ...], tuple[float, ...]]) -> DiscreteSection:
+        b, a = coeffs
+        return DiscreteSection(
+            b=b,
+            a=a,
+            sample_time_s=design.sample_time_s,
+            method=design.discretization.method,
+            prewarp_rad_s=None if prewarp is None else 6.283185307179586 * prewarp,
+        )
+
+    tracker, damping = fixed_sections(fixed)
+    return DiscreteController(
+        tracker=tuple(section(c) for c in tracker),
+        damping=tuple(section(c) for c in damping),
+        sample_time_s=design.sample_time_s,
+    )
+
+
+def analyze_design(design: Design) -> DesignAnalysis:
+    """Every analysis of a design; raises QuantizationError for a refused fixed design."""
+    continuous = analyze(design)
+    controller = discrete_controller(design)
+    discrete = analyze_sampled(design, controller)
+    discrete["sections"] = section_errors(design, controller)
+    gamma = analyze_gamma(design)
+    fixed = quantize(design)
+    loops = analyze_sampled(design, fixed_controller(fixed))
+    inner = loops["inner_loop"]
+    if not inner["stable"] and not design.accept.unstable_inner_loop:  # type: ignore[index]
+        raise QuantizationError(
+            "fixed_point: the quantized inner loop is unstable on the sampled plant "
+            f"(gamma_eff = {fixed.gamma_effective:.9g}); set accept.unstable_inner_loop: true "
+            "to accept it"
+        )
+    return DesignAnalysis(continuous, discrete, gamma, fixed, loops)
