@@ -281,34 +281,30 @@ def inner_loop_ss(
     return models.plant_ss(plant or design.plant, pade_order).feedback(models.nrc_ss(design, k))
 
 
-def resonant_pair(
-    design: Design, pade_order: int, plant: Plant | None = None, steps: int = 200
+def track_pair(
+    poles_at: Callable[[float], Array],
+    end: float,
+    target: complex,
+    slow_point: complex,
+    steps: int = 200,
 ) -> Array:
-    """The two inner-loop poles that come from the first plant mode (the paper's p_{2,3}).
+    """Follow the pole pair that starts at ``target`` (and its conjugate) as kappa goes
+    from 0 to ``end``; return the pair at ``end``.
 
-    Found by continuation: the NRC gain is raised from 0 (open-loop poles, where the pair
-    is the first mode's) to k, following both poles of the pair; a step is halved while a
-    match is ambiguous (another pole nearly as close), so a pole sweeping past the pair
-    cannot steal its identity. Once the pair has split on the real axis one branch can
-    end as the slow near-integrator pole (p_1 = 0 at gamma = 1, Eq. ICL Poles); the pair
-    is then the other branch and the pole nearest to it.
+    Both poles are matched step by step (assignment); a step is halved while a match is
+    ambiguous (another pole nearly as close), so a pole sweeping past the pair cannot
+    steal its identity. Once the pair has split on the real axis one branch can end as
+    the slow near-integrator pole (the pole nearest ``slow_point``: s = 0 or z = 1); the
+    pair is then the other branch and the pole nearest to it (Eq. ICL Poles: p_1 = 0).
     """
-    plant = plant or design.plant
-
-    def poles_at(kappa: float) -> Array:
-        return inner_loop_ss(design, pade_order, plant, k=kappa).poles()
-
-    w1 = plant.modes[0].omega_rad_s
-    zeta1 = plant.modes[0].zeta
-    target = complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2))
     poles = poles_at(0.0)
     pair = [
         poles[int(np.argmin(np.abs(poles - target)))],
         poles[int(np.argmin(np.abs(poles - target.conjugate())))],
     ]
-    kappa, step = 0.0, design.k / steps
-    while kappa < design.k:
-        trial = min(kappa + step, design.k)
+    kappa, step = 0.0, end / steps
+    while kappa < end:
+        trial = min(kappa + step, end)
         new = poles_at(trial)
         cost = np.abs(np.array(pair)[:, None] - new[None, :])
         _, cols = linear_sum_assignment(cost)
@@ -318,19 +314,37 @@ def resonant_pair(
             others = np.delete(cost[row], cols)
             # ambiguous: a pole outside the pair is nearly as close as the match
             ambiguous |= bool(others.size and cost[row, col] > 0.3 * others.min())
-        if ambiguous and step > design.k * 1e-9:
+        if ambiguous and step > end * 1e-9:
             step /= 2.0
             continue
         pair, kappa = picks, trial
-        step = min(step * 2.0, design.k / steps)
-    poles = poles_at(design.k)
+        step = min(step * 2.0, end / steps)
+    poles = poles_at(end)
     tracked = [int(np.argmin(np.abs(poles - pole))) for pole in pair]
-    slow = int(np.argmin(np.abs(poles)))
+    slow = int(np.argmin(np.abs(poles - slow_point)))
     if slow in tracked or tracked[0] == tracked[1]:
         keep = tracked[1] if tracked[0] == slow else tracked[0]
         others = [i for i in range(poles.size) if i not in (slow, keep)]
         tracked = [keep, min(others, key=lambda i: abs(poles[i] - poles[keep]))]
     return poles[tracked]
+
+
+def resonant_pair(
+    design: Design, pade_order: int, plant: Plant | None = None, steps: int = 200
+) -> Array:
+    """The two inner-loop poles that come from the first plant mode (the paper's p_{2,3}),
+    by continuation of the NRC gain from 0 (open loop: the first mode's pair) to k."""
+    plant = plant or design.plant
+    w1 = plant.modes[0].omega_rad_s
+    zeta1 = plant.modes[0].zeta
+    target = complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2))
+    return track_pair(
+        lambda kappa: inner_loop_ss(design, pade_order, plant, k=kappa).poles(),
+        design.k,
+        target,
+        0.0,
+        steps,
+    )
 
 
 def _is_real(pole: complex) -> bool:

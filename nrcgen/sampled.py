@@ -30,7 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
-from scipy.optimize import linear_sum_assignment
 
 from nrcgen import analysis, models
 from nrcgen.config import Design
@@ -417,43 +416,12 @@ def resonant_pair_z(
     pair by assignment and halving the step while a match is ambiguous. If one branch ends
     as the slow pole (nearest z = 1), the pair is the other branch and the pole nearest it.
     """
-    t = design.sample_time_s
-
-    def poles_at(kappa: float) -> Array:
-        return plant.feedback(damping.scaled(kappa)).poles()
-
     mode = design.plant.modes[0]
     w1, zeta1 = mode.omega_rad_s, mode.zeta
-    target = cmath.exp(complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2)) * t)
-    poles = poles_at(0.0)
-    pair = [
-        poles[int(np.argmin(np.abs(poles - target)))],
-        poles[int(np.argmin(np.abs(poles - target.conjugate())))],
-    ]
-    kappa, step = 0.0, 1.0 / steps
-    while kappa < 1.0:
-        trial = min(kappa + step, 1.0)
-        new = poles_at(trial)
-        cost = np.abs(np.array(pair)[:, None] - new[None, :])
-        _, cols = linear_sum_assignment(cost)
-        picks = [new[c] for c in cols]
-        ambiguous = False
-        for row, col in enumerate(cols):
-            others = np.delete(cost[row], cols)
-            ambiguous |= bool(others.size and cost[row, col] > 0.3 * others.min())
-        if ambiguous and step > 1e-9:
-            step /= 2.0
-            continue
-        pair, kappa = picks, trial
-        step = min(step * 2.0, 1.0 / steps)
-    poles = poles_at(1.0)
-    tracked = [int(np.argmin(np.abs(poles - pole))) for pole in pair]
-    slow = int(np.argmin(np.abs(poles - 1.0)))
-    if slow in tracked or tracked[0] == tracked[1]:
-        keep = tracked[1] if tracked[0] == slow else tracked[0]
-        others = [i for i in range(poles.size) if i not in (slow, keep)]
-        tracked = [keep, min(others, key=lambda i: abs(poles[i] - poles[keep]))]
-    return poles[tracked]
+    target = cmath.exp(complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2)) * design.sample_time_s)
+    return analysis.track_pair(
+        lambda kappa: plant.feedback(damping.scaled(kappa)).poles(), 1.0, target, 1.0, steps
+    )
 
 
 def _inner_loop(
