@@ -11,11 +11,10 @@ from dataclasses import dataclass
 
 from nrcgen.analysis import Analysis, analyze
 from nrcgen.config import Design
-from nrcgen.discretization import DiscreteSection
 from nrcgen.errors import QuantizationError
 from nrcgen.gamma_matching import GammaMatching, analyze_gamma
-from nrcgen.quantize import FixedDesign, fixed_sections, quantize
-from nrcgen.sampled import DiscreteController, analyze_sampled, discrete_controller, section_errors
+from nrcgen.quantize import FixedDesign, coefficient_effects, fixed_controller, quantize
+from nrcgen.sampled import analyze_sampled, discrete_controller, section_errors
 
 
 @dataclass(frozen=True)
@@ -25,35 +24,14 @@ class DesignAnalysis:
     gamma: GammaMatching
     fixed: FixedDesign
     fixed_loops: dict[str, object]
+    coefficient_effects: dict[str, object]
 
     def to_dict(self) -> dict[str, object]:
         fixed = self.gamma.to_dict() | self.fixed.to_dict()
         for key in ("inner_loop", "outer_loop", "dual_loop"):
             fixed[key] = self.fixed_loops[key]
+        fixed["coefficient_effects"] = self.coefficient_effects
         return self.continuous.to_dict() | {"discrete": self.discrete, "fixed": fixed}
-
-
-def fixed_controller(fixed: FixedDesign) -> DiscreteController:
-    """The quantized structures as discrete sections (float coefficients = the codes)."""
-    design = fixed.design
-    prewarp = design.discretization.prewarp_hz
-
-    def section(coeffs: tuple[tuple[float, ...], tuple[float, ...]]) -> DiscreteSection:
-        b, a = coeffs
-        return DiscreteSection(
-            b=b,
-            a=a,
-            sample_time_s=design.sample_time_s,
-            method=design.discretization.method,
-            prewarp_rad_s=None if prewarp is None else 6.283185307179586 * prewarp,
-        )
-
-    tracker, damping = fixed_sections(fixed)
-    return DiscreteController(
-        tracker=tuple(section(c) for c in tracker),
-        damping=tuple(section(c) for c in damping),
-        sample_time_s=design.sample_time_s,
-    )
 
 
 def analyze_design(design: Design) -> DesignAnalysis:
@@ -72,4 +50,5 @@ def analyze_design(design: Design) -> DesignAnalysis:
             f"(gamma_eff = {fixed.gamma_effective:.9g}); set accept.unstable_inner_loop: true "
             "to accept it"
         )
-    return DesignAnalysis(continuous, discrete, gamma, fixed, loops)
+    effects = coefficient_effects(fixed, controller)
+    return DesignAnalysis(continuous, discrete, gamma, fixed, loops, effects)

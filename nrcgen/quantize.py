@@ -22,10 +22,12 @@ from fractions import Fraction
 import numpy as np
 
 from nrcgen.config import Design, FormatSpec
+from nrcgen.discretization import DiscreteSection
 from nrcgen.errors import QuantizationError
 from nrcgen.fixedpoint import FxFormat, Rounding, integer_bits_for, quantize_value
 from nrcgen.gamma_matching import directed_gain
 from nrcgen.program import INPUTS, OUTPUT, Node, Program, Term, build_program
+from nrcgen.sampled import DiscreteController, DiscreteSystem
 
 #: Relative safety margin on every computed bound (float rounding in the WCPG sums).
 BOUND_MARGIN = 1e-9
@@ -476,3 +478,92 @@ def fixed_sections(fixed: FixedDesign) -> tuple[list[Coefficients], list[Coeffic
     if "nrc_taming" in names:
         damping.append(lowpass("nrc_taming"))
     return tracker, damping
+
+
+def fixed_controller(fixed: FixedDesign) -> DiscreteController:
+    """The quantized structures as discrete sections (float coefficients = the codes)."""
+    design = fixed.design
+    prewarp = design.discretization.prewarp_hz
+
+    def section(coeffs: Coefficients) -> DiscreteSection:
+        b, a = coeffs
+        return DiscreteSection(
+            b=b,
+            a=a,
+            sample_time_s=design.sample_time_s,
+            method=design.discretization.method,
+            prewarp_rad_s=None if prewarp is None else 2.0 * math.pi * prewarp,
+        )
+
+    tracker, damping = fixed_sections(fixed)
+    return DiscreteController(
+        tracker=tuple(section(c) for c in tracker),
+        damping=tuple(section(c) for c in damping),
+        sample_time_s=design.sample_time_s,
+    )
+
+
+def _finite_or_none(value: float) -> float | None:
+    """DC gains of integrators are infinite: null in JSON."""
+    return value if math.isfinite(value) else None
+
+
+def _difference_wcpg(quantized: DiscreteSystem, ideal: DiscreteSystem) -> float | None:
+    """l1 norm of the difference filter H_q - H (None: a pole on the unit circle)."""
+    diff = quantized.plus(ideal.scaled(-1.0))
+    model = LinearModel(diff.a, diff.b, diff.c, np.array([[diff.d]]), ("in",), ("out",))
+    try:
+        return float(wcpg(model)[0, 0])
+    except QuantizationError:
+        return None
+
+
+def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> dict[str, object]:
+    """The exact effect of coefficient quantization: the difference filters H_q - H.
+
+    Per section, the l1 norm of H_q - H (the worst-case output difference per unit input
+    peak) and the DC gain of each; per path, the bound on |u(quantized coefficients) -
+    u(ideal discrete coefficients)| it gives at the command. A PI integrator whose gain
+    code differs from the ideal has no finite bound (the difference keeps its pole at
+    z = 1): its relative gain error is reported instead.
+    """
+    quantized = fixed_controller(fixed)
+    t = fixed.design.sample_time_s
+    names = ["pi"] + [f"notch{i}" for i in range(len(fixed.design.tracking.notches))]
+    if fixed.design.tracking.lowpass_hz is not None:
+        names.append("lowpass")
+    damping_names = ["nrc"] + (["nrc_taming"] if fixed.design.omega_l_rad_s else [])
+    sections = []
+    pairs = [
+        *zip(names, quantized.tracker, ideal.tracker, strict=True),
+        *zip(damping_names, quantized.damping, ideal.damping, strict=True),
+    ]
+    for name, q_section, i_section in pairs:
+        sections.append(
+            {
+                "name": name,
+                "difference_wcpg": _difference_wcpg(
+                    DiscreteSystem.from_section(q_section), DiscreteSystem.from_section(i_section)
+                ),
+                "dc_gain_quantized": _finite_or_none(q_section.dc_gain()),
+                "dc_gain_ideal": _finite_or_none(i_section.dc_gain()),
+            }
+        )
+    bounds = fixed.input_bounds
+    damping = _difference_wcpg(
+        DiscreteSystem.cascade(quantized.damping, t), DiscreteSystem.cascade(ideal.damping, t)
+    )
+    tracker = _difference_wcpg(
+        DiscreteSystem.cascade(quantized.tracker, t), DiscreteSystem.cascade(ideal.tracker, t)
+    )
+    out: dict[str, object] = {
+        "sections": sections,
+        "damping_path_bound": None if damping is None else damping * bounds["measured"],
+        "tracker_path_bound": None
+        if tracker is None
+        else tracker * (bounds["reference"] + bounds["measured"]),
+    }
+    if "pi_ki" in fixed.coefficients:
+        ki = fixed.coefficients["pi_ki"]
+        out["integrator_gain_relative_error"] = (ki.quantized - ki.value) / ki.value
+    return out
