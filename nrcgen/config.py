@@ -179,9 +179,19 @@ class Tracking(_Section):
         return None if self.lowpass_hz is None else 2.0 * math.pi * self.lowpass_hz
 
 
+class SectionDiscretization(_Section):
+    """A per-section override of the discretization (extension)."""
+
+    method: Method = "tustin"
+    prewarp_hz: Finite | None = None
+
+    _prewarp = field_validator("prewarp_hz")(_positive)
+
+
 class Discretization(_Section):
     method: Method = "tustin"
     prewarp_hz: Finite | None = None
+    sections: dict[str, SectionDiscretization] = Field(default_factory=dict)
 
     _prewarp = field_validator("prewarp_hz")(_positive)
 
@@ -352,6 +362,25 @@ class Design(_Section):
             return self.damping.k
         assert self.damping.gamma is not None
         return self.damping.gamma / self.plant.gain
+
+    @property
+    def section_names(self) -> tuple[str, ...]:
+        """Names of the controller sections, in cascade order (tracker, then damping)."""
+        names = ["pi", *(f"notch{i}" for i in range(len(self.tracking.notches)))]
+        if self.tracking.lowpass_hz is not None:
+            names.append("lowpass")
+        names.append("nrc")
+        if self.damping.taming_l is not None:
+            names.append("nrc_taming")
+        return tuple(names)
+
+    def section_discretization(self, section: str) -> tuple[Method, float | None]:
+        """(method, prewarp in rad/s or None) of one section: its override or the default."""
+        spec: SectionDiscretization | Discretization = self.discretization.sections.get(
+            section, self.discretization
+        )
+        prewarp = spec.prewarp_hz
+        return spec.method, None if prewarp is None else 2.0 * math.pi * prewarp
 
     @property
     def gamma_is_one(self) -> bool:
@@ -574,6 +603,9 @@ def _design_frequencies(design: Design) -> list[tuple[str, float]]:
         freqs.append(("tracking.lowpass_hz", design.tracking.lowpass_hz))
     if design.discretization.prewarp_hz is not None:
         freqs.append(("discretization.prewarp_hz", design.discretization.prewarp_hz))
+    for name, spec in design.discretization.sections.items():
+        if spec.prewarp_hz is not None:
+            freqs.append((f"discretization.sections.{name}.prewarp_hz", spec.prewarp_hz))
     if design.analysis.target_bandwidth_hz is not None:
         freqs.append(("analysis.target_bandwidth_hz", design.analysis.target_bandwidth_hz))
     return freqs
@@ -610,8 +642,20 @@ def _check_design(design: Design) -> str | None:
             "discretization.prewarp_hz: must be null unless method is 'tustin', "
             f"not {design.discretization.prewarp_hz!r} with {design.discretization.method!r}"
         )
+    known = design.section_names
+    for name, spec in design.discretization.sections.items():
+        if name not in known:
+            return (
+                f"discretization.sections.{name}: unknown section {name!r}; "
+                f"this design's sections: {', '.join(known)}"
+            )
+        if spec.prewarp_hz is not None and spec.method != "tustin":
+            return (
+                f"discretization.sections.{name}.prewarp_hz: must be null unless method is "
+                f"'tustin', not {spec.prewarp_hz!r} with {spec.method!r}"
+            )
     structure = design.fixed_point.nrc_structure
-    if structure == "allpass" and design.discretization.method == "zoh":
+    if structure == "allpass" and design.section_discretization("nrc")[0] == "zoh":
         return (
             "fixed_point.nrc_structure: must be 'auto', 'split' or 'df1' with method 'zoh' "
             "(the ZOH NRC is not an all-pass), not 'allpass'"

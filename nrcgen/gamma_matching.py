@@ -43,14 +43,8 @@ def nrc_discrete(design: Design) -> tuple[float, float, float]:
     (1 - (2 - p) z^-1)/(1 - p z^-1). All are k (1 - 2 LP(z)) with a DC-exact low-pass.
     """
     wa = design.omega_a_rad_s
-    prewarp = design.discretization.prewarp_hz
-    section = discretize_section(
-        [1.0, -wa],
-        [1.0, wa],
-        design.sample_time_s,
-        design.discretization.method,
-        None if prewarp is None else 2 * math.pi * prewarp,
-    )
+    method, prewarp = design.section_discretization("nrc")
+    section = discretize_section([1.0, -wa], [1.0, wa], design.sample_time_s, method, prewarp)
     return section.b[0], section.b[1], -section.a[1]
 
 

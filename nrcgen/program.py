@@ -20,7 +20,6 @@ Structures (docs/fixed-point.md):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from nrcgen.config import Design
@@ -128,15 +127,12 @@ class _Builder:
         return self.add(section, section, terms)
 
 
-def _discretize(design: Design, num: list[float], den: list[float]) -> DiscreteSection:
-    prewarp = design.discretization.prewarp_hz
-    return discretize_section(
-        num,
-        den,
-        design.sample_time_s,
-        design.discretization.method,
-        None if prewarp is None else 2.0 * math.pi * prewarp,
-    )
+def _discretize(
+    design: Design, section: str, num: list[float], den: list[float]
+) -> DiscreteSection:
+    """One section with its method and prewarp (the default or its override)."""
+    method, prewarp = design.section_discretization(section)
+    return discretize_section(num, den, design.sample_time_s, method, prewarp)
 
 
 def nrc_structure(design: Design) -> str:
@@ -144,7 +140,7 @@ def nrc_structure(design: Design) -> str:
     chosen = design.fixed_point.nrc_structure
     if chosen != "auto":
         return chosen
-    return "split" if design.discretization.method == "zoh" else "allpass"
+    return "split" if design.section_discretization("nrc")[0] == "zoh" else "allpass"
 
 
 def integrator_limit(design: Design) -> float:
@@ -159,7 +155,9 @@ def build_program(design: Design) -> Program:
     tracking = design.tracking
     b.add("error", "error", [Term("reference"), Term("measured", gain=-1)], rounded=False)
     if tracking.wi_hz > 0:
-        pi = _discretize(design, [tracking.kp, tracking.kp * tracking.omega_i_rad_s], [1.0, 0.0])
+        pi = _discretize(
+            design, "pi", [tracking.kp, tracking.kp * tracking.omega_i_rad_s], [1.0, 0.0]
+        )
         b0, b1 = pi.b
         c_i = b.coeff("pi_ki", b0 + b1)
         b.add(
@@ -175,25 +173,29 @@ def build_program(design: Design) -> Program:
     for index, notch in enumerate(tracking.notches):
         w = notch.omega_rad_s
         disc = _discretize(
-            design, [1 / w**2, 1 / (notch.q_num * w), 1.0], [1 / w**2, 1 / (notch.q_den * w), 1.0]
+            design,
+            f"notch{index}",
+            [1 / w**2, 1 / (notch.q_num * w), 1.0],
+            [1 / w**2, 1 / (notch.q_den * w), 1.0],
         )
         x = b.df1(f"notch{index}", x, disc)
     if tracking.lowpass_rad_s is not None:
         wl = tracking.lowpass_rad_s
-        disc = _discretize(design, [wl], [1.0, wl])
+        disc = _discretize(design, "lowpass", [wl], [1.0, wl])
         x = b.lowpass("lowpass", x, disc.b[0], disc.b[1], -disc.a[1])
     tracker_output = x
 
     structure = nrc_structure(design)
     wa = design.omega_a_rad_s
-    nrc = _discretize(design, [1.0, -wa], [1.0, wa])  # C_d / k
+    nrc = _discretize(design, "nrc", [1.0, -wa], [1.0, wa])  # C_d / k
     b0n, b1n = nrc.b
     pole = -nrc.a[1]
     k = b.coeff("nrc_k", design.k)
     if structure == "allpass":
         if abs(b1n + 1.0) > 1e-9 or abs(b0n - pole) > 1e-9:
             raise DesignError(
-                f"fixed_point.nrc_structure: the {design.discretization.method} NRC is not "
+                f"fixed_point.nrc_structure: the {design.section_discretization('nrc')[0]} NRC "
+                "is not "
                 "an all-pass; use 'split' or 'df1'"
             )
         alpha = b.coeff("nrc_alpha", pole)
@@ -210,7 +212,7 @@ def build_program(design: Design) -> Program:
         cd = b.df1("nrc", "measured", nrc, gain=design.k)
     if design.omega_l_rad_s is not None:
         wl = design.omega_l_rad_s
-        disc = _discretize(design, [wl], [1.0, wl])
+        disc = _discretize(design, "nrc_taming", [wl], [1.0, wl])
         cd = b.lowpass("nrc_taming", cd, disc.b[0], disc.b[1], -disc.a[1])
     b.add(OUTPUT, "command", [Term(tracker_output), Term(cd, gain=-1)])
     return Program(tuple(b.nodes), tuple(b.coefficients.items()), structure, tracker_output, cd)

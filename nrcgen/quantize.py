@@ -483,22 +483,19 @@ def fixed_sections(fixed: FixedDesign) -> tuple[list[Coefficients], list[Coeffic
 def fixed_controller(fixed: FixedDesign) -> DiscreteController:
     """The quantized structures as discrete sections (float coefficients = the codes)."""
     design = fixed.design
-    prewarp = design.discretization.prewarp_hz
 
-    def section(coeffs: Coefficients) -> DiscreteSection:
+    def section(name: str, coeffs: Coefficients) -> DiscreteSection:
+        method, prewarp = design.section_discretization(name)
         b, a = coeffs
         return DiscreteSection(
-            b=b,
-            a=a,
-            sample_time_s=design.sample_time_s,
-            method=design.discretization.method,
-            prewarp_rad_s=None if prewarp is None else 2.0 * math.pi * prewarp,
+            b=b, a=a, sample_time_s=design.sample_time_s, method=method, prewarp_rad_s=prewarp
         )
 
     tracker, damping = fixed_sections(fixed)
+    names = design.section_names
     return DiscreteController(
-        tracker=tuple(section(c) for c in tracker),
-        damping=tuple(section(c) for c in damping),
+        tracker=tuple(section(n, c) for n, c in zip(names, tracker, strict=False)),
+        damping=tuple(section(n, c) for n, c in zip(names[len(tracker) :], damping, strict=True)),
         sample_time_s=design.sample_time_s,
     )
 
@@ -529,15 +526,13 @@ def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> dict[s
     """
     quantized = fixed_controller(fixed)
     t = fixed.design.sample_time_s
-    names = ["pi"] + [f"notch{i}" for i in range(len(fixed.design.tracking.notches))]
-    if fixed.design.tracking.lowpass_hz is not None:
-        names.append("lowpass")
-    damping_names = ["nrc"] + (["nrc_taming"] if fixed.design.omega_l_rad_s else [])
     sections = []
-    pairs = [
-        *zip(names, quantized.tracker, ideal.tracker, strict=True),
-        *zip(damping_names, quantized.damping, ideal.damping, strict=True),
-    ]
+    pairs = zip(
+        fixed.design.section_names,
+        (*quantized.tracker, *quantized.damping),
+        (*ideal.tracker, *ideal.damping),
+        strict=True,
+    )
     for name, q_section, i_section in pairs:
         sections.append(
             {

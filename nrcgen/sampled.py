@@ -359,19 +359,14 @@ def continuous_sections(design: Design) -> list[ContinuousSection]:
     return sections
 
 
-def _prewarp_rad_s(design: Design) -> float | None:
-    prewarp = design.discretization.prewarp_hz
-    return None if prewarp is None else 2.0 * math.pi * prewarp
-
-
 def discrete_controller(design: Design) -> DiscreteController:
-    """Every section discretized with ``design.discretization`` (method, prewarp)."""
+    """Every section discretized with its method and prewarp (``design.discretization``,
+    or the section's override in ``discretization.sections``)."""
     t = design.sample_time_s
-    method = design.discretization.method
-    prewarp = _prewarp_rad_s(design)
     tracker: list[DiscreteSection] = []
     damping: list[DiscreteSection] = []
     for section in continuous_sections(design):
+        method, prewarp = design.section_discretization(section.name)
         discrete = discretize_section(section.num, section.den, t, method, prewarp)
         (tracker if section.part == "tracker" else damping).append(discrete)
     return DiscreteController(tuple(tracker), tuple(damping), t)
@@ -567,12 +562,11 @@ def section_errors(design: Design, controller: DiscreteController) -> list[dict[
             "phase_error_at_f1_deg": phase_error_deg(section, cont.num, cont.den, w1),
         }
         if cont.name == "nrc":
-            tustin = design.discretization.method == "tustin"
+            method, prewarp = design.section_discretization("nrc")
+            tustin = method == "tustin"
             row["corner_hz"] = hz(design.omega_a_rad_s)
             row["warped_corner_hz"] = (
-                hz(warped_corner_rad_s(design.omega_a_rad_s, t, _prewarp_rad_s(design)))
-                if tustin
-                else None
+                hz(warped_corner_rad_s(design.omega_a_rad_s, t, prewarp)) if tustin else None
             )
         rows.append(row)
     return rows

@@ -20,8 +20,9 @@ def _paths(model: type[BaseModel], prefix: str = "") -> list[str]:
         if inner is FormatSpec:
             out.extend(f"fixed_point.*.{key}" for key in FormatSpec.model_fields)
         elif inner is not None:
-            is_list = "tuple" in str(field.annotation)
-            out.extend(_paths(inner, f"{path}[]." if is_list else f"{path}."))
+            kind = str(field.annotation)
+            suffix = "[]." if "tuple" in kind else (".*." if "dict" in kind else ".")
+            out.extend(_paths(inner, f"{path}{suffix}"))
     return out
 
 

@@ -346,3 +346,22 @@ def test_section_errors_names_and_closed_forms(shipped) -> None:
         assert row["f_max_hz"] == pytest.approx(0.45 / t)
         assert row["max_rel_error"] >= 0 and row["max_phase_error_deg"] >= 0
     assert "warped_corner_hz" not in rows[0]
+
+
+def test_per_section_override_prewarps_a_notch_at_its_centre() -> None:
+    """discretization.sections: notch1 prewarped at 2600 Hz keeps its exact depth there."""
+    from nrcgen.program import build_program
+
+    data = example_dict()
+    data["discretization"]["sections"] = {"notch1": {"method": "tustin", "prewarp_hz": 2600.0}}
+    design = design_from(data)
+    w = np.array([2 * math.pi * 2600.0])
+    plain = sp.discrete_controller(design_from(example_dict()))
+    warped = sp.discrete_controller(design)
+    depth = 10.0 / 12.0  # q_den / q_num at the centre
+    assert abs(warped.tracker[2].frequency_response(w)[0]) == pytest.approx(depth, rel=1e-12)
+    assert abs(abs(plain.tracker[2].frequency_response(w)[0]) - depth) > 1e-3
+    # the other sections are untouched, and the integer schedule uses the override too
+    assert warped.tracker[1].b == plain.tracker[1].b
+    program = dict(build_program(design).coefficients)
+    assert program["notch1_b0"] == pytest.approx(warped.tracker[2].b[0], rel=1e-15)
