@@ -7,8 +7,6 @@ bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import sys
 import tempfile
@@ -20,32 +18,12 @@ from nrcgen import __version__
 from nrcgen.analysis import Analysis
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_bittrue, simulate_float
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign, quantize
-
-#: Significant digits of floats in JSON output: keeps output stable across BLAS builds
-#: (eigenvalues differ in the last bits) while far finer than any engineering use.
-JSON_DIGITS = 10
-
-
-def round_floats(value: object, digits: int = JSON_DIGITS) -> object:
-    """Round every float in a JSON-like structure to ``digits`` significant digits."""
-    if isinstance(value, float):
-        if value == 0.0 or not math.isfinite(value):
-            return value
-        return float(f"{value:.{digits}g}")
-    if isinstance(value, dict):
-        return {key: round_floats(item, digits) for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [round_floats(item, digits) for item in value]
-    return value
-
-
-def to_json(data: object) -> str:
-    """Deterministic JSON: sorted keys, rounded floats, no NaN (null instead)."""
-    return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+from nrcgen.report import to_json
+from nrcgen.stimulus import read_stimulus
 
 
 def _fmt(value: object, unit: str = "", digits: int = 4) -> str:
@@ -246,39 +224,6 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_stimulus(path: Path, fixed: FixedDesign) -> tuple[list[int], list[int]]:
-    """Lines ``reference measured`` as raw integer codes; blank lines and # comments skipped."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise NrcgenError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    reference: list[int] = []
-    measured: list[int] = []
-    for number, line in enumerate(text.splitlines(), start=1):
-        fields = line.split("#", 1)[0].split()
-        if not fields:
-            continue
-        try:
-            if len(fields) != 2:
-                raise ValueError
-            codes = [int(field, 10) for field in fields]
-        except ValueError:
-            raise NrcgenError(
-                f"{path}: line {number}: expected two integer codes 'reference measured', "
-                f"not {line.strip()!r}"
-            ) from None
-        for name, code in zip(("reference", "measured"), codes, strict=True):
-            fmt = fixed.input_formats[name]
-            if not fmt.raw_min <= code <= fmt.raw_max:
-                raise NrcgenError(
-                    f"{path}: line {number}: {name} code must be in "
-                    f"{fmt.raw_min}..{fmt.raw_max} ({fmt.label}), not {code}"
-                )
-        reference.append(codes[0])
-        measured.append(codes[1])
-    return reference, measured
-
-
 def write_atomically(path: Path, text: str) -> None:
     """Write a file through a temporary in the same directory: never half-written."""
     directory = path.parent
@@ -312,6 +257,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_build(args: argparse.Namespace) -> int:
+    from nrcgen.build import build_files, write_build
+
+    design = load_design(args.design)
+    files = build_files(design)
+    target = write_build(files, Path(args.output), design.name)
+    print(f"{target}: {len(files)} files", file=sys.stderr)
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from nrcgen.verify import run_verification
+
+    result = run_verification(Path(args.build), Path(args.stimulus) if args.stimulus else None)
+    for target in result.results:
+        print(target.summary())
+    return 0 if result.passed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="nrcgen",
@@ -333,6 +297,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulate_cmd.add_argument("--engine", choices=("bittrue", "float"), default="bittrue")
     simulate_cmd.set_defaults(run=_cmd_simulate)
+    build_cmd = commands.add_parser("build", help="generate C, VHDL, vectors and reports")
+    build_cmd.add_argument("design", help="design.yaml")
+    build_cmd.add_argument(
+        "-o",
+        "--output",
+        default="generated",
+        help="output directory; the build goes to OUTPUT/NAME (default: generated)",
+    )
+    build_cmd.set_defaults(run=_cmd_build)
+    verify_cmd = commands.add_parser("verify", help="check the generated C and VHDL bit-exactly")
+    verify_cmd.add_argument("build", help="a build directory DIR/NAME")
+    verify_cmd.add_argument("--stimulus", help="other vectors ('reference measured' lines)")
+    verify_cmd.set_defaults(run=_cmd_verify)
     return parser
 
 
@@ -341,7 +318,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except NrcgenError as exc:
-        print(f"nrcgen: error: {exc}", file=sys.stderr)
+        message = str(exc)
+        source = getattr(args, "design", None)
+        if isinstance(exc, QuantizationError) and source and not message.startswith(source):
+            message = f"{source}: {message}"  # a later stage: name the design file too
+        print(f"nrcgen: error: {message}", file=sys.stderr)
         return 2
 
 

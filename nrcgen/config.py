@@ -269,6 +269,7 @@ class Accept(_Section):
     """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
 
     unstable_inner_loop: bool = False
+    latency_overrun: bool = False
 
 
 class AnalysisOptions(_Section):

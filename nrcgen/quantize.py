@@ -357,17 +357,18 @@ def quantize(design: Design, program: Program | None = None) -> FixedDesign:
             continue
         frac = fracs[node.name]
         integer = max(integer_bits_for(ranges[node.name] * (1 + BOUND_MARGIN)), 2 - frac)
-        limit = max_word if node.rounded else EXACT_MAX_WORD
-        if integer + frac > limit:
-            what = (
-                f"{frac} fraction bits for error_budget_lsb {fp.error_budget_lsb:g}"
-                if node.rounded
-                else f"{frac} fraction bits to stay exact"
-            )
+        if node.rounded and integer + frac > max_word:
             raise QuantizationError(
                 f"fixed_point.signals.max_word: node {node.name!r} needs {integer + frac} bits "
-                f"(range {ranges[node.name]:.6g}: {integer} integer bits; {what}), "
-                f"more than {limit}"
+                f"(range {ranges[node.name]:.6g}: {integer} integer bits; {frac} fraction "
+                f"bits for error_budget_lsb {fp.error_budget_lsb:g}), more than {max_word}"
+            )
+        if not node.rounded and integer + frac > EXACT_MAX_WORD:
+            raise QuantizationError(
+                f"fixed_point: node {node.name!r} needs {integer + frac} bits to stay exact "
+                f"({integer} integer bits for range {ranges[node.name]:.6g}, {frac} fraction "
+                f"bits from its terms), more than {EXACT_MAX_WORD}: use fewer fraction bits "
+                "in the inputs or coefficients.word"
             )
         formats[node.name] = FxFormat(signed=True, word=integer + frac, integer=integer)
     qnodes = []

@@ -50,3 +50,16 @@ def one_mode_design(
 @pytest.fixture
 def p621() -> Design:
     return design_from(example_dict())
+
+
+def require_tool(name: str) -> str:
+    """The tool's path; skips without it, except in CI (CI=true), where that is a failure."""
+    import os
+    import shutil
+
+    path = shutil.which(name)
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{name} is required in CI (.ci/run installs it)")
+        pytest.skip(f"{name} not installed")
+    return path

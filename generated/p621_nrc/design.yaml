@@ -1,0 +1,77 @@
+accept:
+  latency_overrun: false
+  unstable_inner_loop: false
+analysis:
+  load_eta:
+  - 0.75
+  - 0.5
+  pade_order: null
+  target_bandwidth_hz: null
+damping:
+  gamma: null
+  k: 1.9095
+  n: 8.0
+  taming_l: null
+description: P-621.1CD stage, E-712 amplifier, NRC + PI with two notches
+discretization:
+  method: tustin
+  prewarp_hz: null
+  sections: {}
+fixed_point:
+  coefficients:
+    word: 25
+  command:
+    integer: 4
+    signed: true
+    word: 16
+  error_budget_lsb: 1.0
+  input_bounds: null
+  measured:
+    integer: 4
+    signed: true
+    word: 20
+  nrc_structure: auto
+  overflow: saturate
+  reference:
+    integer: 4
+    signed: true
+    word: 20
+  rounding: round-half-even
+  signals:
+    max_word: 48
+name: p621_nrc
+plant:
+  actuator_hz: 1155.0
+  delay_s: 0.000142
+  gain: 0.5236
+  modes:
+  - freq_hz: 739.0
+    weight: 1.0
+    zeta: 0.0148
+  - freq_hz: 983.0
+    weight: 0.132
+    zeta: 0.0128
+  - freq_hz: 2050.0
+    weight: 0.032
+    zeta: 0.01
+  - freq_hz: 2600.0
+    weight: 0.02
+    zeta: 0.02
+sample_time_s: 3.0e-05
+targets:
+- c
+- vhdl
+tracking:
+  integrator_limit: null
+  kp: 1.1257
+  lowpass_hz: 5000.0
+  notches:
+  - freq_hz: 1000.0
+    q_den: 1.0
+    q_num: 1.1
+  - freq_hz: 2600.0
+    q_den: 10.0
+    q_num: 12.0
+  wi_hz: 28.0
+vhdl:
+  clock_hz: 40000000.0

@@ -1,0 +1,542 @@
+"""Test vectors: the stimulus the generated C and VHDL are checked against, bit for bit.
+
+:func:`stimulus` builds one deterministic stream of raw input codes (reference, measured)
+that drives every node of the quantized controller: the reset state, steps, a chirp,
+full-scale square waves (command saturation, integrator clamps), one worst-case window per
+node (its proven range bound), full-range random codes and small codes near zero (rounding
+ties, limit cycles). The segments run back to back without resets, as the generated code
+runs them. :func:`coverage` measures how close each node gets to its proven bound;
+:func:`format_vectors` / :func:`format_expected` write ``vectors/stimulus.txt`` and
+``vectors/expected.txt`` (the formats ``nrcgen simulate`` reads and writes).
+
+Determinism: the same codes on every run and machine. Random segments use numpy's
+``default_rng`` with constant seeds (integer draws only); the chirp's phase is an exact
+integer accumulator and its sine a fixed polynomial in Python floats (IEEE operations,
+correctly rounded everywhere; no libm, no BLAS); the impulse responses behind the
+worst-case windows are computed from the schedule in pure Python in a fixed order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from nrcgen.engine import simulate_bittrue
+from nrcgen.program import INPUTS, OUTPUT
+from nrcgen.quantize import FixedDesign
+
+#: Default stream length: segments 1-5 have design-dependent lengths, 6-7 fill the rest.
+DEFAULT_SAMPLES = 6000
+MIN_FILL = 1024
+ZEROS = 16
+STEP_HOLD = 96
+#: Step levels as fractions of full scale (1 = raw_max, -1 = raw_min), ending at zero.
+STEP_LEVELS = (0.125, -0.125, 0.25, -0.25, 0.5, -0.5, 1.0, -1.0, 0.0)
+#: The crude plant of the step segment: measured = lag(gain * reference[n - delay]).
+STEP_DELAY = 5
+STEP_GAIN = (7, 8)  # 7/8
+STEP_LAG_SHIFT = 3  # y += (target - y) / 2^3
+CHIRP_SAMPLES = 1200
+CHIRP_TOP = (9, 20)  # 0.45 fs
+CHIRP_AMPLITUDE = 0.5  # of full scale
+CHIRP_NOISE = 1.0 / 1024  # measured noise, of full scale
+FULL_SCALE_HALF_PERIODS = (16, 4, 1)
+FULL_SCALE_BLOCK = 64
+WINDOW_DECAY = 1e-6  # worst-case window: the impulse response decays to this of its peak
+WINDOW_MIN = 16
+WINDOW_MAX = 400
+CHARGE_MARGIN = 8
+SMALL_CODES = 4  # small random codes in [-4, 4] LSB
+QUIET = 64  # zeros at the end: zero-input limit cycles and the state left behind
+RANDOM_SHARE = (3, 5)  # of the fill after the structured segments: random, the rest small
+SEEDS = {"chirp_noise": 20240601, "random": 20240602, "small": 20240603}
+
+
+class Segment(NamedTuple):
+    """One named part of the stream: samples ``start <= n < stop``."""
+
+    name: str
+    start: int
+    stop: int
+
+
+@dataclass(frozen=True)
+class Stimulus:
+    """The stream of raw input codes and its segments (in order, contiguous)."""
+
+    reference: list[int]
+    measured: list[int]
+    segments: list[Segment]
+
+
+def stimulus(fixed: FixedDesign, samples: int | None = None) -> tuple[list[int], list[int]]:
+    """(reference, measured) raw codes of the test stream (see :func:`build_stimulus`)."""
+    built = build_stimulus(fixed, samples)
+    return built.reference, built.measured
+
+
+def stimulus_segments(fixed: FixedDesign, samples: int | None = None) -> list[Segment]:
+    """The named segments (name, start, stop) of :func:`stimulus` for the same arguments."""
+    return build_stimulus(fixed, samples).segments
+
+
+def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
+    """The test stream: codes within the input formats, the same on every run.
+
+    Segments, in order: ``zeros``, ``steps``, ``chirp``, ``full_scale``, one
+    ``worst_case:<node>`` per node (every node but the command and clamped integrators),
+    ``random``, ``small``, ``quiet``. Segments up to the worst-case windows have lengths
+    fixed by the design; ``random``, ``small`` and ``quiet`` fill the stream up to
+    ``samples``. The default is :data:`DEFAULT_SAMPLES`, or more if the structured
+    segments leave less than :data:`MIN_FILL` samples to fill (slow integrators, narrow
+    ``input_bounds``). A request shorter than the structured segments truncates the stream
+    (later segments are cut or dropped).
+    """
+    if samples is not None and samples < 0:
+        raise ValueError(f"samples must be >= 0, not {samples}")
+    parts: list[tuple[str, list[int], list[int]]] = [("zeros", [0] * ZEROS, [0] * ZEROS)]
+    parts.append(("steps", *_steps(fixed)))
+    parts.append(("chirp", *_chirp(fixed, CHIRP_SAMPLES)))
+    parts.append(("full_scale", *_full_scale(fixed)))
+    parts.extend(_worst_case(fixed))
+    structured = sum(len(r) for _, r, _ in parts)
+    if samples is None:
+        total = max(DEFAULT_SAMPLES, structured + MIN_FILL)
+    else:
+        total = int(samples)
+    fill = max(total - structured, 0)
+    rest = max(fill - QUIET, 0)
+    n_random = rest * RANDOM_SHARE[0] // RANDOM_SHARE[1]
+    n_small = rest - n_random
+    n_quiet = fill - n_random - n_small
+    parts.append(("random", *_uniform(fixed, n_random, None, SEEDS["random"])))
+    parts.append(("small", *_uniform(fixed, n_small, SMALL_CODES, SEEDS["small"])))
+    parts.append(("quiet", [0] * n_quiet, [0] * n_quiet))
+
+    reference: list[int] = []
+    measured: list[int] = []
+    segments: list[Segment] = []
+    for name, r, y in parts:
+        take = min(len(r), total - len(reference))
+        if take <= 0:
+            continue
+        segments.append(Segment(name, len(reference), len(reference) + take))
+        reference.extend(r[:take])
+        measured.extend(y[:take])
+    return Stimulus(reference, measured, segments)
+
+
+# ---------------------------------------------------------------------------------------
+# Segments
+
+
+def input_limits(fixed: FixedDesign) -> dict[str, tuple[int, int]]:
+    """Per input, the (lowest, highest) code the stimulus uses: "full scale" below.
+
+    The format's raw_min / raw_max, narrowed to ``fixed_point.input_bounds`` when given:
+    the proven node ranges hold only for inputs within those bounds.
+    """
+    out = {}
+    for name in INPUTS:
+        fmt = fixed.input_formats[name]
+        top = math.floor(fixed.input_bounds[name] / fmt.lsb)  # exact: the LSB is a power of two
+        out[name] = (max(fmt.raw_min, -top), min(fmt.raw_max, top))
+    return out
+
+
+def _level(fraction: float, limits: tuple[int, int]) -> int:
+    """A fraction of full scale as a code: 1 is the highest code, -1 the lowest."""
+    low, high = limits
+    return int(round(fraction * (high if fraction >= 0 else -low)))
+
+
+def _code(sign: int, limits: tuple[int, int]) -> int:
+    """Full scale with a sign: the highest code, the lowest or 0."""
+    return limits[1] if sign > 0 else limits[0] if sign < 0 else 0
+
+
+def _steps(fixed: FixedDesign) -> tuple[list[int], list[int]]:
+    """Reference steps; measured a delayed, scaled, first-order-lagged copy (integers).
+
+    The crude plant keeps the error moderate after each transient, as in a closed loop.
+    """
+    limits = input_limits(fixed)
+    y_min, y_max = limits["measured"]
+    reference = [_level(f, limits["reference"]) for f in STEP_LEVELS for _ in range(STEP_HOLD)]
+    measured = []
+    y = 0
+    for n in range(len(reference)):
+        delayed = reference[n - STEP_DELAY] if n >= STEP_DELAY else 0
+        target = delayed * STEP_GAIN[0] // STEP_GAIN[1]
+        y += (target - y) >> STEP_LAG_SHIFT  # floor: exact and platform-independent
+        measured.append(min(max(y, y_min), y_max))
+    return reference, measured
+
+
+#: (-1)^k / (2k + 1)! for k = 8..1: sin x = x (1 + sum_k c_k x^(2k)).
+_SIN_TAYLOR = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(8, 0, -1))
+
+
+def _sin_cycles(t: float) -> float:
+    """sin(2 pi t) by symmetry reduction and a degree-17 Taylor polynomial (error < 1e-13).
+
+    Only IEEE +, -, *: the same result on every platform (libm's sin may differ by an ulp).
+    """
+    t -= math.floor(t)
+    if t >= 0.5:
+        t -= 1.0
+    if t > 0.25:
+        t = 0.5 - t
+    elif t < -0.25:
+        t = -0.5 - t
+    x = 2.0 * math.pi * t
+    x2 = x * x
+    acc = 0.0
+    for coefficient in _SIN_TAYLOR:  # Horner, highest order first
+        acc = (acc + coefficient) * x2
+    return x * (1.0 + acc)
+
+
+def chirp_octaves(samples: int, sample_time_s: float) -> int:
+    """Octaves of the sweep below 0.45 fs: the lowest still holds about a cycle, >= ~1 Hz.
+
+    An octave of ``samples / m`` samples starting at f_lo = 0.45 fs / 2^m holds
+    f_lo * samples / (m fs) cycles: m is the largest with at least one.
+    """
+    top = CHIRP_TOP[0] / CHIRP_TOP[1]
+    fs = 1.0 / sample_time_s
+    m = 1
+    while (m + 1) * 2 ** (m + 1) <= top * samples and top * fs / 2 ** (m + 1) >= 1.0:
+        m += 1
+    return m
+
+
+def _chirp(fixed: FixedDesign, samples: int) -> tuple[list[int], list[int]]:
+    """Log-like sweep up to 0.45 fs on the reference; small noise on measured.
+
+    Each octave is a linear sweep f_lo 2^i -> f_lo 2^(i+1) over the same number of samples,
+    so the sweep is logarithmic overall and its phase is an exact integer accumulator
+    (frequencies are rational in fs): no drift, no platform dependence.
+    """
+    limits = input_limits(fixed)
+    octaves = chirp_octaves(samples, fixed.design.sample_time_s)
+    per = max(samples // octaves, 1)
+    # f/fs = (9/20) 2^(i - m) (1 + j/per): phase in units of 1/(20 2^m per) cycles.
+    den = CHIRP_TOP[1] * 2**octaves * per
+    amplitude = _level(CHIRP_AMPLITUDE, limits["reference"])
+    reference = []
+    phase = 0
+    for n in range(samples):
+        i = min(n // per, octaves - 1)
+        j = min(n - i * per, per)  # a remainder of samples % octaves holds the top frequency
+        reference.append(int(round(amplitude * _sin_cycles(phase / den))))
+        phase = (phase + CHIRP_TOP[0] * 2**i * (per + j)) % den
+    noise = max(_level(CHIRP_NOISE, limits["measured"]), 1)
+    rng = np.random.default_rng(SEEDS["chirp_noise"])
+    measured = [int(v) for v in rng.integers(-noise, noise + 1, samples, dtype=np.int64)]
+    return reference, measured
+
+
+@dataclass(frozen=True)
+class _Integrator:
+    """A clamped integrator as the worst-case windows see it (value units)."""
+
+    name: str
+    limit: float
+    rates: tuple[float, ...]  # increment per sample per unit of each input (INPUTS order)
+    step: float  # the increment under full-scale inputs that add: sum |rate| * bound
+
+    @property
+    def charge(self) -> int:
+        """Samples of that full-scale increment that move the state clamp to clamp."""
+        return math.ceil(2 * self.limit / self.step) + CHARGE_MARGIN if self.step > 0 else 0
+
+
+def _integrators(fixed: FixedDesign) -> list[_Integrator]:
+    """The clamped integrators, with their rates from the uncut impulse responses."""
+    program = fixed.program
+    names = [n.name for n in program.nodes if n.integrator_limit is not None]
+    if not names:
+        return []
+    # an integrator's impulse response is constant after its delay: that is its rate
+    responses = {s: _impulse_responses(fixed, s, 4, cut=False) for s in INPUTS}
+    out = []
+    for name in names:
+        rates = tuple(responses[s][name][-1] for s in INPUTS)
+        step = sum(abs(rate) * fixed.input_bounds[s] for rate, s in zip(rates, INPUTS, strict=True))
+        out.append(
+            _Integrator(name, float(program.node(name).integrator_limit or 0.0), rates, step)
+        )
+    return out
+
+
+def _integrator_charge(fixed: FixedDesign) -> int:
+    """Samples of full-scale error that move every clamped integrator clamp to clamp."""
+    return max((i.charge for i in _integrators(fixed)), default=0)
+
+
+def _full_scale(fixed: FixedDesign) -> tuple[list[int], list[int]]:
+    """raw_max / raw_min square waves: the command saturates, the integrators clamp.
+
+    First a long antiphase hold each way (error at full scale for long enough to move the
+    integrator from one clamp to the other), then antiphase and in-phase (error ~ 0, the
+    NRC alone) square waves of several half-periods.
+    """
+    (r_min, r_max), (y_min, y_max) = (input_limits(fixed)[name] for name in INPUTS)
+    hold = max(_integrator_charge(fixed), FULL_SCALE_BLOCK)
+    reference = [r_max] * hold + [r_min] * hold
+    measured = [y_min] * hold + [y_max] * hold
+    for in_phase in (False, True):
+        for half in FULL_SCALE_HALF_PERIODS:
+            for n in range(FULL_SCALE_BLOCK):
+                high = (n // half) % 2 == 0
+                reference.append(r_max if high else r_min)
+                measured.append(y_max if high == in_phase else y_min)
+    return reference, measured
+
+
+def _uniform(
+    fixed: FixedDesign, samples: int, span: int | None, seed: int
+) -> tuple[list[int], list[int]]:
+    """Uniform random codes: the full input range (span None) or [-span, span].
+
+    One generator per input, so each stream's first samples do not depend on ``samples``.
+    """
+    out = []
+    for index, name in enumerate(INPUTS):
+        rng = np.random.default_rng((seed, index))
+        low, high = input_limits(fixed)[name]
+        if span is not None:
+            low, high = max(low, -span), min(high, span)
+        out.append([int(v) for v in rng.integers(low, high + 1, samples, dtype=np.int64)])
+    return out[0], out[1]
+
+
+# ---------------------------------------------------------------------------------------
+# Worst-case windows
+
+
+def _impulse_responses(
+    fixed: FixedDesign, source: str, length: int, cut: bool
+) -> dict[str, list[float]]:
+    """Impulse responses of every node from an input or (cut) an integrator as a source.
+
+    The linear model of :func:`nrcgen.quantize.linear_model`, evaluated in pure Python
+    along the schedule: the quantized coefficients, no rounding, no saturation. ``cut``
+    replaces every clamped integrator by an independent source (the range proof's view:
+    its impulse is ``source`` = the integrator's name); otherwise integrators accumulate.
+    """
+    program = fixed.program
+    coeffs = {c.name: c.quantized for c in fixed.coefficients.values()}
+    plan = []
+    for node in program.nodes:
+        terms = tuple(
+            (t.operand, t.delay, t.gain * (coeffs[t.coefficient] if t.coefficient else 1.0))
+            for t in node.terms
+        )
+        plan.append((node.name, terms, cut and node.integrator_limit is not None))
+    depth = max([*program.max_delays.values(), 1])
+    history: list[dict[str, float]] = [{} for _ in range(depth)]
+    out: dict[str, list[float]] = {name: [] for name, _, _ in plan}
+    for k in range(length):
+        impulse = 1.0 if k == 0 else 0.0
+        cur = {name: (impulse if name == source else 0.0) for name in INPUTS}
+        for name, terms, is_source in plan:
+            if is_source:
+                cur[name] = impulse if name == source else 0.0
+                continue
+            acc = 0.0
+            for operand, delay, gain in terms:
+                acc += gain * (cur[operand] if delay == 0 else history[delay - 1].get(operand, 0.0))
+            cur[name] = acc
+            out[name].append(acc)
+        history = [cur, *history[:-1]]
+    for name, _, is_source in plan:
+        if is_source:
+            out[name] = [1.0 if k == 0 and name == source else 0.0 for k in range(length)]
+    return out
+
+
+def _decay_length(responses: Sequence[Sequence[float]]) -> int:
+    """Samples until every response stays below WINDOW_DECAY of the largest peak."""
+    peak = max((abs(v) for h in responses for v in h), default=0.0)
+    last = 0
+    for h in responses:
+        for k, v in enumerate(h):
+            if abs(v) > WINDOW_DECAY * peak:
+                last = max(last, k)
+    return min(max(last + 1, WINDOW_MIN), WINDOW_MAX)
+
+
+def worst_case_nodes(fixed: FixedDesign) -> list[str]:
+    """The nodes with a worst-case window: all but the command and clamped integrators.
+
+    The command saturates far below its linear bound; a clamped integrator's bound is its
+    clamp, reached by the full-scale segment.
+    """
+    return [n.name for n in fixed.program.nodes if n.name != OUTPUT and n.integrator_limit is None]
+
+
+#: Per-sample input choices of the integrator-aware windows, as signs (reference,
+#: measured): the two antiphase pairs move the integrator, the two in-phase pairs do not.
+_CHOICES = ((1, -1), (-1, 1), (1, 1), (-1, -1))
+
+
+def _clamped_window(
+    fixed: FixedDesign,
+    responses: dict[str, list[float]],
+    clamp: list[float],
+    integrator: _Integrator,
+) -> list[tuple[int, int]]:
+    """Input signs that maximize a node whose inputs also reach it through a clamped integrator.
+
+    The integrator starts at its upper clamp (charged before the window) and stays below it:
+    a sample whose direct response is negative can lower it, and the loss lasts until later
+    samples recharge it. The plain sign pattern ignores this (the range proof treats the
+    clamp as an independent source), so the window is optimized exactly for this model by
+    dynamic programming over the integrator's deficit below the clamp, counted in full-scale
+    increments (a choice's move is rounded to whole increments):
+    node = sum_s a_s[k] s[N-k] + sum c[k] I[N-k], I[n] = min(I[n-1] + rate . s[n-1], clamp),
+    with a_s the node's responses to the inputs and c its response to the integrator.
+    """
+    length = len(clamp)
+    bounds = [fixed.input_bounds[s] for s in INPUTS]
+    step = integrator.step
+    deficit_max = max(int(2 * integrator.limit / step), 0)
+    states = deficit_max + 1
+    depth = np.arange(states, dtype=np.float64) * step  # the integrator below its clamp
+    rewards = []
+    moves = []
+    for choice in _CHOICES:
+        moves.append(
+            round(
+                sum(r * b * c for r, b, c in zip(integrator.rates, bounds, choice, strict=True))
+                / step
+            )
+        )
+        rewards.append(
+            [
+                sum(responses[s][k] * b * c for s, b, c in zip(INPUTS, bounds, choice, strict=True))
+                for k in range(length)
+            ]
+        )
+    value = np.full(states, -np.inf)
+    value[0] = 0.0
+    back = np.zeros((length, states), dtype=np.int64)  # choice index * states + previous state
+    for n in range(length - 1):
+        lag_next = length - 2 - n
+        best = np.full(states, -np.inf)
+        arg = np.zeros(states, dtype=np.int64)
+        for index, (move, reward) in enumerate(zip(moves, rewards, strict=True)):
+            target = np.clip(np.arange(states) - move, 0, deficit_max)
+            candidate = value + reward[length - 1 - n]
+            for d in range(states):  # scatter: several states may land on the clamp
+                t = int(target[d])
+                if candidate[d] > best[t]:
+                    best[t] = candidate[d]
+                    arg[t] = index * states + d
+        value = best - clamp[lag_next] * depth
+        back[n + 1] = arg
+    last = max(range(len(_CHOICES)), key=lambda i: rewards[i][0])
+    state = int(np.argmax(value))
+    signs = [_CHOICES[last]]
+    for n in range(length - 1, 0, -1):
+        code = int(back[n, state])
+        signs.append(_CHOICES[code // states])
+        state = code % states
+    return signs[::-1]
+
+
+def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
+    """Per node, the inputs that drive it to its proven range bound (alternating polarity).
+
+    The classic worst case: inputs at the signs of the node's reversed impulse responses
+    (the range proof's model, clamped integrators cut into independent sources). Window
+    length: those responses, and the ones from the clamp sources, decay to WINDOW_DECAY of
+    their peak (WINDOW_MIN..WINDOW_MAX samples). A node that a clamped integrator reaches
+    with a nonzero DC gain gets the integrator charge in front (full-scale error until the
+    integrator sits at the clamp that adds) and an integrator-aware window
+    (:func:`_clamped_window`): the integrator is not an independent source, it moves at
+    most one full-scale increment per sample.
+    """
+    integrators = _integrators(fixed)
+    limits = input_limits(fixed)
+    sources = [*INPUTS, *(i.name for i in integrators)]
+    cut = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in sources}
+    parts = []
+    for index, name in enumerate(worst_case_nodes(fixed)):
+        polarity = 1 if index % 2 == 0 else -1
+        length = _decay_length([cut[s][name] for s in sources])
+        responses = {s: cut[s][name][:length] for s in sources}
+        scale = max(abs(v) for h in responses.values() for v in h)
+        charged = [i for i in integrators if abs(sum(responses[i.name])) > 1e-6 * scale]
+        if len(charged) == 1:
+            integrator = charged[0]
+            signs = [(1, -1)] * integrator.charge + _clamped_window(
+                fixed, responses, responses[integrator.name], integrator
+            )
+        else:  # no integrator, or (not built by nrcgen today) several: the plain pattern
+            signs = []
+            for k in range(length - 1, -1, -1):
+                signs.append(tuple(_sign(responses[s][k], responses[s]) for s in INPUTS))
+        codes = [
+            [_code(polarity * pair[position], limits[s]) for pair in signs]
+            for position, s in enumerate(INPUTS)
+        ]
+        parts.append((f"worst_case:{name}", codes[0], codes[1]))
+    return parts
+
+
+def _sign(value: float, response: Sequence[float]) -> int:
+    """The sign of one impulse-response sample; rounding-level values count as zero."""
+    tol = 1e-12 * max(abs(v) for v in response)
+    return (value > tol) - (value < -tol)
+
+
+# ---------------------------------------------------------------------------------------
+# Coverage and the vector files
+
+
+def coverage(
+    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]
+) -> dict[str, float]:
+    """Per node, peak |value| over the stream / its proven range bound (bit-true engine)."""
+    result = simulate_bittrue(fixed, reference, measured, trace=True)
+    assert result.traces is not None
+    out = {}
+    for node in fixed.nodes:
+        trace = result.traces[node.name]
+        peak = max((abs(int(v)) for v in trace), default=0) * float(node.fmt.lsb)
+        bound = node.range_bound
+        out[node.name] = peak / bound if bound > 0 else (0.0 if peak == 0 else math.inf)
+    return out
+
+
+def format_vectors(
+    reference: Sequence[int],
+    measured: Sequence[int],
+    segments: Sequence[tuple[str, int, int]] | None = None,
+) -> str:
+    """``vectors/stimulus.txt``: "reference measured" per sample, one line each.
+
+    With ``segments``, a ``# name`` comment line precedes each segment's first sample
+    (``nrcgen simulate`` skips comments; plain is the default for simple readers).
+    """
+    if len(reference) != len(measured):
+        raise ValueError("reference and measured must have the same length")
+    starts = {start: name for name, start, _ in segments or ()}
+    lines = []
+    for n, (r, y) in enumerate(zip(reference, measured, strict=True)):
+        if n in starts:
+            lines.append(f"# {starts[n]}\n")
+        lines.append(f"{int(r)} {int(y)}\n")
+    return "".join(lines)
+
+
+def format_expected(codes: Sequence[int]) -> str:
+    """``vectors/expected.txt``: one raw command code per line (as ``nrcgen simulate``)."""
+    return "".join(f"{int(code)}\n" for code in codes)

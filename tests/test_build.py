@@ -1,0 +1,77 @@
+"""nrcgen build: deterministic, atomic, and generated/ is what build makes of examples/."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from nrcgen.build import MARKER, build_files, write_build
+from nrcgen.errors import NrcgenError
+from tests.conftest import EXAMPLES, ROOT, design_from, example_dict
+
+REBUILD = 'for f in examples/*.yaml; do nrcgen build "$f"; done'
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_generated_is_up_to_date(path: Path) -> None:
+    """generated/NAME is byte for byte a fresh build (regenerate: see REBUILD)."""
+    files = build_files(design_from(example_dict(path.stem)))
+    committed = ROOT / "generated" / path.stem
+    on_disk = {str(p.relative_to(committed)) for p in committed.rglob("*") if p.is_file()}
+    assert on_disk == set(files), f"generated/{path.stem} is stale: run `{REBUILD}`"
+    for relative, text in files.items():
+        assert (committed / relative).read_text() == text, (
+            f"generated/{path.stem}/{relative} is stale: run `{REBUILD}`"
+        )
+
+
+def test_build_is_deterministic() -> None:
+    design = design_from(example_dict("textbook_nrc"))
+    assert build_files(design) == build_files(design)
+
+
+def test_build_replaces_its_own_output_atomically(tmp_path: Path) -> None:
+    design = design_from(example_dict("textbook_nrc"))
+    files = build_files(design)
+    target = write_build(files, tmp_path, design.name)
+    assert (target / MARKER).is_file()
+    (target / "c" / "textbook_nrc.c").write_text("stale")
+    write_build(files, tmp_path, design.name)
+    assert (target / "c" / "textbook_nrc.c").read_text() == files["c/textbook_nrc.c"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["textbook_nrc"]  # no leftovers
+
+
+def test_build_refuses_a_directory_it_did_not_make(tmp_path: Path) -> None:
+    (tmp_path / "textbook_nrc").mkdir()
+    (tmp_path / "textbook_nrc" / "mine.txt").write_text("keep")
+    design = design_from(example_dict("textbook_nrc"))
+    with pytest.raises(NrcgenError, match="exists and was not made by nrcgen build"):
+        write_build(build_files(design), tmp_path, design.name)
+    assert (tmp_path / "textbook_nrc" / "mine.txt").read_text() == "keep"
+
+
+def test_build_into_a_file_is_refused(tmp_path: Path) -> None:
+    blocker = tmp_path / "out"
+    blocker.write_text("x")
+    with pytest.raises(NrcgenError, match="it is a file, not a directory"):
+        write_build({"a.txt": "1"}, blocker, "d")
+
+
+def test_refused_design_writes_nothing(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    data = (ROOT / "examples" / "p621_nrc.yaml").read_text()
+    bad.write_text(data.replace("error_budget_lsb: 1.0", "error_budget_lsb: 0.4"))
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "nrcgen", "build", str(bad), "-o", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert result.stderr.startswith(f"nrcgen: error: {bad}: fixed_point.error_budget_lsb: 0.4 LSB")
+    assert not out.exists()

@@ -1,0 +1,280 @@
+"""Generated C (gcc) and VHDL (GHDL) against the bit-true model, bit for bit.
+
+These tests run the real tools; in CI (CI=true) a missing tool is a failure, not a skip.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from nrcgen import vectors
+from nrcgen.build import build_files, write_build
+from nrcgen.codegen import build_context, render
+from nrcgen.engine import simulate_bittrue
+from nrcgen.quantize import FixedDesign, quantize
+from nrcgen.verify import run_verification, verify_c, verify_vhdl
+from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
+
+GRID_SAMPLES = 600
+
+
+def _write(
+    fixed: FixedDesign, root: Path, samples: int | None = None, files: dict[str, str] | None = None
+) -> tuple[Path, Path, list[int]]:
+    """Sources and vectors of a design in ``root``: (stimulus path, expected path, codes)."""
+    for relative, text in (files or render(fixed)).items():
+        path = root / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    reference, measured = vectors.stimulus(fixed, samples)
+    expected = simulate_bittrue(fixed, reference, measured).command
+    stimulus = root / "stimulus.txt"
+    stimulus.write_text(vectors.format_vectors(reference, measured))
+    expected_file = root / "expected.txt"
+    expected_file.write_text(vectors.format_expected(expected))
+    return stimulus, expected_file, expected
+
+
+def _assert_pass(result) -> None:  # type: ignore[no-untyped-def]
+    assert result.passed, result.summary()
+
+
+@pytest.mark.gcc
+@pytest.mark.ghdl
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_examples_bit_exact_in_c_and_vhdl(path: Path, tmp_path: Path) -> None:
+    require_tool("cc")
+    require_tool("ghdl")
+    design = design_from(example_dict(path.stem))
+    target = write_build(build_files(design), tmp_path, design.name)
+    result = run_verification(target)
+    for target_result in result.results:
+        _assert_pass(target_result)
+        print(target_result.summary())
+    assert [r.target for r in result.results] == ["vectors", "c", "vhdl"]
+    assert result.results[1].samples == result.results[2].samples >= 5000
+
+
+GRID = list(
+    itertools.product(
+        ("truncate", "round-half-up", "round-half-even"),
+        ("saturate", "wrap"),
+        ("auto", "split", "df1"),
+        ("tustin", "zoh", "matched"),
+    )
+)
+
+
+@pytest.mark.gcc
+@pytest.mark.ghdl
+@pytest.mark.parametrize(
+    ("rounding", "overflow", "structure", "method"), GRID, ids=["-".join(g) for g in GRID]
+)
+def test_grid_bit_exact(
+    rounding: str, overflow: str, structure: str, method: str, tmp_path: Path
+) -> None:
+    """Python model == C == VHDL over rounding x overflow x structure x method."""
+    require_tool("cc")
+    require_tool("ghdl")
+    data = example_dict()
+    data["fixed_point"].update(
+        {
+            "rounding": rounding,
+            "overflow": overflow,
+            "nrc_structure": structure,
+            "error_budget_lsb": 2.0 if rounding == "truncate" else 1.0,
+        }
+    )
+    data["discretization"] = {"method": method}
+    data["damping"]["taming_l"] = 5.0 if method == "matched" else None
+    data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
+    fixed = quantize(design_from(data))
+    stimulus, expected_file, expected = _write(fixed, tmp_path, GRID_SAMPLES)
+    _assert_pass(verify_c(tmp_path, fixed.design.name, stimulus, expected))
+    _assert_pass(verify_vhdl(tmp_path, fixed.design.name, stimulus, expected_file, len(expected)))
+
+
+@pytest.mark.gcc
+def test_c_is_clean_under_sanitizers(tmp_path: Path) -> None:
+    cc = require_tool("cc")
+    fixed = quantize(design_from(example_dict()))
+    stimulus, _, expected = _write(fixed, tmp_path)
+    exe = tmp_path / "sanitized"
+    subprocess.run(
+        [
+            cc,
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Wpedantic",
+            "-Werror",
+            "-O1",
+            "-g",
+            "-fsanitize=undefined,address",
+            "-fno-sanitize-recover=all",
+            "-o",
+            str(exe),
+            str(tmp_path / "c" / "p621_nrc.c"),
+            str(tmp_path / "c" / "p621_nrc_main.c"),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    with stimulus.open("rb") as stdin:
+        ran = subprocess.run([str(exe)], stdin=stdin, capture_output=True, check=False)
+    assert ran.returncode == 0, ran.stderr.decode()[:2000]
+    assert b"runtime error" not in ran.stderr
+    assert [int(v) for v in ran.stdout.split()] == expected
+
+
+def _one_coefficient_lsb(fixed: FixedDesign, node: str, coefficient: str) -> tuple[int, int]:
+    """(constant, constant + one coefficient LSB) of a term in the generated code."""
+    context = build_context(fixed)
+    cnode = next(n for n in context["nodes"] if n["name"] == node)
+    term = next(t for t in cnode["terms"] if t["coefficient"] == coefficient)
+    qnode = fixed.node(node)
+    coef = fixed.coefficients[coefficient]
+    frac = fixed.fmt(term["operand"]).frac + coef.fmt.frac
+    return term["constant"], term["constant"] + (1 << (qnode.accumulator_frac - frac))
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize(("node", "coefficient"), [("nrc", "nrc_k"), ("notch1", "notch1_b1")])
+def test_c_mutation_is_caught(node: str, coefficient: str, tmp_path: Path) -> None:
+    require_tool("cc")
+    fixed = quantize(design_from(example_dict()))
+    stimulus, _, expected = _write(fixed, tmp_path)
+    old, new = _one_coefficient_lsb(fixed, node, coefficient)
+    operand = next(
+        t["c_operand"]
+        for n in build_context(fixed)["nodes"]
+        if n["name"] == node
+        for t in n["terms"]
+        if t["coefficient"] == coefficient
+    )
+
+    def literal(value: int) -> str:
+        return f"{'-' if value < 0 else ''}INT64_C({abs(value)}) * {operand}"
+
+    source = tmp_path / "c" / "p621_nrc.c"
+    text = source.read_text()
+    assert text.count(literal(old)) == 1
+    source.write_text(text.replace(literal(old), literal(new)))
+    result = verify_c(tmp_path, "p621_nrc", stimulus, expected)
+    assert not result.passed
+    assert result.first_mismatch is not None
+    assert re.fullmatch(
+        r"c: MISMATCH at sample \d+ \(command\): got -?\d+, model -?\d+", result.summary()
+    )
+    print(result.summary())
+
+
+@pytest.mark.ghdl
+def test_vhdl_mutation_is_caught(tmp_path: Path) -> None:
+    require_tool("ghdl")
+    fixed = quantize(design_from(example_dict()))
+    stimulus, expected_file, expected = _write(fixed, tmp_path, 2000)
+    old, new = _one_coefficient_lsb(fixed, "nrc", "nrc_k")
+    source = tmp_path / "vhdl" / "p621_nrc.vhd"
+    text = source.read_text()
+    width = next(
+        t["constant_bits"]
+        for n in build_context(fixed)["nodes"]
+        if n["name"] == "nrc"
+        for t in n["terms"]
+    )
+    old_bits = format(old & ((1 << width) - 1), f"0{width}b")
+    new_bits = format(new & ((1 << width) - 1), f"0{width}b")
+    assert text.count(f'"{old_bits}"') == 1
+    source.write_text(text.replace(f'"{old_bits}"', f'"{new_bits}"'))
+    result = verify_vhdl(tmp_path, "p621_nrc", stimulus, expected_file, len(expected))
+    assert not result.passed and result.first_mismatch is not None
+    print(result.summary())
+
+
+@pytest.mark.ghdl
+def test_testbench_fails_on_a_wrong_expected_file(tmp_path: Path) -> None:
+    """A testbench that passes whatever the expected file says is worthless."""
+    require_tool("ghdl")
+    fixed = quantize(design_from(example_dict()))
+    stimulus, expected_file, expected = _write(fixed, tmp_path, 800)
+    wrong = list(expected)
+    wrong[517] += 1
+    expected_file.write_text(vectors.format_expected(wrong))
+    result = verify_vhdl(tmp_path, "p621_nrc", stimulus, expected_file, len(expected))
+    assert not result.passed
+    assert result.first_mismatch == {
+        "sample": 517,
+        "node": "command",
+        "got": expected[517],
+        "expected": wrong[517],
+    }
+    expected_file.write_text(vectors.format_expected(expected[:-3]))  # too short
+    short = verify_vhdl(tmp_path, "p621_nrc", stimulus, expected_file, len(expected))
+    assert not short.passed and "expected file ends before sample 797" in short.detail
+
+
+@pytest.mark.gcc
+@pytest.mark.ghdl
+def test_hostile_description_still_compiles(tmp_path: Path) -> None:
+    require_tool("cc")
+    require_tool("ghdl")
+    data = example_dict("textbook_nrc")
+    data["description"] = 'x */ int y; /* -- evil\nnext line\r\n"quoted" \\ back'
+    fixed = quantize(design_from(data))
+    stimulus, expected_file, expected = _write(fixed, tmp_path, 300)
+    _assert_pass(verify_c(tmp_path, fixed.design.name, stimulus, expected))
+    _assert_pass(verify_vhdl(tmp_path, fixed.design.name, stimulus, expected_file, len(expected)))
+
+
+def test_cli_build_verify_and_records_the_result(tmp_path: Path) -> None:
+    require_tool("cc")
+    require_tool("ghdl")
+    import json
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    run = [sys.executable, "-m", "nrcgen"]
+    built = subprocess.run(
+        [*run, "build", "examples/textbook_nrc.yaml", "-o", str(tmp_path)],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert built.returncode == 0, built.stderr
+    checked = subprocess.run(
+        [*run, "verify", str(tmp_path / "textbook_nrc")],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    assert re.search(r"^c: \d+ samples bit-exact$", checked.stdout, re.M)
+    assert re.search(r"^vhdl: \d+ samples bit-exact$", checked.stdout, re.M)
+    report = json.loads((tmp_path / "textbook_nrc" / "report" / "report.json").read_text())
+    assert report["verification"]["passed"] is True
+    # a broken build is reported with exit code 1 and the first mismatch
+    source = tmp_path / "textbook_nrc" / "c" / "textbook_nrc.c"
+    source.write_text(
+        source.read_text().replace("return (int32_t)command;", "return (int32_t)(command + 1);")
+    )
+    broken = subprocess.run(
+        [*run, "verify", str(tmp_path / "textbook_nrc")],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert broken.returncode == 1
+    assert re.search(
+        r"^c: MISMATCH at sample 0 \(command\): got 1, model 0$", broken.stdout, re.M
+    ), broken.stdout
+    shutil.rmtree(tmp_path / "textbook_nrc")
