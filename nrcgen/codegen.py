@@ -105,9 +105,11 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
         for term in node.terms:
             coef = fixed.coefficients[term.coefficient] if term.coefficient else None
             frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
-            constant = term.gain * (coef.raw if coef else 1) << (qnode.accumulator_frac - frac)
+            code = term.gain * (coef.raw if coef else 1)
+            align = qnode.accumulator_frac - frac
+            constant = code << align
             operand_word = fixed.fmt(term.operand).word
-            const_bits = max(constant.bit_length() + 1, 2)
+            code_bits = max(abs(code).bit_length() + 1, 2)
             terms.append(
                 {
                     "operand": term.operand,
@@ -119,10 +121,13 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                     if term.delay == 0
                     else f"s_{term.operand}_z{term.delay}",
                     "c_constant": _c_int(constant),
-                    "vhdl_constant": f'"{_bits(constant, const_bits)}"',
+                    # VHDL keeps the coefficient code and shifts the product left: what
+                    # hardware does, and GHDL 2.0 synthesis fails on constants > 32 bits
+                    "vhdl_constant": f'"{_bits(code, code_bits)}"',
+                    "vhdl_shift": align,
+                    "code": code,
+                    "code_msb": code_bits - 1,
                     "constant": constant,
-                    "constant_bits": const_bits,
-                    "constant_msb": const_bits - 1,
                     "operand_word": operand_word,
                     "coefficient": term.coefficient or f"exact gain {term.gain}",
                 }

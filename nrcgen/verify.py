@@ -205,6 +205,8 @@ def run_verification(build_dir: Path, stimulus: Path | None = None) -> Verificat
     vectors/expected.txt must be that model's output too. The result is recorded under
     ``verification`` in report/report.json.
     """
+    build_dir = build_dir.resolve()
+    stimulus = stimulus.resolve() if stimulus else None
     design_file = build_dir / "design.yaml"
     if not design_file.is_file():
         raise VerificationError(f"{build_dir}: not an nrcgen build (no design.yaml)")

@@ -50,7 +50,8 @@ def test_constants_are_the_pre_shifted_codes() -> None:
             assert cterm["constant"] == raw * 2 ** (qnode.accumulator_frac - frac)
             bits = cterm["vhdl_constant"].strip('"')
             value = int(bits, 2) - (1 << len(bits) if bits[0] == "1" else 0)
-            assert value == cterm["constant"]
+            assert value == raw  # VHDL: the code itself, the product shifted left
+            assert value * 2 ** cterm["vhdl_shift"] == cterm["constant"]
         assert cnode["shift"] == qnode.accumulator_frac - qnode.fmt.frac
 
 

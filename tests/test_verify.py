@@ -180,15 +180,11 @@ def test_vhdl_mutation_is_caught(tmp_path: Path) -> None:
     require_tool("ghdl")
     fixed = quantize(design_from(example_dict()))
     stimulus, expected_file, expected = _write(fixed, tmp_path, 2000)
-    old, new = _one_coefficient_lsb(fixed, "nrc", "nrc_k")
+    term = next(t for n in build_context(fixed)["nodes"] if n["name"] == "nrc" for t in n["terms"])
+    old, new = term["code"], term["code"] + 1  # one LSB of the coefficient code
+    width = term["code_msb"] + 1
     source = tmp_path / "vhdl" / "p621_nrc.vhd"
     text = source.read_text()
-    width = next(
-        t["constant_bits"]
-        for n in build_context(fixed)["nodes"]
-        if n["name"] == "nrc"
-        for t in n["terms"]
-    )
     old_bits = format(old & ((1 << width) - 1), f"0{width}b")
     new_bits = format(new & ((1 << width) - 1), f"0{width}b")
     assert text.count(f'"{old_bits}"') == 1
@@ -278,3 +274,22 @@ def test_cli_build_verify_and_records_the_result(tmp_path: Path) -> None:
         r"^c: MISMATCH at sample 0 \(command\): got 1, model 0$", broken.stdout, re.M
     ), broken.stdout
     shutil.rmtree(tmp_path / "textbook_nrc")
+
+
+@pytest.mark.ghdl
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_vhdl_synthesizes_with_ghdl(path: Path, tmp_path: Path) -> None:
+    """`ghdl --synth` elaborates the design unit into a netlist (no real, no textio)."""
+    ghdl = require_tool("ghdl")
+    design = design_from(example_dict(path.stem))
+    source = tmp_path / f"{design.name}.vhd"
+    source.write_text(render(quantize(design))[f"vhdl/{design.name}.vhd"])
+    done = subprocess.run(
+        [ghdl, "--synth", "--std=08", str(source), "-e", design.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"entity {design.name} is" in done.stdout

@@ -70,30 +70,30 @@ architecture rtl of p621_nrc is
   constant K_pi_integrator_1 : signed(24 downto 0) := "0110000101010111101000111";  -- 12758855: pi_ki
   constant CLAMP_pi_integrator : signed(53 downto 0) := "000100000000000000000000000000000000000000000000000000";  -- 1125899906842624
   constant NEG_CLAMP_pi_integrator : signed(53 downto 0) := "111100000000000000000000000000000000000000000000000000";
-  constant K_pi_0 : signed(32 downto 0) := "010010000011110000100100000000000";  -- 2423801856: pi_kp
+  constant K_pi_0 : signed(24 downto 0) := "0100100000111100001001000";  -- 9467976: pi_kp
   constant K_pi_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
-  constant K_notch0_0 : signed(30 downto 0) := "0111111100000001011111100000000";  -- 1065402112: notch0_b0
-  constant K_notch0_1 : signed(31 downto 0) := "10001100111111110100110010000000";  -- -1929425792: notch0_b1
-  constant K_notch0_2 : signed(30 downto 0) := "0110101100011111010101010000000";  -- 898607744: notch0_b2
-  constant K_notch0_3 : signed(25 downto 0) := "01110011000000001011001110";  -- 30147278: notch0_a1
+  constant K_notch0_0 : signed(24 downto 0) := "0111111100000001011111100";  -- 16646908: notch0_b0
+  constant K_notch0_1 : signed(24 downto 0) := "1000110011111111010011001";  -- -15073639: notch0_b1
+  constant K_notch0_2 : signed(24 downto 0) := "0110101100011111010101010";  -- 14040746: notch0_b2
+  constant K_notch0_3 : signed(24 downto 0) := "0111001100000000101100111";  -- 15073639: notch0_a1
   constant K_notch0_4 : signed(24 downto 0) := "1001010111011111001011011";  -- -13910437: notch0_a2
   constant K_notch1_0 : signed(24 downto 0) := "0111111110000100100110110";  -- 16714038: notch1_b0
-  constant K_notch1_1 : signed(25 downto 0) := "10010001000100001100101100";  -- -29080788: notch1_b1
+  constant K_notch1_1 : signed(24 downto 0) := "1001000100010000110010110";  -- -14540394: notch1_b1
   constant K_notch1_2 : signed(24 downto 0) := "0111101010110010101010110";  -- 16082262: notch1_b2
-  constant K_notch1_3 : signed(25 downto 0) := "01101110111011110011010100";  -- 29080788: notch1_a1
+  constant K_notch1_3 : signed(24 downto 0) := "0110111011101111001101010";  -- 14540394: notch1_a1
   constant K_notch1_4 : signed(24 downto 0) := "1000010111001000101110011";  -- -16019085: notch1_a2
   constant K_lowpass_diff_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_lowpass_diff_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
-  constant K_lowpass_diff_2 : signed(7 downto 0) := "11000000";  -- -64: exact gain -2
+  constant K_lowpass_diff_2 : signed(2 downto 0) := "110";  -- -2: exact gain -2
   constant K_lowpass_0 : signed(24 downto 0) := "0101000111111111001110101";  -- 10747509: lowpass_beta
-  constant K_lowpass_1 : signed(31 downto 0) := "01000000000000000000000000000000";  -- 1073741824: exact gain 1
-  constant K_nrc_sum_0 : signed(2 downto 0) := "010";  -- 2: exact gain 1
+  constant K_lowpass_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
+  constant K_nrc_sum_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_sum_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_allpass_0 : signed(24 downto 0) := "0100100011001011111110011";  -- 9541619: nrc_alpha
-  constant K_nrc_allpass_1 : signed(27 downto 0) := "1100000000000000000000000000";  -- -67108864: exact gain -1
+  constant K_nrc_allpass_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
   constant K_nrc_0 : signed(24 downto 0) := "0111101000110101001111110";  -- 16018046: nrc_k
   constant K_command_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
-  constant K_command_1 : signed(2 downto 0) := "110";  -- -2: exact gain -1
+  constant K_command_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
 
   signal step        : natural range 0 to 12 := 0;
   signal s_reference : signed(19 downto 0) := (others => '0');
@@ -162,7 +162,7 @@ begin
             -- error (error) <±22,6>: exact, |x| <= 16
             acc_error := resize(K_error_0 * s_reference, 23)
               + resize(K_error_1 * s_measured, 23);
-            s_error <= nrcgen_saturate(nrcgen_round(acc_error, 0), 22);
+            s_error <= nrcgen_saturate(acc_error, 22);
             step <= 2;
           when 2 =>
             -- pi_integrator (pi) <±52,5>: exact, |x| <= 8
@@ -173,67 +173,74 @@ begin
             elsif acc_pi_integrator < NEG_CLAMP_pi_integrator then
               acc_pi_integrator := NEG_CLAMP_pi_integrator;
             end if;
-            s_pi_integrator <= nrcgen_saturate(nrcgen_round(acc_pi_integrator, 0), 52);
+            s_pi_integrator <= nrcgen_saturate(acc_pi_integrator, 52);
             step <= 3;
           when 3 =>
             -- pi (pi) <±21,6>: rounded, |x| <= 26.0587
-            acc_pi := resize(K_pi_0 * s_error, 55)
+            acc_pi := shift_left(resize(K_pi_0 * s_error, 55), 8)
               + resize(K_pi_1 * s_pi_integrator, 55);
-            s_pi <= nrcgen_saturate(nrcgen_round(acc_pi, 32), 21);
+            acc_pi := nrcgen_round(acc_pi, 32);
+            s_pi <= nrcgen_saturate(acc_pi, 21);
             step <= 4;
           when 4 =>
             -- notch0 (notch0) <±27,6>: rounded, |x| <= 28.7496
-            acc_notch0 := resize(K_notch0_0 * s_pi, 55)
-              + resize(K_notch0_1 * s_pi_z1, 55)
-              + resize(K_notch0_2 * s_pi_z2, 55)
-              + resize(K_notch0_3 * s_notch0_z1, 55)
+            acc_notch0 := shift_left(resize(K_notch0_0 * s_pi, 55), 6)
+              + shift_left(resize(K_notch0_1 * s_pi_z1, 55), 7)
+              + shift_left(resize(K_notch0_2 * s_pi_z2, 55), 6)
+              + shift_left(resize(K_notch0_3 * s_notch0_z1, 55), 1)
               + resize(K_notch0_4 * s_notch0_z2, 55);
-            s_notch0 <= nrcgen_saturate(nrcgen_round(acc_notch0, 24), 27);
+            acc_notch0 := nrcgen_round(acc_notch0, 24);
+            s_notch0 <= nrcgen_saturate(acc_notch0, 27);
             step <= 5;
           when 5 =>
             -- notch1 (notch1) <±28,7>: rounded, |x| <= 32.0893
             acc_notch1 := resize(K_notch1_0 * s_notch0, 56)
-              + resize(K_notch1_1 * s_notch0_z1, 56)
+              + shift_left(resize(K_notch1_1 * s_notch0_z1, 56), 1)
               + resize(K_notch1_2 * s_notch0_z2, 56)
-              + resize(K_notch1_3 * s_notch1_z1, 56)
+              + shift_left(resize(K_notch1_3 * s_notch1_z1, 56), 1)
               + resize(K_notch1_4 * s_notch1_z2, 56);
-            s_notch1 <= nrcgen_saturate(nrcgen_round(acc_notch1, 24), 28);
+            acc_notch1 := nrcgen_round(acc_notch1, 24);
+            s_notch1 <= nrcgen_saturate(acc_notch1, 28);
             step <= 6;
           when 6 =>
             -- lowpass_diff (lowpass) <±29,8>: exact, |x| <= 74.6974
             acc_lowpass_diff := resize(K_lowpass_diff_0 * s_notch1, 31)
               + resize(K_lowpass_diff_1 * s_notch1_z1, 31)
-              + resize(K_lowpass_diff_2 * s_lowpass_z1, 31);
-            s_lowpass_diff <= nrcgen_saturate(nrcgen_round(acc_lowpass_diff, 0), 29);
+              + shift_left(resize(K_lowpass_diff_2 * s_lowpass_z1, 31), 5);
+            s_lowpass_diff <= nrcgen_saturate(acc_lowpass_diff, 29);
             step <= 7;
           when 7 =>
             -- lowpass (lowpass) <±22,6>: rounded, |x| <= 29.2514
             acc_lowpass := resize(K_lowpass_0 * s_lowpass_diff, 55)
-              + resize(K_lowpass_1 * s_lowpass_z1, 55);
-            s_lowpass <= nrcgen_saturate(nrcgen_round(acc_lowpass, 30), 22);
+              + shift_left(resize(K_lowpass_1 * s_lowpass_z1, 55), 30);
+            acc_lowpass := nrcgen_round(acc_lowpass, 30);
+            s_lowpass <= nrcgen_saturate(acc_lowpass, 22);
             step <= 8;
           when 8 =>
             -- nrc_sum (nrc) <±23,6>: exact, |x| <= 20.5498
-            acc_nrc_sum := resize(K_nrc_sum_0 * s_measured, 24)
+            acc_nrc_sum := shift_left(resize(K_nrc_sum_0 * s_measured, 24), 1)
               + resize(K_nrc_sum_1 * s_nrc_allpass_z1, 24);
-            s_nrc_sum <= nrcgen_saturate(nrcgen_round(acc_nrc_sum, 0), 23);
+            s_nrc_sum <= nrcgen_saturate(acc_nrc_sum, 23);
             step <= 9;
           when 9 =>
             -- nrc_allpass (nrc) <±22,5>: rounded, |x| <= 12.5498
             acc_nrc_allpass := resize(K_nrc_allpass_0 * s_nrc_sum, 49)
-              + resize(K_nrc_allpass_1 * s_measured_z1, 49);
-            s_nrc_allpass <= nrcgen_saturate(nrcgen_round(acc_nrc_allpass, 25), 22);
+              + shift_left(resize(K_nrc_allpass_1 * s_measured_z1, 49), 26);
+            acc_nrc_allpass := nrcgen_round(acc_nrc_allpass, 25);
+            s_nrc_allpass <= nrcgen_saturate(acc_nrc_allpass, 22);
             step <= 10;
           when 10 =>
             -- nrc (nrc) <±21,6>: rounded, |x| <= 23.9639
             acc_nrc := resize(K_nrc_0 * s_nrc_allpass, 47);
-            s_nrc <= nrcgen_saturate(nrcgen_round(acc_nrc, 25), 21);
+            acc_nrc := nrcgen_round(acc_nrc, 25);
+            s_nrc <= nrcgen_saturate(acc_nrc, 21);
             step <= 11;
           when 11 =>
             -- command (command) <±16,4>: rounded, |x| <= 41.8613
             acc_command := resize(K_command_0 * s_lowpass, 25)
-              + resize(K_command_1 * s_nrc, 25);
-            s_command <= nrcgen_saturate(nrcgen_round(acc_command, 4), 16);
+              + shift_left(resize(K_command_1 * s_nrc, 25), 1);
+            acc_command := nrcgen_round(acc_command, 4);
+            s_command <= nrcgen_saturate(acc_command, 16);
             step <= 12;
           when others =>
             command <= s_command;

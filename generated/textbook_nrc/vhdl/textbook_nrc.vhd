@@ -70,12 +70,12 @@ architecture rtl of textbook_nrc is
   constant K_pi_integrator_1 : signed(24 downto 0) := "0111100100001111110100100";  -- 15867812: pi_ki
   constant CLAMP_pi_integrator : signed(54 downto 0) := "0001000000000000000000000000000000000000000000000000000";  -- 2251799813685248
   constant NEG_CLAMP_pi_integrator : signed(54 downto 0) := "1111000000000000000000000000000000000000000000000000000";
-  constant K_pi_0 : signed(32 downto 0) := "010110011101011000100001100000000";  -- 3014411008: pi_kp
+  constant K_pi_0 : signed(24 downto 0) := "0101100111010110001000011";  -- 11775043: pi_kp
   constant K_pi_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_sum_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_sum_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_allpass_0 : signed(24 downto 0) := "0101001111000001001001010";  -- 10977866: nrc_alpha
-  constant K_nrc_allpass_1 : signed(25 downto 0) := "11000000000000000000000000";  -- -16777216: exact gain -1
+  constant K_nrc_allpass_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
   constant K_nrc_0 : signed(23 downto 0) := "011111111111111111111111";  -- 8388607: nrc_k
   constant K_command_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_command_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
@@ -125,7 +125,7 @@ begin
             -- error (error) <±22,6>: exact, |x| <= 16
             acc_error := resize(K_error_0 * s_reference, 23)
               + resize(K_error_1 * s_measured, 23);
-            s_error <= nrcgen_saturate(nrcgen_round(acc_error, 0), 22);
+            s_error <= nrcgen_saturate(acc_error, 22);
             step <= 2;
           when 2 =>
             -- pi_integrator (pi) <±53,5>: exact, |x| <= 8
@@ -136,36 +136,40 @@ begin
             elsif acc_pi_integrator < NEG_CLAMP_pi_integrator then
               acc_pi_integrator := NEG_CLAMP_pi_integrator;
             end if;
-            s_pi_integrator <= nrcgen_saturate(nrcgen_round(acc_pi_integrator, 0), 53);
+            s_pi_integrator <= nrcgen_saturate(acc_pi_integrator, 53);
             step <= 3;
           when 3 =>
             -- pi (pi) <±20,6>: rounded, |x| <= 19.2296
-            acc_pi := resize(K_pi_0 * s_error, 56)
+            acc_pi := shift_left(resize(K_pi_0 * s_error, 56), 8)
               + resize(K_pi_1 * s_pi_integrator, 56);
-            s_pi <= nrcgen_saturate(nrcgen_round(acc_pi, 34), 20);
+            acc_pi := nrcgen_round(acc_pi, 34);
+            s_pi <= nrcgen_saturate(acc_pi, 20);
             step <= 4;
           when 4 =>
             -- nrc_sum (nrc) <±22,6>: exact, |x| <= 26.4693
             acc_nrc_sum := resize(K_nrc_sum_0 * s_measured, 24)
               + resize(K_nrc_sum_1 * s_nrc_allpass_z1, 24);
-            s_nrc_sum <= nrcgen_saturate(nrcgen_round(acc_nrc_sum, 0), 22);
+            s_nrc_sum <= nrcgen_saturate(acc_nrc_sum, 22);
             step <= 5;
           when 5 =>
             -- nrc_allpass (nrc) <±22,6>: rounded, |x| <= 18.4693
             acc_nrc_allpass := resize(K_nrc_allpass_0 * s_nrc_sum, 47)
-              + resize(K_nrc_allpass_1 * s_measured_z1, 47);
-            s_nrc_allpass <= nrcgen_saturate(nrcgen_round(acc_nrc_allpass, 24), 22);
+              + shift_left(resize(K_nrc_allpass_1 * s_measured_z1, 47), 24);
+            acc_nrc_allpass := nrcgen_round(acc_nrc_allpass, 24);
+            s_nrc_allpass <= nrcgen_saturate(acc_nrc_allpass, 22);
             step <= 6;
           when 6 =>
             -- nrc (nrc) <±20,6>: rounded, |x| <= 18.4694
             acc_nrc := resize(K_nrc_0 * s_nrc_allpass, 46);
-            s_nrc <= nrcgen_saturate(nrcgen_round(acc_nrc, 25), 20);
+            acc_nrc := nrcgen_round(acc_nrc, 25);
+            s_nrc <= nrcgen_saturate(acc_nrc, 20);
             step <= 7;
           when 7 =>
             -- command (command) <±16,4>: rounded, |x| <= 37.6991
             acc_command := resize(K_command_0 * s_pi, 23)
               + resize(K_command_1 * s_nrc, 23);
-            s_command <= nrcgen_saturate(nrcgen_round(acc_command, 2), 16);
+            acc_command := nrcgen_round(acc_command, 2);
+            s_command <= nrcgen_saturate(acc_command, 16);
             step <= 8;
           when others =>
             command <= s_command;
