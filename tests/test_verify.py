@@ -293,3 +293,24 @@ def test_vhdl_synthesizes_with_ghdl(path: Path, tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"entity {design.name} is" in done.stdout
+
+
+@pytest.mark.gcc
+@pytest.mark.ghdl
+def test_verify_on_another_stimulus(tmp_path: Path) -> None:
+    """--stimulus: any vector set runs without regeneration; the model gives the expected."""
+    require_tool("cc")
+    require_tool("ghdl")
+    design = design_from(example_dict("textbook_nrc"))
+    target = write_build(build_files(design), tmp_path, design.name)
+    stimulus = tmp_path / "mine.txt"
+    stimulus.write_text(
+        "".join(
+            f"{(k * 7919) % 40000 - 20000} {(k * 104729) % 30000 - 15000}\n" for k in range(400)
+        )
+    )
+    result = run_verification(target, stimulus)
+    assert [r.target for r in result.results] == ["c", "vhdl"]
+    for r in result.results:
+        _assert_pass(r)
+        assert r.samples == 400
