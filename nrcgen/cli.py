@@ -238,9 +238,52 @@ def write_atomically(path: Path, text: str) -> None:
         raise NrcgenError(f"{path}: cannot write: {exc.strerror or exc}") from None
 
 
+def _closed_loop_text(result: Any, engine: str) -> str:
+    """Columns: time_s reference measured position command (physical units)."""
+    rows = ["# time_s reference measured position command  (" + engine + ")\n"]
+    for row in zip(
+        result.time_s,
+        result.reference,
+        result.measured,
+        result.position,
+        result.command,
+        strict=True,
+    ):
+        rows.append(" ".join(repr(float(v)) for v in row) + "\n")
+    return "".join(rows)
+
+
+def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> int:
+    from nrcgen.closedloop import reference_signal, simulate_closed_loop
+
+    if args.reference is None or args.duration is None:
+        raise NrcgenError("simulate --closed-loop: needs --reference SPEC and --duration SECONDS")
+    if not args.duration > 0:
+        raise NrcgenError(f"simulate --closed-loop: --duration must be > 0, not {args.duration}")
+    reference = reference_signal(args.reference, args.duration, fixed.design.sample_time_s)
+    result = simulate_closed_loop(fixed, reference, engine=args.engine)
+    if args.output:
+        write_atomically(Path(args.output), _closed_loop_text(result, args.engine))
+    error = result.measured - result.reference
+    events = ", ".join(f"{name} {count}" for name, count in sorted(result.events.items()) if count)
+    print(
+        f"{len(reference)} samples closed loop ({args.engine}); max |y - r| = "
+        f"{float(max(abs(error))):.6g}, rms {float((error**2).mean() ** 0.5):.6g}; "
+        f"overflow/saturation events: {events or 'none'}",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     fixed = quantize(design)
+    if args.closed_loop:
+        return _cmd_simulate_closed_loop(args, fixed)
+    if args.stimulus is None or args.output is None:
+        raise NrcgenError("simulate: needs --stimulus FILE and --output FILE (or --closed-loop)")
+    if args.engine == "continuous":
+        raise NrcgenError("simulate: --engine continuous needs --closed-loop")
     reference, measured = read_stimulus(Path(args.stimulus), fixed)
     if args.engine == "bittrue":
         result = simulate_bittrue(fixed, reference, measured)
@@ -289,13 +332,22 @@ def build_parser() -> argparse.ArgumentParser:
     analyze_cmd.set_defaults(run=_cmd_analyze)
     simulate_cmd = commands.add_parser("simulate", help="run the fixed-point controller")
     simulate_cmd.add_argument("design", help="design.yaml")
+    simulate_cmd.add_argument("--stimulus", help="lines 'reference measured' of raw input codes")
     simulate_cmd.add_argument(
-        "--stimulus", required=True, help="lines 'reference measured' of raw input codes"
+        "--output",
+        help="raw command codes (bittrue) or command values (float); "
+        "with --closed-loop: time, reference, measured, position, command",
     )
     simulate_cmd.add_argument(
-        "--output", required=True, help="raw command codes (bittrue) or command values (float)"
+        "--engine", choices=("bittrue", "float", "continuous"), default="bittrue"
     )
-    simulate_cmd.add_argument("--engine", choices=("bittrue", "float"), default="bittrue")
+    simulate_cmd.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="the controller in the loop with the sampled plant",
+    )
+    simulate_cmd.add_argument("--reference", help="sine:F:A | step:A | chirp:F0:F1:A | file:PATH")
+    simulate_cmd.add_argument("--duration", type=float, help="closed-loop duration in seconds")
     simulate_cmd.set_defaults(run=_cmd_simulate)
     build_cmd = commands.add_parser("build", help="generate C, VHDL, vectors and reports")
     build_cmd.add_argument("design", help="design.yaml")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -160,3 +161,58 @@ def test_simulate_bad_stimulus(tmp_path: Path, content: str, message: str) -> No
 
     assert re.match(r"nrcgen: error: .*stim\.txt: " + message, result.stderr), result.stderr
     assert not out.exists()
+
+
+def test_simulate_closed_loop(tmp_path: Path) -> None:
+    out = tmp_path / "cl.txt"
+    result = _run(
+        "simulate",
+        "examples/p621_nrc.yaml",
+        "--closed-loop",
+        "--reference",
+        "sine:100:1.0",
+        "--duration",
+        "0.05",
+        "--engine",
+        "float",
+        "--output",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    assert re.match(
+        r"1666 samples closed loop \(float\); max \|y - r\| = [0-9.]+, rms [0-9.]+; "
+        r"overflow/saturation events: none\n$",
+        result.stderr,
+    )
+    rows = [line.split() for line in out.read_text().splitlines()[1:]]
+    assert len(rows) == 1666 and all(len(row) == 5 for row in rows)
+    import numpy as np
+
+    from nrcgen import load_design
+    from nrcgen.closedloop import reference_signal, simulate_closed_loop
+    from nrcgen.quantize import quantize
+
+    fixed = quantize(load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    expected = simulate_closed_loop(
+        fixed, reference_signal("sine:100:1.0", 0.05, 30e-6), engine="float"
+    )
+    np.testing.assert_array_equal([float(r[4]) for r in rows], expected.command)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--closed-loop", "--duration", "0.01"], r"needs --reference SPEC and --duration"),
+        (
+            ["--closed-loop", "--reference", "sine:100", "--duration", "0.01"],
+            r"reference 'sine:100': expected sine:FREQ_HZ:AMPLITUDE \(3 fields\), not 2",
+        ),
+        (["--closed-loop", "--reference", "step:1", "--duration", "0"], r"--duration must be > 0"),
+        ([], r"simulate: needs --stimulus FILE and --output FILE \(or --closed-loop\)"),
+    ],
+)
+def test_simulate_closed_loop_errors(args: list[str], message: str) -> None:
+    result = _run("simulate", "examples/p621_nrc.yaml", *args)
+    assert result.returncode == 2
+    assert re.search(message, result.stderr), result.stderr
+    assert len(result.stderr.splitlines()) == 1
