@@ -300,13 +300,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress() -> Any:
+    """Step lines on stderr for a person at a terminal (steps that take over a second)."""
+    if not sys.stderr.isatty():
+        return None
+    return lambda message: print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from nrcgen.build import build_files, write_build
 
     design = load_design(args.design)
-    files = build_files(design)
+    files = build_files(design, _progress())
     target = write_build(files, Path(args.output), design.name)
     print(f"{target}: {len(files)} files", file=sys.stderr)
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from nrcgen.build import MARKER, REPORT_FILES, build_files, write_build
+
+    design = load_design(args.design)
+    files = build_files(design, _progress())
+    keep = {name: files[name] for name in (*REPORT_FILES, "design.yaml", MARKER)}
+    target = write_build(keep, Path(args.output), design.name)
+    print(f"{target}/report: report.json, report.md, report.html", file=sys.stderr)
     return 0
 
 
@@ -358,6 +376,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="output directory; the build goes to OUTPUT/NAME (default: generated)",
     )
     build_cmd.set_defaults(run=_cmd_build)
+    report_cmd = commands.add_parser("report", help="report.json, report.md, report.html only")
+    report_cmd.add_argument("design", help="design.yaml")
+    report_cmd.add_argument(
+        "-o",
+        "--output",
+        default="reports",
+        help="output directory; the report goes to OUTPUT/NAME/report (default: reports)",
+    )
+    report_cmd.set_defaults(run=_cmd_report)
     verify_cmd = commands.add_parser("verify", help="check the generated C and VHDL bit-exactly")
     verify_cmd.add_argument("build", help="a build directory DIR/NAME")
     verify_cmd.add_argument("--stimulus", help="other vectors ('reference measured' lines)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,19 @@ def one_mode_design(
     for key, value in extra.items():
         data[key] = value
     return design_from(copy.deepcopy(data))
+
+
+@functools.cache
+def _example_build(name: str) -> tuple[tuple[str, str], ...]:
+    from nrcgen.build import build_files
+
+    return tuple(build_files(design_from(example_dict(name))).items())
+
+
+def example_build(name: str) -> dict[str, str]:
+    """``build_files`` of a shipped example, computed once per test session (a build takes
+    seconds: closed-loop simulation and plots)."""
+    return dict(_example_build(name))
 
 
 @pytest.fixture

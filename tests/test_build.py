@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,7 +11,7 @@ import pytest
 
 from nrcgen.build import MARKER, build_files, write_build
 from nrcgen.errors import NrcgenError
-from tests.conftest import EXAMPLES, ROOT, design_from, example_dict
+from tests.conftest import EXAMPLES, ROOT, design_from, example_build, example_dict
 
 REBUILD = 'for f in examples/*.yaml; do nrcgen build "$f"; done'
 
@@ -18,14 +19,21 @@ REBUILD = 'for f in examples/*.yaml; do nrcgen build "$f"; done'
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_generated_is_up_to_date(path: Path) -> None:
     """generated/NAME is byte for byte a fresh build (regenerate: see REBUILD)."""
-    files = build_files(design_from(example_dict(path.stem)))
+    files = example_build(path.stem)
     committed = ROOT / "generated" / path.stem
     on_disk = {str(p.relative_to(committed)) for p in committed.rglob("*") if p.is_file()}
     assert on_disk == set(files), f"generated/{path.stem} is stale: run `{REBUILD}`"
     for relative, text in files.items():
-        assert (committed / relative).read_text() == text, (
-            f"generated/{path.stem}/{relative} is stale: run `{REBUILD}`"
-        )
+        on_file = (committed / relative).read_text()
+        if relative.endswith(".html"):
+            # embedded PNGs depend on the matplotlib/Pillow build: compare the page around
+            # them (tests/test_report_html.py checks the images themselves)
+            on_file, text = _without_images(on_file), _without_images(text)
+        assert on_file == text, f"generated/{path.stem}/{relative} is stale: run `{REBUILD}`"
+
+
+def _without_images(html: str) -> str:
+    return re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "data:image/png;base64,...", html)
 
 
 def test_build_is_deterministic() -> None:
@@ -35,7 +43,7 @@ def test_build_is_deterministic() -> None:
 
 def test_build_replaces_its_own_output_atomically(tmp_path: Path) -> None:
     design = design_from(example_dict("textbook_nrc"))
-    files = build_files(design)
+    files = example_build("textbook_nrc")
     target = write_build(files, tmp_path, design.name)
     assert (target / MARKER).is_file()
     (target / "c" / "textbook_nrc.c").write_text("stale")
@@ -49,7 +57,7 @@ def test_build_refuses_a_directory_it_did_not_make(tmp_path: Path) -> None:
     (tmp_path / "textbook_nrc" / "mine.txt").write_text("keep")
     design = design_from(example_dict("textbook_nrc"))
     with pytest.raises(NrcgenError, match="exists and was not made by nrcgen build"):
-        write_build(build_files(design), tmp_path, design.name)
+        write_build(example_build("textbook_nrc"), tmp_path, design.name)
     assert (tmp_path / "textbook_nrc" / "mine.txt").read_text() == "keep"
 
 

@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 
 from nrcgen import vectors
-from nrcgen.build import build_files, write_build
+from nrcgen.build import write_build
 from nrcgen.codegen import build_context, render
 from nrcgen.engine import simulate_bittrue
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import run_verification, verify_c, verify_vhdl
-from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
+from tests.conftest import EXAMPLES, design_from, example_build, example_dict, require_tool
 
 GRID_SAMPLES = 600
 
@@ -52,7 +52,7 @@ def test_examples_bit_exact_in_c_and_vhdl(path: Path, tmp_path: Path) -> None:
     require_tool("cc")
     require_tool("ghdl")
     design = design_from(example_dict(path.stem))
-    target = write_build(build_files(design), tmp_path, design.name)
+    target = write_build(example_build(path.stem), tmp_path, design.name)
     result = run_verification(target)
     for target_result in result.results:
         _assert_pass(target_result)
@@ -302,7 +302,7 @@ def test_verify_on_another_stimulus(tmp_path: Path) -> None:
     require_tool("cc")
     require_tool("ghdl")
     design = design_from(example_dict("textbook_nrc"))
-    target = write_build(build_files(design), tmp_path, design.name)
+    target = write_build(example_build("textbook_nrc"), tmp_path, design.name)
     stimulus = tmp_path / "mine.txt"
     stimulus.write_text(
         "".join(

@@ -1,0 +1,1179 @@
+"""Plots of a design (PNG bytes) and the self-contained HTML report.
+
+Every plot is a function of the analysis objects (:class:`~nrcgen.pipeline.DesignAnalysis`
+and plain data from the caller), drawn with matplotlib's object API on an Agg canvas (no
+pyplot, no global backend) under the default style plus :data:`STYLE`, and returned as
+PNG bytes. The bytes are the same on every run: fixed size and dpi, no software or date
+metadata in the file.
+
+:func:`all_plots` makes every plot whose data is there; :func:`render_html` puts them,
+base64-encoded, into one HTML file with the tables of report.md (no script, no external
+resource: it reads offline). Numbers in the HTML are the rounded values of report.json.
+"""
+
+from __future__ import annotations
+
+import base64
+import cmath
+import io
+import math
+import re
+import struct
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import matplotlib.style
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
+
+from nrcgen import vectors
+from nrcgen.analysis import loop_responses
+from nrcgen.codegen import _environment
+from nrcgen.config import Design
+from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.fixedpoint import FxFormat, Rounding, integer_bits_for, quantize_value
+from nrcgen.gamma_matching import (
+    TABLE_FRAC_BITS,
+    df1_gamma_effective,
+    directed_gain,
+    nrc_discrete,
+    split_form,
+)
+from nrcgen.models import StateSpace
+from nrcgen.pipeline import DesignAnalysis
+from nrcgen.quantize import FixedDesign, fixed_controller
+from nrcgen.report import round_floats
+from nrcgen.sampled import (
+    DiscreteController,
+    DiscreteSystem,
+    continuous_sections,
+    discrete_controller,
+    inner_loop_poles_z,
+    sampled_loop_responses,
+    sampled_plant,
+)
+
+Array = np.ndarray
+
+#: Resolution of every PNG (pixels per inch); sizes are in inches (so 100 px per inch).
+DPI = 100
+#: The lowest frequency of the loop plots (Hz): low enough to show the slow pole of a
+#: gamma ~ 1 inner loop; the section Bode plots start at SECTION_F_MIN_HZ.
+LOOP_F_MIN_HZ = 1e-2
+SECTION_F_MIN_HZ = 1e-1
+POINTS_PER_DECADE = 300
+#: Relative deviations below this are drawn at this value (log axes cannot show zero).
+DEVIATION_FLOOR = 1e-17
+#: dB axes are scaled to the curves below this fraction of Nyquist (see _scale_db).
+DB_SCALE_FRACTION = 0.9
+#: Stimulus segments shorter than this fraction of the trace get a line but no label.
+SEGMENT_LABEL_FRACTION = 0.02
+#: Style on top of matplotlib's defaults (user matplotlibrc files do not apply).
+STYLE: dict[str, object] = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.grid": True,
+    "axes.grid.which": "both",
+    "grid.alpha": 0.25,
+    "grid.linewidth": 0.6,
+    "legend.fontsize": 8,
+    "legend.framealpha": 0.85,
+    "lines.linewidth": 1.3,
+}
+CONTINUOUS = {"color": "black", "linestyle": "-", "label": "continuous design"}
+FLOAT = {"color": "tab:blue", "linestyle": "--", "label": "sampled, float controller"}
+FIXED = {"color": "tab:red", "linestyle": ":", "label": "sampled, fixed-point controller"}
+WHOLE_CONTROLLER = {"C_t": "tracker", "C_d": "damping"}
+
+
+# ---------------------------------------------------------------------------------------
+# Rendering
+
+
+@contextmanager
+def _figure(width_in: float, height_in: float) -> Iterator[Figure]:
+    """A constrained-layout figure under the report style (drawn inside the context)."""
+    with matplotlib.style.context(["default", STYLE]):
+        figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
+        FigureCanvasAgg(figure)
+        yield figure
+
+
+def _png(figure: Figure) -> bytes:
+    """The figure as PNG bytes: fixed dpi, no metadata that changes between runs."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
+    return buffer.getvalue()
+
+
+def png_size(png: bytes) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's IHDR chunk."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n" or png[12:16] != b"IHDR":
+        raise ValueError("not a PNG image")
+    width, height = struct.unpack(">II", png[16:24])
+    return int(width), int(height)
+
+
+def frequency_grid_hz(design: Design, f_min_hz: float = LOOP_F_MIN_HZ) -> Array:
+    """Log grid from ``f_min_hz`` to just below Nyquist, POINTS_PER_DECADE per decade."""
+    f_max = design.nyquist_hz * (1.0 - 1e-9)
+    decades = math.log10(f_max / f_min_hz)
+    count = max(100, int(decades * POINTS_PER_DECADE))
+    return np.logspace(math.log10(f_min_hz), math.log10(f_max), count)
+
+
+def _db(values: Array) -> Array:
+    with np.errstate(divide="ignore"):
+        return 20.0 * np.log10(np.abs(values))
+
+
+def _phase_deg(values: Array, near: Array | None = None) -> Array:
+    """Unwrapped phase (deg) starting in (-180, 180], or on the 360-branch of ``near``."""
+    phase = np.degrees(np.unwrap(np.angle(values)))
+    if near is None:
+        start = 180.0 - (180.0 - phase[0]) % 360.0
+    else:
+        start = near[0] + (phase[0] - near[0] + 180.0) % 360.0 - 180.0
+    return phase + (start - phase[0])
+
+
+def _deviation(values: Array, reference: Array) -> Array:
+    """|values/reference - 1|, floored at DEVIATION_FLOOR."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dev = np.abs(values / reference - 1.0)
+    return np.maximum(np.nan_to_num(dev, nan=DEVIATION_FLOOR), DEVIATION_FLOOR)
+
+
+def _scale_db(ax: Axes, freq_hz: Array, curves: Sequence[Array], nyquist_hz: float) -> None:
+    """y limits of a dB plot from the curves below DB_SCALE_FRACTION of Nyquist: the
+    zeros that discretization puts at z = -1 (Nyquist) would squash the rest. Flat curves
+    (an all-pass) get +-1 dB around them, without an offset label."""
+    band = freq_hz <= DB_SCALE_FRACTION * nyquist_hz
+    values = np.concatenate([np.asarray(c)[band] for c in curves])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo < 1.0:
+        middle = 0.5 * (hi + lo)
+        lo, hi = middle - 1.0, middle + 1.0
+    pad = 0.05 * (hi - lo)
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.ticklabel_format(axis="y", useOffset=False)
+
+
+def _mark_f1(ax: Axes, design: Design) -> None:
+    ax.axvline(design.plant.modes[0].freq_hz, color="0.6", linewidth=0.8, linestyle="-.")
+
+
+# ---------------------------------------------------------------------------------------
+# 1. Controller sections: continuous vs discrete float vs fixed point
+
+
+@dataclass(frozen=True)
+class BodeData:
+    """One section (or a whole controller) at ``freq_hz``: the three responses."""
+
+    name: str
+    freq_hz: Array
+    continuous: Array
+    discrete: Array
+    fixed: Array
+
+
+def section_names(analysis: DesignAnalysis) -> list[str]:
+    """The design's sections in cascade order, then the whole controllers C_t and C_d."""
+    return [*analysis.fixed.design.section_names, *WHOLE_CONTROLLER]
+
+
+def _s_response(num: Sequence[float], den: Sequence[float], omega: Array) -> Array:
+    s = 1j * omega
+    return np.polyval(np.asarray(num), s) / np.polyval(np.asarray(den), s)
+
+
+def bode_data(analysis: DesignAnalysis, name: str, freq_hz: Array | None = None) -> BodeData:
+    """Responses of section ``name`` (or ``"C_t"``/``"C_d"``: the product of the tracker /
+    damping sections): continuous num/den at jw, the float discrete section
+    (:func:`~nrcgen.sampled.discrete_controller`) and the quantized one
+    (:func:`~nrcgen.quantize.fixed_controller`) at z = e^{jwT}."""
+    design = analysis.fixed.design
+    f = frequency_grid_hz(design, SECTION_F_MIN_HZ) if freq_hz is None else np.asarray(freq_hz)
+    w = 2.0 * math.pi * f
+    continuous = continuous_sections(design)
+    ideal = discrete_controller(design)
+    quantized = fixed_controller(analysis.fixed)
+    if name in WHOLE_CONTROLLER:
+        part = WHOLE_CONTROLLER[name]
+        picked = [i for i, c in enumerate(continuous) if c.part == part]
+        index = 0 if part == "tracker" else 1
+        cont = np.ones(w.shape, dtype=complex)
+        for i in picked:
+            cont = cont * _s_response(continuous[i].num, continuous[i].den, w)
+        return BodeData(name, f, cont, ideal.response(w)[index], quantized.response(w)[index])
+    names = [c.name for c in continuous]
+    if name not in names:
+        raise KeyError(f"no section {name!r}; this design has {', '.join(names)}")
+    i = names.index(name)
+    disc = (*ideal.tracker, *ideal.damping)[i]
+    fix = (*quantized.tracker, *quantized.damping)[i]
+    cont = _s_response(continuous[i].num, continuous[i].den, w)
+    return BodeData(name, f, cont, disc.frequency_response(w), fix.frequency_response(w))
+
+
+def section_bode_plot(analysis: DesignAnalysis, name: str) -> bytes:
+    """Bode plot (dB, deg vs Hz up to Nyquist) of one section or C_t / C_d: continuous,
+    float discrete and fixed point, with their relative deviations."""
+    data = bode_data(analysis, name)
+    design = analysis.fixed.design
+    title = {"C_t": "tracking controller C_t", "C_d": "damping controller C_d (NRC)"}.get(
+        name, f"section {name}"
+    )
+    with _figure(8.0, 7.5) as fig:
+        mag, phase, dev = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 2])
+        cont_phase = _phase_deg(data.continuous)
+        for values, style in ((data.continuous, CONTINUOUS), (data.discrete, FLOAT)):
+            mag.semilogx(data.freq_hz, _db(values), **style)
+        mag.semilogx(data.freq_hz, _db(data.fixed), **FIXED)
+        _scale_db(
+            mag,
+            data.freq_hz,
+            [_db(v) for v in (data.continuous, data.discrete, data.fixed)],
+            design.nyquist_hz,
+        )
+        phase.semilogx(data.freq_hz, cont_phase, **CONTINUOUS)
+        phase.semilogx(data.freq_hz, _phase_deg(data.discrete, cont_phase), **FLOAT)
+        phase.semilogx(data.freq_hz, _phase_deg(data.fixed, cont_phase), **FIXED)
+        dev.loglog(
+            data.freq_hz,
+            _deviation(data.discrete, data.continuous),
+            color=FLOAT["color"],
+            label="|H_float / H_continuous - 1| (discretization)",
+        )
+        dev.loglog(
+            data.freq_hz,
+            _deviation(data.fixed, data.discrete),
+            color=FIXED["color"],
+            label="|H_fixed / H_float - 1| (coefficient quantization)",
+        )
+        for ax in (mag, phase, dev):
+            _mark_f1(ax, design)
+        mag.set_ylabel("magnitude (dB)")
+        phase.set_ylabel("phase (deg)")
+        dev.set_ylabel("relative deviation")
+        dev.set_xlabel("frequency (Hz); dash-dot: first mode f1; axis ends at Nyquist")
+        dev.set_xlim(data.freq_hz[0], design.nyquist_hz)
+        mag.legend(loc="lower left")
+        dev.legend(loc="upper left")
+        fig.suptitle(f"{design.name}: {title}, T = {design.sample_time_s:g} s")
+        return _png(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# 2. Plant, inner loop and its poles; 3. dual-loop functions
+
+
+def _sampled(design: Design, controller: DiscreteController, omega: Array) -> dict[str, Array]:
+    """The loop functions at z = e^{jwT} (sampled plant), those of analysis.loop_responses."""
+    base = sampled_loop_responses(design, controller)(omega)
+    g, c_t, c_d = base["G"], base["C_t"], base["C_d"]
+    inner = 1.0 + g * c_d
+    dual = inner + g * c_t
+    return base | {
+        "PS_yd": g / dual,
+        "T_xr_prime": inner / dual,
+        "S_xn": -g * (c_t + c_d) / dual,
+    }
+
+
+def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[str, Any]:
+    """``freq_hz`` and the loop functions (G, C_t, C_d, G_d, L, T_yr, S_yn, PS_yd,
+    T_xr_prime, S_xn) of the ``continuous`` design (exact delay), the sampled loop with
+    the ``float`` discrete controller and with the ``fixed`` (quantized) controller."""
+    design = analysis.fixed.design
+    f = frequency_grid_hz(design) if freq_hz is None else np.asarray(freq_hz)
+    w = 2.0 * math.pi * f
+    return {
+        "freq_hz": f,
+        "continuous": loop_responses(design, w),
+        "float": _sampled(design, discrete_controller(design), w),
+        "fixed": _sampled(design, fixed_controller(analysis.fixed), w),
+    }
+
+
+def inner_loop_magnitude_plot(analysis: DesignAnalysis) -> bytes:
+    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed."""
+    design = analysis.fixed.design
+    data = loop_data(analysis)
+    f = data["freq_hz"]
+    with _figure(8.0, 6.5) as fig:
+        top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1.4])
+        top.semilogx(f, _db(data["continuous"]["G"]), color="0.55", label="|G| continuous")
+        top.semilogx(
+            f, _db(data["float"]["G"]), color="0.55", linestyle="--", label="|G| sampled (ZOH)"
+        )
+        top.semilogx(
+            f, _db(data["continuous"]["G_d"]), **{**CONTINUOUS, "label": "|G_d| continuous"}
+        )
+        top.semilogx(f, _db(data["float"]["G_d"]), **{**FLOAT, "label": "|G_d| sampled, float"})
+        top.semilogx(f, _db(data["fixed"]["G_d"]), **{**FIXED, "label": "|G_d| sampled, fixed"})
+        _scale_db(
+            top,
+            f,
+            [
+                _db(data[kind][key])
+                for kind in ("continuous", "float", "fixed")
+                for key in ("G", "G_d")
+            ],
+            design.nyquist_hz,
+        )
+        bottom.loglog(
+            f,
+            _deviation(data["fixed"]["G_d"], data["float"]["G_d"]),
+            color=FIXED["color"],
+            label="|G_d,fixed / G_d,float - 1|",
+        )
+        for ax in (top, bottom):
+            _mark_f1(ax, design)
+        top.set_ylabel("magnitude (dB)")
+        bottom.set_ylabel("relative deviation")
+        bottom.set_xlabel("frequency (Hz); dash-dot: first mode f1")
+        bottom.set_xlim(f[0], design.nyquist_hz)
+        top.legend(loc="lower left")
+        bottom.legend(loc="upper right")
+        gamma = analysis.gamma
+        fig.suptitle(
+            f"{design.name}: plant G, inner loop G_d = G/(1 + G C_d)\n"
+            f"gamma = {design.gamma:.7g}, gamma_eff (fixed point) = {gamma.gamma_effective:.10g}"
+        )
+        return _png(fig)
+
+
+def _zeros_z(design: Design, controller: DiscreteController) -> Array:
+    """Finite z-plane zeros of the sampled inner loop G_d."""
+    plant = DiscreteSystem.from_plant(sampled_plant(design), design.sample_time_s)
+    inner = plant.feedback(controller.damping_ss())
+    return StateSpace(inner.a, inner.b, inner.c, inner.d).zeros()
+
+
+def _as_complex(pairs: Sequence[Sequence[float]]) -> Array:
+    """[[re, im], ...] (the report's pole lists) as a complex array."""
+    return np.array([complex(x, y) for x, y in pairs], dtype=complex)
+
+
+def _pole_zero(
+    ax: Axes, poles: dict[str, Array], zeros: dict[str, Array], box: tuple[float, ...]
+) -> int:
+    """Poles (x) and zeros (o), float and fixed, inside ``box`` = (x0, x1, y0, y1); returns
+    how many zeros fall outside it."""
+    x0, x1, y0, y1 = box
+    outside = 0
+    for key, style in (("float", FLOAT), ("fixed", FIXED)):
+        size = 44 if key == "float" else 16
+        p, z = poles[key], zeros[key]
+        ax.scatter(p.real, p.imag, marker="x", color=style["color"], s=size, label=f"poles, {key}")
+        inside = (z.real >= x0) & (z.real <= x1) & (z.imag >= y0) & (z.imag <= y1)
+        outside = max(outside, int(np.count_nonzero(~inside)))
+        ax.scatter(
+            z.real[inside],
+            z.imag[inside],
+            marker="o",
+            facecolors="none",
+            edgecolors=style["color"],
+            s=size,
+            label=f"zeros, {key}",
+        )
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    return outside
+
+
+def inner_loop_poles_plot(analysis: DesignAnalysis) -> bytes:
+    """Pole-zero map of the sampled inner loop, float vs fixed: the unit disc, a zoom on
+    the resonant pair and one at z = 1 on the slow pole."""
+    design = analysis.fixed.design
+    t = design.sample_time_s
+    float_loop: Any = analysis.discrete["inner_loop"]
+    fixed_loop: Any = analysis.fixed_loops["inner_loop"]
+    poles = {
+        "float": _as_complex(float_loop["poles_z"]),
+        "fixed": _as_complex(fixed_loop["poles_z"]),
+    }
+    zeros = {
+        "float": _zeros_z(design, discrete_controller(design)),
+        "fixed": _zeros_z(design, fixed_controller(analysis.fixed)),
+    }
+    with _figure(11.0, 7.0) as fig:
+        axes = fig.subplot_mosaic([["full", "resonant"], ["full", "slow"]], width_ratios=[1.25, 1])
+        full = axes["full"]
+        theta = np.linspace(0.0, 2.0 * math.pi, 721)
+        full.plot(np.cos(theta), np.sin(theta), color="0.4", linewidth=0.8)
+        limit = 1.25
+        outside = _pole_zero(full, poles, zeros, (-limit, limit, -limit, limit))
+        full.set_aspect("equal")
+        full.set_xlabel("Re z")
+        full.set_ylabel("Im z")
+        note = f"\n({outside} zero(s) outside this view)" if outside else ""
+        full.set_title(f"sampled inner loop G_d and the unit circle{note}", fontsize=9)
+        full.legend(loc="lower left")
+
+        resonant = axes["resonant"]
+        pair = _as_complex(fixed_loop["resonant_poles_z"])
+        upper = pair[int(np.argmax(pair.imag))]
+        reach = max(0.12, 1.5 * (1.0 - abs(upper)))
+        box = (upper.real - reach, upper.real + reach, upper.imag - reach, upper.imag + reach)
+        arc = np.linspace(0.0, math.pi, 4001)
+        resonant.plot(np.cos(arc), np.sin(arc), color="0.4", linewidth=0.8)
+        _pole_zero(resonant, poles, zeros, box)
+        resonant.set_aspect("equal")
+        resonant.set_xlabel("Re z")
+        resonant.set_ylabel("Im z")
+        resonant.set_title(
+            "zoom on the resonant pair (first mode)\ndamping ratio "
+            f"{float_loop['resonant_damping_ratio']:.6g} float, "
+            f"{fixed_loop['resonant_damping_ratio']:.6g} fixed",
+            fontsize=9,
+        )
+
+        zoom = axes["slow"]
+        slow = {
+            "float": complex(*float_loop["slow_pole_z"]),
+            "fixed": complex(*fixed_loop["slow_pole_z"]),
+        }
+        cont_slow = cmath.exp(complex(*analysis.continuous.inner_loop.slow_pole_rad_s) * t)
+        span = max(max(abs(1.0 - p.real) for p in (*slow.values(), cont_slow)), 1e-12)
+        zoom_theta = np.linspace(-1.5 * span, 1.5 * span, 201)
+        # the unit circle near z = 1: Re z - 1 = -2 sin^2(theta/2) (no cancellation)
+        zoom.plot(
+            -2.0 * np.sin(zoom_theta / 2.0) ** 2, np.sin(zoom_theta), color="0.4", linewidth=0.8
+        )
+        for key, style in (("float", FLOAT), ("fixed", FIXED)):
+            zoom.scatter(
+                [slow[key].real - 1.0],
+                [slow[key].imag],
+                marker="x",
+                color=style["color"],
+                s=44 if key == "float" else 16,
+                label=key,
+            )
+        zoom.scatter(
+            [cont_slow.real - 1.0],
+            [cont_slow.imag],
+            marker="+",
+            color="black",
+            s=60,
+            label="continuous slow pole, z = e^{sT}",
+        )
+        zoom.set_xlim(-2.0 * span, 0.6 * span)
+        zoom.set_ylim(-1.0 * span, 1.0 * span)
+        zoom.ticklabel_format(style="sci", scilimits=(0, 0))
+        zoom.set_xlabel("Re z - 1")
+        zoom.set_ylabel("Im z")
+        zoom.set_title("zoom at z = 1: the slow (near-integrator) pole", fontsize=9)
+        lines = []
+        for key, loop in (("float", float_loop), ("fixed", fixed_loop)):
+            tau = loop.get("time_constant_s")
+            tau_text = "-" if tau is None else f"{tau:.6g} s"
+            lines.append(
+                f"{key}: z = {loop['slow_pole_z'][0]:.10g}, "
+                f"{loop['slow_pole_hz']:.6g} Hz, tau = {tau_text}, stable: "
+                f"{'yes' if loop['stable'] else 'no'}"
+            )
+        zoom.text(
+            0.02,
+            0.03,
+            "\n".join(lines),
+            transform=zoom.transAxes,
+            fontsize=7,
+            va="bottom",
+            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.8"},
+        )
+        zoom.legend(loc="upper left")
+        fig.suptitle(f"{design.name}: inner-loop poles (x) and zeros (o) in the z-plane")
+        return _png(fig)
+
+
+DUAL_LOOP_PANELS = (
+    ("T_yr", "T_yr = G C_t / (1 + G (C_t + C_d)): reference to output"),
+    ("S_yn", "S_yn = 1 / (1 + G (C_t + C_d)): sensitivity"),
+    ("PS_yd", "PS_yd = G / (1 + G (C_t + C_d)): disturbance to output"),
+    ("T_xr_prime", "T'_xr = (1 + G C_d) / (...): reference to error"),
+    ("S_xn", "S_xn = -G (C_t + C_d) / (...): noise to error"),
+    ("L", "L = C_t G_d: outer open loop"),
+)
+
+
+def dual_loop_plot(analysis: DesignAnalysis) -> bytes:
+    """|T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| (paper Figs. 16-18) and |L|: continuous,
+    sampled float and sampled fixed point."""
+    design = analysis.fixed.design
+    data = loop_data(analysis)
+    f = data["freq_hz"]
+    with _figure(10.0, 10.0) as fig:
+        axes = fig.subplots(3, 2, sharex=True).ravel()
+        for ax, (key, title) in zip(axes, DUAL_LOOP_PANELS, strict=True):
+            ax.semilogx(f, _db(data["continuous"][key]), **CONTINUOUS)
+            ax.semilogx(f, _db(data["float"][key]), **FLOAT)
+            ax.semilogx(f, _db(data["fixed"][key]), **FIXED)
+            _scale_db(
+                ax,
+                f,
+                [_db(data[kind][key]) for kind in ("continuous", "float", "fixed")],
+                design.nyquist_hz,
+            )
+            _mark_f1(ax, design)
+            ax.set_title(title, fontsize=9)
+            ax.set_ylabel("magnitude (dB)")
+            ax.set_xlim(f[0], design.nyquist_hz)
+        for level in (-3.0, 3.0):
+            axes[0].axhline(level, color="0.6", linewidth=0.7, linestyle=":")
+        axes[-1].axhline(0.0, color="0.6", linewidth=0.7, linestyle=":")
+        for ax in axes[-2:]:
+            ax.set_xlabel("frequency (Hz)")
+        axes[0].legend(loc="lower left")
+        fig.suptitle(
+            f"{design.name}: dual loop u = C_t (r - y) - C_d y "
+            "(dash-dot: first mode f1; dotted: +-3 dB, 0 dB)"
+        )
+        return _png(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# 4. gamma ~ 1: gamma_eff and the slow pole per coefficient width
+
+
+def _frac_format(value: float, frac_bits: int) -> FxFormat:
+    """The gamma table's coefficient format: enough integer bits, ``frac_bits`` fraction."""
+    integer = integer_bits_for(abs(value), signed=True)
+    return FxFormat(signed=True, word=integer + frac_bits, integer=integer)
+
+
+def _slow(poles: Array, sample_time_s: float) -> dict[str, object]:
+    slow = complex(poles[int(np.argmin(np.abs(poles - 1.0)))])
+    s = cmath.log(slow) / sample_time_s
+    return {
+        "slow_pole_z": slow.real,
+        "slow_pole_sigma_hz": -s.real / (2.0 * math.pi),
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+    }
+
+
+def gamma_sweep(design: Design) -> list[dict[str, object]]:
+    """Per coefficient fraction width (the gamma table's 8..32 bits), for DF1 with every
+    coefficient rounded to nearest and for the chosen all-pass form with k rounded toward
+    zero: gamma_eff and the slow pole of the sampled first-order inner loop (as
+    :func:`nrcgen.gamma_matching.analyze_gamma` builds it: untamed NRC, exact ZOH plant).
+
+    The slow pole is the inner-loop pole nearest z = 1; ``*_slow_pole_sigma_hz`` is
+    -Re(ln z / T) / 2 pi: positive for a decaying (stable) pole, negative for a growing one.
+    """
+    b0, b1, alpha = nrc_discrete(design)
+    plant = sampled_plant(design)
+    t = design.sample_time_s
+    gain = design.plant.gain
+    rows: list[dict[str, object]] = []
+    for bits in TABLE_FRAC_BITS:
+        df1_gamma, (b, a) = df1_gamma_effective(design, bits, b0, b1, alpha)
+        df1 = _slow(inner_loop_poles_z(plant, b, a), t)
+        _, k_q = directed_gain(design, _frac_format(design.k, bits))
+        alpha_fmt = _frac_format(alpha, bits)
+        alpha_raw, _ = quantize_value(alpha, alpha_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+        alpha_q = float(alpha_raw * alpha_fmt.lsb)
+        n0, n1 = split_form(b0, alpha_q)
+        chosen_poles = inner_loop_poles_z(
+            plant, (float(k_q) * n0, float(k_q) * n1), (1.0, -alpha_q)
+        )
+        chosen = _slow(chosen_poles, t)
+        rows.append(
+            {
+                "frac_bits": bits,
+                "df1_round_gamma_effective": df1_gamma,
+                "chosen_gamma_effective": float(gain * k_q),
+                **{f"df1_round_{key}": value for key, value in df1.items()},
+                **{f"chosen_{key}": value for key, value in chosen.items()},
+            }
+        )
+    return rows
+
+
+def _symlog(ax: Axes, values: Array, linthresh: float, step: int) -> None:
+    """Symmetric log y axis with ticks at 0 and every ``step`` decades above linthresh."""
+    ax.set_yscale("symlog", linthresh=linthresh)
+    top = max(float(np.max(np.abs(values))) if values.size else 0.0, linthresh)
+    first = math.floor(math.log10(linthresh)) + step
+    last = math.ceil(math.log10(top))
+    decades = [10.0**e for e in range(first, last + 1, step)]
+    ax.set_yticks([*(-d for d in reversed(decades)), 0.0, *decades])
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
+def gamma_plot(analysis: DesignAnalysis) -> bytes:
+    """gamma_eff, gamma_eff - gamma requested and the slow pole vs coefficient fraction
+    bits: DF1 round-to-nearest vs the chosen all-pass form with k rounded toward zero."""
+    design = analysis.fixed.design
+    gamma = analysis.gamma
+    rows = gamma_sweep(design)
+    bits = np.array([r["frac_bits"] for r in rows], dtype=float)
+    chosen_bits = int(gamma.k_format["word"]) - int(gamma.k_format["integer"])  # type: ignore[call-overload]
+    requested = gamma.gamma_requested
+    series = {
+        "df1_round": {"color": "tab:orange", "marker": "o", "label": "DF1, round to nearest"},
+        "chosen": {
+            "color": "tab:blue",
+            "marker": "s",
+            "label": f"chosen: {gamma.nrc_structure}, k toward zero",
+        },
+    }
+    spread: dict[str, list[float]] = {"middle": [], "bottom": []}
+    with _figure(8.0, 9.0) as fig:
+        top, middle, bottom = fig.subplots(3, 1, sharex=True)
+        for key, style in series.items():
+            g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
+            stable = np.array([r[f"{key}_stable"] for r in rows], dtype=bool)
+            sigma = np.array([r[f"{key}_slow_pole_sigma_hz"] for r in rows], dtype=float)
+            spread["middle"].extend(g - requested)
+            spread["bottom"].extend(sigma)
+            for ax, values in ((top, g), (middle, g - requested), (bottom, sigma)):
+                ax.plot(bits, values, color=style["color"], linewidth=0.9, label=style["label"])
+                ax.scatter(
+                    bits[stable], values[stable], color=style["color"], marker=style["marker"], s=18
+                )
+                if np.any(~stable):
+                    ax.scatter(
+                        bits[~stable],
+                        values[~stable],
+                        color="red",
+                        marker="X",
+                        s=50,
+                        zorder=3,
+                        label=f"{style['label']}: inner loop unstable",
+                    )
+        top.axhline(1.0, color="black", linewidth=1.0, linestyle="--", label="gamma = 1")
+        top.axhline(requested, color="0.5", linewidth=0.8, linestyle=":", label="gamma requested")
+        middle.axhline(0.0, color="0.5", linewidth=0.8, linestyle=":")
+        middle.axhline(1.0 - requested, color="black", linewidth=1.0, linestyle="--")
+        bottom.axhline(0.0, color="black", linewidth=1.0, linestyle="--")
+        fixed_loop: Any = analysis.fixed_loops["inner_loop"]
+        slow_z = complex(*fixed_loop["slow_pole_z"])
+        design_sigma = -(cmath.log(slow_z) / design.sample_time_s).real / (2.0 * math.pi)
+        marks = (
+            (top, gamma.gamma_effective),
+            (middle, gamma.gamma_effective - requested),
+            (bottom, design_sigma),
+        )
+        for ax, value in marks:
+            ax.axvline(chosen_bits, color="tab:green", linewidth=0.8)
+            ax.scatter(
+                [chosen_bits],
+                [value],
+                marker="*",
+                s=160,
+                color="tab:green",
+                zorder=4,
+                label=f"this design: {chosen_bits} fraction bits",
+            )
+        _symlog(middle, np.array(spread["middle"]), 1e-12, 3)
+        _symlog(bottom, np.array(spread["bottom"]), 1e-3, 1)
+        top.set_ylabel("gamma_eff")
+        middle.set_ylabel("gamma_eff - gamma requested")
+        bottom.set_ylabel("slow pole -Re(s)/2pi (Hz)")
+        top.set_title("gamma_eff = -|G(0)| C_dq(z = 1); dashed: gamma = 1", fontsize=9)
+        middle.set_title("distance to the requested gamma (dashed: gamma_eff = 1)", fontsize=9)
+        bottom.set_title(
+            "slow inner-loop pole (sampled loop; > 0 decays, < 0 grows; star: full fixed "
+            "controller)",
+            fontsize=9,
+        )
+        bottom.set_xlabel("coefficient fraction bits")
+        top.legend(loc="lower right")
+        fig.suptitle(f"{design.name}: gamma ~ 1 in fixed point (paper Sec. IV-A-2)")
+        return _png(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# 5. u_fixed - u_float on the test vectors
+
+
+def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any]:
+    """u_fixed - u_float (command units) on :func:`nrcgen.vectors.stimulus`.
+
+    Keys: ``time_s`` and ``error`` (arrays), ``bound`` (the proven bound, command units),
+    ``lsb`` (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts).
+    """
+    built = vectors.build_stimulus(fixed, samples)
+    bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
+    floating = simulate_float(fixed, built.reference, built.measured).command
+    lsb = float(fixed.command_format.lsb)
+    error = np.asarray(bittrue, dtype=float) * lsb - np.asarray(floating, dtype=float)
+    t = fixed.design.sample_time_s
+    return {
+        "time_s": np.arange(error.size) * t,
+        "error": error,
+        "bound": fixed.error_bound_command,
+        "lsb": lsb,
+        "segments": [
+            {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
+        ],
+    }
+
+
+def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> bytes:
+    """u_fixed - u_float over time, its histogram and amplitude spectrum (command LSB),
+    with the proven bound +-error_bound_command."""
+    fixed = analysis.fixed
+    design = fixed.design
+    lsb = float(fixed.command_format.lsb)
+    bound = fixed.error_bound_command / lsb
+    time_s = np.asarray(trace["time_s"], dtype=float)
+    error = np.asarray(trace["error"], dtype=float) / lsb
+    with _figure(10.0, 7.5) as fig:
+        axes = fig.subplot_mosaic([["time", "time"], ["hist", "spectrum"]])
+        ax = axes["time"]
+        ax.plot(time_s * 1e3, error, color="tab:blue", linewidth=0.5)
+        for level in (-bound, bound):
+            ax.axhline(level, color="tab:red", linestyle="--", linewidth=1.0)
+        span_ms = (time_s[-1] - time_s[0]) * 1e3 if time_s.size > 1 else 1.0
+        for segment in trace.get("segments", []):
+            start = segment["start_s"] * 1e3
+            ax.axvline(start, color="0.75", linewidth=0.5)
+            if (segment["stop_s"] - segment["start_s"]) * 1e3 < SEGMENT_LABEL_FRACTION * span_ms:
+                continue
+            ax.text(
+                start,
+                0.98,
+                " " + segment["name"].replace("worst_case:", "wc:"),
+                transform=ax.get_xaxis_transform(),
+                rotation=90,
+                fontsize=6,
+                color="0.4",
+                va="top",
+                ha="left",
+            )
+        ax.set_ylim(-1.3 * bound, 1.3 * bound)
+        ax.set_xlim(time_s[0] * 1e3, time_s[0] * 1e3 + span_ms)
+        ax.set_xlabel("time (ms)")
+        ax.set_ylabel("u_fixed - u_float (LSB)")
+        peak = float(np.max(np.abs(error))) if error.size else 0.0
+        ax.set_title(
+            f"test vectors: max |error| = {peak:.4g} LSB, proven bound {bound:.4g} LSB "
+            "(red dashed); grey: stimulus segments",
+            fontsize=9,
+        )
+        hist = axes["hist"]
+        hist.hist(error, bins=np.linspace(-1.05 * bound, 1.05 * bound, 85), color="tab:blue")
+        for level in (-bound, bound):
+            hist.axvline(level, color="tab:red", linestyle="--", linewidth=1.0)
+        hist.set_yscale("log")
+        hist.set_xlabel("u_fixed - u_float (LSB)")
+        hist.set_ylabel("samples")
+        hist.set_title(f"histogram ({error.size} samples)", fontsize=9)
+        spectrum = axes["spectrum"]
+        if error.size >= 2:
+            window = np.hanning(error.size)
+            amplitude = 2.0 * np.abs(np.fft.rfft(error * window)) / max(window.sum(), 1e-300)
+            freq = np.fft.rfftfreq(error.size, design.sample_time_s)
+            spectrum.loglog(
+                freq[1:],
+                np.maximum(amplitude[1:], DEVIATION_FLOOR),
+                color="tab:blue",
+                linewidth=0.6,
+            )
+            spectrum.set_xlim(freq[1], design.nyquist_hz)
+        spectrum.set_xlabel("frequency (Hz)")
+        spectrum.set_ylabel("amplitude (LSB, Hann window)")
+        spectrum.set_title("spectrum", fontsize=9)
+        fig.suptitle(
+            f"{design.name}: bit-true minus float command "
+            f"(1 LSB = {lsb:g}; {fixed.rounding.value}, {fixed.overflow})"
+        )
+        return _png(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# 6. Sine tracking (data from the closed-loop experiments)
+
+
+def _trace_for(tracking: Mapping[str, Any], frequency: Any) -> Mapping[str, Any]:
+    traces = tracking["traces"]
+    for key in (frequency, str(frequency), float(frequency)):
+        if key in traces:
+            return traces[key]
+    raise KeyError(f"no trace for {frequency!r} Hz")
+
+
+def tracking_plot(tracking: Mapping[str, Any]) -> bytes:
+    """Reference and output vs time, one panel per frequency (paper Fig. 20 style)."""
+    frequencies = list(tracking["frequencies_hz"])
+    rows = max(len(frequencies), 1)
+    with _figure(9.0, 1.0 + 2.2 * rows) as fig:
+        axes = np.atleast_1d(fig.subplots(rows, 1, squeeze=False)[:, 0])
+        for ax, frequency in zip(axes, frequencies, strict=False):
+            trace = _trace_for(tracking, frequency)
+            t_ms = np.asarray(trace["time_s"], dtype=float) * 1e3
+            ax.plot(t_ms, trace["reference"], color="black", linestyle="--", label="reference")
+            others = [k for k in trace if k not in ("time_s", "reference")]
+            for key, color in zip(
+                others, ("tab:blue", "tab:red", "tab:green", "tab:purple"), strict=False
+            ):
+                ax.plot(t_ms, trace[key], color=color, linewidth=1.0, label=key)
+            ax.set_title(f"{float(frequency):g} Hz", fontsize=9)
+            ax.set_ylabel("position")
+            ax.legend(loc="upper right")
+        axes[-1].set_xlabel("time (ms)")
+        fig.suptitle("sine tracking: reference and output")
+        return _png(fig)
+
+
+TRACKING_COLUMNS = ("frequency_hz", "float_e_max", "float_e_rms", "fixed_e_max", "fixed_e_rms")
+_ERROR_COLUMN = re.compile(r"^(?:(?P<a>.+)_e_(?P<sa>max|rms)|e_(?P<sb>max|rms)_(?P<b>.+))$")
+_ENGINE_COLORS = {
+    "float": "tab:blue",
+    "fixed": "tab:red",
+    "bittrue": "tab:red",
+    "continuous": "black",
+}
+
+
+def tracking_error_columns(table: Sequence[Mapping[str, Any]]) -> list[tuple[str, str, str]]:
+    """(column, statistic max|rms, engine) of every tracking-error column of the rows:
+    ``<engine>_e_max`` / ``<engine>_e_rms`` or ``e_max_<engine>`` / ``e_rms_<engine>``."""
+    keys: list[str] = []
+    for row in table:
+        keys.extend(k for k in row if k not in keys)
+    out = []
+    for key in keys:
+        match = _ERROR_COLUMN.match(key)
+        if match:
+            stat = match.group("sa") or match.group("sb")
+            engine = match.group("a") or match.group("b")
+            out.append((key, stat, engine))
+    return out
+
+
+def tracking_error_plot(tracking: Mapping[str, Any]) -> bytes:
+    """Tracking error (max and rms) vs frequency for every engine the table has (float,
+    fixed point / bit-true, and predictions when given)."""
+    table = list(tracking["table"])
+    f = np.array([row["frequency_hz"] for row in table], dtype=float)
+    columns = tracking_error_columns(table)
+    others = iter(("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "0.5"))
+    colors: dict[str, str] = {}
+    with _figure(8.0, 4.5) as fig:
+        ax = fig.subplots()
+        values_all = []
+        for index, (key, stat, engine) in enumerate(columns):
+            if engine not in colors:
+                colors[engine] = _ENGINE_COLORS.get(engine) or next(others, "0.3")
+            values = np.array(
+                [math.nan if row.get(key) is None else row[key] for row in table], dtype=float
+            )
+            values_all.append(values[np.isfinite(values)])
+            ax.plot(
+                f,
+                values,
+                color=colors[engine],
+                linestyle="-" if stat == "max" else "--",
+                marker="os^vD<>"[index % 7],
+                markersize=max(8 - index, 3),
+                label=f"{engine}, {'max |e|' if stat == 'max' else 'rms e'}",
+            )
+        if f.size and np.all(f > 0):
+            ax.set_xscale("log")
+        finite = np.concatenate(values_all) if values_all else np.zeros(0)
+        if finite.size and np.all(finite > 0):
+            ax.set_yscale("log")
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("tracking error")
+        if columns:
+            ax.legend(loc="upper left")
+        fig.suptitle("sine tracking error per engine")
+        return _png(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# All plots
+
+
+def all_plots(
+    analysis: DesignAnalysis,
+    error_trace: dict[str, Any] | None = None,
+    tracking: dict[str, Any] | None = None,
+) -> dict[str, bytes]:
+    """Every plot (name -> PNG) in report order; those whose data is None are skipped."""
+    plots = {
+        "dual_loop": dual_loop_plot(analysis),
+        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis),
+        "inner_loop_poles": inner_loop_poles_plot(analysis),
+        "gamma_matching": gamma_plot(analysis),
+    }
+    for name in section_names(analysis):
+        plots[f"bode_{name}"] = section_bode_plot(analysis, name)
+    if error_trace is not None:
+        plots["command_error"] = command_error_plot(analysis, error_trace)
+    if tracking is not None:
+        if tracking.get("traces") and tracking.get("frequencies_hz"):
+            plots["tracking"] = tracking_plot(tracking)
+        if tracking.get("table") and tracking_error_columns(tracking["table"]):
+            plots["tracking_error"] = tracking_error_plot(tracking)
+    return plots
+
+
+CAPTIONS = {
+    "dual_loop": (
+        "loops",
+        "Dual loop (paper Figs. 16-18): |T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| and the outer "
+        "open loop |L| of the continuous design (exact delay) and of the sampled loop "
+        "(z = e^{jwT}, exact ZOH plant) with the float and with the fixed-point controller.",
+    ),
+    "inner_loop_magnitude": (
+        "loops",
+        "Plant |G| and inner loop |G_d| (paper Figs. 8/10): continuous and sampled, float and "
+        "fixed-point NRC; below, the relative deviation fixed vs float (largest at DC, where "
+        "gamma_eff sets the gain g/(1 - gamma_eff)).",
+    ),
+    "inner_loop_poles": (
+        "loops",
+        "Inner-loop pole-zero map in the z-plane, float (large) and fixed point (small), with "
+        "the unit circle; right: zoom at z = 1 on the slow near-integrator pole.",
+    ),
+    "gamma_matching": (
+        "gamma",
+        "gamma ~ 1 (paper Sec. IV-A-2): gamma_eff, its distance to the requested gamma and the "
+        "slow inner-loop pole versus coefficient fraction bits, for DF1 with round-to-nearest "
+        "coefficients and for the chosen all-pass form with k rounded toward zero; the star "
+        "marks this design's coefficient word, red crosses an unstable inner loop.",
+    ),
+    "command_error": (
+        "error",
+        "u_fixed - u_float on the build's test vectors (bit-true engine minus float engine, "
+        "same structure and coefficients), its histogram and spectrum, with the proven "
+        "bound (red dashed).",
+    ),
+    "tracking": ("tracking", "Sine tracking: reference and output over time (paper Fig. 20)."),
+    "tracking_error": (
+        "tracking",
+        "Sine tracking error (max and rms) versus frequency for each engine of the table "
+        "(float and fixed-point controller, predictions when given).",
+    ),
+}
+
+
+def plot_caption(name: str) -> tuple[str, str]:
+    """(report section, caption) of a plot name from :func:`all_plots`."""
+    if name in CAPTIONS:
+        return CAPTIONS[name]
+    if name.startswith("bode_"):
+        section = name.removeprefix("bode_")
+        what = {
+            "C_t": "the whole tracking controller C_t",
+            "C_d": "the whole damping controller C_d",
+        }.get(section, f"section {section}")
+        return (
+            "sections",
+            f"Bode plot of {what}: continuous design, discrete float and fixed point "
+            "(quantized coefficients); below, the relative deviations discretization and "
+            "quantization cause.",
+        )
+    return ("other", name)
+
+
+# ---------------------------------------------------------------------------------------
+# HTML report
+
+
+def show(value: Any) -> str:
+    """A report value as text: the rule of report.md (None '-', bools yes/no, else str)."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return str(value)
+
+
+def _rows(items: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[list[str]]:
+    return [[_cell(_get(item, column)) for column in columns] for item in items]
+
+
+def _get(item: Mapping[str, Any], dotted: str) -> Any:
+    value: Any = item
+    for part in dotted.split("."):
+        value = value.get(part) if isinstance(value, Mapping) else None
+    return value
+
+
+def _loop_row(label: str, loops: Mapping[str, Any]) -> list[str]:
+    outer, dual = loops["outer_loop"], loops["dual_loop"]
+    return [
+        label,
+        *(
+            show(outer.get(k))
+            for k in ("stable", "gain_margin_db", "phase_margin_deg", "crossover_hz")
+        ),
+        *(show(dual.get(k)) for k in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db")),
+    ]
+
+
+def _verification(data: Any) -> dict[str, Any] | None:
+    if not isinstance(data, Mapping):
+        return None
+    rows = []
+    for target in data.get("targets", []):
+        mismatch = target.get("first_mismatch")
+        text = "-"
+        if mismatch:
+            text = (
+                f"sample {show(mismatch.get('sample'))} ({show(mismatch.get('node'))}): "
+                f"got {show(mismatch.get('got'))}, model {show(mismatch.get('expected'))}"
+            )
+        rows.append(
+            [
+                show(target.get("target")),
+                show(target.get("samples")),
+                show(target.get("passed")),
+                text,
+                show(target.get("detail") or None),
+            ]
+        )
+    return {
+        "passed": show(data.get("passed")),
+        "status_class": "pass" if data.get("passed") is True else "fail",
+        "stimulus": show(data.get("stimulus")),
+        "rows": rows,
+    }
+
+
+def _tracking(data: Any) -> dict[str, Any] | None:
+    """The tracking table of report["tracking"] (a dict with "table", or the rows)."""
+    table = data.get("table") if isinstance(data, Mapping) else data
+    if not isinstance(table, list) or not table:
+        return None
+    keys = [k for k in TRACKING_COLUMNS if any(k in row for row in table)]
+    keys += sorted({k for row in table for k in row} - set(keys))
+    return {"columns": keys, "rows": _rows(table, keys)}
+
+
+def _cell(value: Any) -> str:
+    """A table cell: :func:`show`, a mapping as 'key: value, ...' (e.g. event counts)."""
+    if isinstance(value, Mapping):
+        return ", ".join(f"{k}: {show(v)}" for k, v in value.items()) or "-"
+    if isinstance(value, list):
+        return ", ".join(show(v) for v in value) or "-"
+    return show(value)
+
+
+def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[str, Any]:
+    """Everything report.html.j2 prints, as strings (numbers: report.json's rounded values)."""
+    r: Any = round_floats(dict(report))
+    fixed, discrete = r["fixed"], r["discrete"]
+    build = r.get("build")
+    figures: dict[str, list[dict[str, Any]]] = {
+        g: [] for g in ("loops", "gamma", "sections", "error", "tracking", "other")
+    }
+    for name, png in plots.items():
+        group, caption = plot_caption(name)
+        width, height = png_size(png)
+        figures[group].append(
+            {
+                "name": name,
+                "caption": caption,
+                "width": width,
+                "height": height,
+                "src": "data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+            }
+        )
+    inner_c, inner_d, inner_f = r["inner_loop"], discrete["inner_loop"], fixed["inner_loop"]
+    return {
+        "design": r["design"],
+        "version": show(_get(r, "build.version")),
+        "design_hash": show(_get(r, "build.design_hash")),
+        "sample_time_s": show(r["sample_time_s"]),
+        "gamma": show(r["gamma"]),
+        "k": show(r["k"]),
+        "loops": [
+            _loop_row("continuous", r),
+            _loop_row("sampled, float controller", discrete),
+            _loop_row("sampled, fixed-point controller", fixed),
+        ],
+        "inner": {
+            "damping_continuous": show(inner_c.get("resonant_damping_ratio")),
+            "damping_sampled": show(inner_d.get("resonant_damping_ratio")),
+            "slow_pole_hz": show(inner_f.get("slow_pole_hz")),
+            "time_constant_s": show(inner_f.get("time_constant_s")),
+        },
+        "gamma_summary": [
+            show(fixed.get(k))
+            for k in (
+                "gamma_requested",
+                "gamma_effective",
+                "one_minus_gamma_effective",
+                "k",
+                "k_quantized",
+                "k_quantized_raw",
+                "nrc_structure",
+            )
+        ],
+        "gamma_table": _rows(
+            fixed["gamma_table"],
+            (
+                "frac_bits",
+                "df1_round_gamma_effective",
+                "df1_round_stable",
+                "chosen_gamma_effective",
+                "chosen_stable",
+            ),
+        ),
+        "rounding": show(fixed["rounding"]),
+        "overflow": show(fixed["overflow"]),
+        "error_bound_lsb": show(fixed["error_bound_command_lsb"]),
+        "nodes": _rows(
+            fixed["nodes"],
+            (
+                "name",
+                "format.signed",
+                "format.word",
+                "format.integer",
+                "range_bound",
+                "rounded",
+                "accumulator_bits",
+            ),
+        ),
+        "coefficients": _rows(
+            fixed["coefficients"],
+            ("name", "value", "quantized", "raw", "format.word", "format.integer"),
+        ),
+        "sections": _rows(
+            discrete.get("sections", []),
+            (
+                "name",
+                "max_mag_error_db",
+                "max_phase_error_deg",
+                "phase_error_at_f1_deg",
+                "max_rel_error",
+                "f_max_hz",
+            ),
+        ),
+        "build": None
+        if build is None
+        else {
+            "latency_cycles": show(build.get("latency_cycles")),
+            "cycles_per_sample": show(build.get("cycles_per_sample")),
+            "clock_hz": show(build.get("clock_hz")),
+            "vector_samples": show(build.get("vector_samples")),
+            "targets": ", ".join(show(t) for t in build.get("targets", [])),
+            "files": [show(f) for f in build.get("files", [])],
+        },
+        "verification": _verification(r.get("verification")),
+        "tracking": _tracking(r.get("tracking")),
+        "figures": figures,
+    }
+
+
+def render_html(report: dict[str, Any], plots: dict[str, bytes]) -> str:
+    """report.html: one self-contained page (inline CSS, plots as data URIs, no script)."""
+    return (
+        _environment().get_template("report/report.html.j2").render(r=html_context(report, plots))
+    )

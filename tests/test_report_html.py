@@ -1,0 +1,265 @@
+"""report.html (nrcgen.plots.render_html) in headless Chromium, and the numbers of report.md.
+
+The report itself has no script: the Chromium test injects one into a copy, which writes
+every image's naturalWidth and every table's row count into the DOM, then reads the DOM
+back with --dump-dom.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import json
+import re
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from nrcgen import plots
+from nrcgen.pipeline import DesignAnalysis, analyze_design
+from nrcgen.report import render_markdown, round_floats
+from tests.conftest import design_from, example_build, example_dict, require_tool
+from tests.test_plots import synthetic_tracking
+
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-dev-shm-usage",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
+    "--virtual-time-budget=10000",
+)
+CHROMIUM_TIMEOUT_S = 120
+#: Runs at the load event (after every image has loaded), synchronously: drawImage decodes
+#: the image on the spot (an asynchronous img.decode() may outlive --virtual-time-budget).
+CHECK_SCRIPT = """<script>
+window.addEventListener("load", function () {
+  var images = Array.prototype.map.call(document.images, function (img) {
+    var canvas = document.createElement("canvas");
+    canvas.width = img.naturalWidth;
+    canvas.height = img.naturalHeight;
+    var ink = 0;
+    if (img.complete && img.naturalWidth > 0) {
+      var context = canvas.getContext("2d");
+      context.drawImage(img, 0, 0);
+      var pixels = context.getImageData(0, 0, canvas.width, canvas.height).data;
+      for (var i = 0; i < pixels.length; i += 4) {
+        if (pixels[i] < 128 && pixels[i + 3] > 0) { ink += 1; }
+      }
+    }
+    return {alt: img.alt, complete: img.complete, width: img.naturalWidth,
+            height: img.naturalHeight, ink: ink};
+  });
+  var tables = Array.prototype.map.call(document.querySelectorAll("table"), function (t) {
+    return {id: t.id, rows: t.rows.length};
+  });
+  var out = document.createElement("pre");
+  out.id = "nrcgen-check";
+  out.textContent = JSON.stringify({images: images, tables: tables});
+  document.body.appendChild(out);
+});
+</script>
+"""
+TABLES = (
+    "table-loops",
+    "table-gamma",
+    "table-gamma-table",
+    "table-sections",
+    "table-nodes",
+    "table-coefficients",
+    "table-tracking",
+    "table-verification",
+    "table-build",
+)
+VERIFICATION = {
+    "passed": False,
+    "stimulus": "vectors/stimulus.txt",
+    "targets": [
+        {
+            "target": "vectors",
+            "samples": 6000,
+            "passed": True,
+            "first_mismatch": None,
+            "detail": "",
+        },
+        {"target": "c", "samples": 6000, "passed": True, "first_mismatch": None, "detail": ""},
+        {
+            "target": "vhdl",
+            "samples": 6000,
+            "passed": False,
+            "first_mismatch": {"sample": 17, "node": "command", "got": -3, "expected": 4},
+            "detail": "ghdl <stderr> & more",
+        },
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def analysis() -> DesignAnalysis:
+    return analyze_design(design_from(example_dict()))
+
+
+@pytest.fixture(scope="module")
+def report() -> dict[str, Any]:
+    """The build's report.json as build_files makes it, plus verification and tracking."""
+    built = json.loads(example_build("p621_nrc")["report/report.json"])
+    return built
+
+
+@pytest.fixture(scope="module")
+def full_report(report: dict[str, Any]) -> dict[str, Any]:
+    return report | {
+        "verification": VERIFICATION,
+        "tracking": {
+            "table": [
+                row | {"events_bittrue": {"command": 2}} for row in synthetic_tracking()["table"]
+            ]
+        },
+    }
+
+
+@pytest.fixture(scope="module")
+def every_plot(analysis: DesignAnalysis) -> dict[str, bytes]:
+    return plots.all_plots(analysis, plots.error_trace(analysis.fixed), synthetic_tracking())
+
+
+@pytest.fixture(scope="module")
+def page(full_report: dict[str, Any], every_plot: dict[str, bytes]) -> str:
+    return plots.render_html(full_report, every_plot)
+
+
+def _ink(png: bytes) -> int:
+    """Pixels with a red byte below 128 (what the check script counts)."""
+    pixels = np.round(matplotlib.image.imread(io.BytesIO(png), format="png") * 255.0)
+    return int(np.count_nonzero((pixels[..., 0] < 128) & (pixels[..., 3] > 0)))
+
+
+def _numbers(value: object) -> set[str]:
+    """Every number of a JSON value, as the report prints it (str of the rounded value)."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return set()
+    if isinstance(value, int | float):
+        return {str(value)}
+    if isinstance(value, dict):
+        return set().union(*(_numbers(v) for v in value.values())) if value else set()
+    if isinstance(value, list):
+        return set().union(*(_numbers(v) for v in value)) if value else set()
+    raise TypeError(type(value))
+
+
+#: A number standing alone (not part of a name like notch0, DF1 or T_yr, nor of a hash).
+NUMBER = re.compile(r"(?<![\w.+-])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.])")
+
+
+def test_every_number_of_report_md_is_in_report_json(report: dict[str, Any]) -> None:
+    """Exceptions, not values: the generated-by comment (version, hash), headings
+    ("gamma ~ 1"), table header rows ("+-1 dB") and the notation |G(0)|."""
+    known = _numbers(report)
+    lines = render_markdown(report).splitlines()
+    assert lines[0].startswith("<!-- Generated by nrcgen")
+    found = []
+    for i, line in enumerate(lines[1:], start=1):
+        is_header = i + 1 < len(lines) and lines[i + 1].startswith("|---")
+        if line.startswith("#") or is_header:
+            continue
+        found.extend(NUMBER.findall(line.replace("|G(0)|", "")))
+    assert len(found) > 200  # the tables are there
+    missing = sorted({n for n in found if n not in known})
+    assert not missing, f"numbers in report.md that are not in report.json: {missing}"
+
+
+def test_every_number_in_the_html_tables_is_in_the_report(
+    full_report: dict[str, Any], page: str
+) -> None:
+    """Against the report as report.json stores it (rounded: the synthetic rows are not)."""
+    known = _numbers(round_floats(full_report))
+    cells = [html.unescape(c) for c in re.findall(r"<td>(.*?)</td>", page)]
+    numeric = [c for c in cells if NUMBER.fullmatch(c)]
+    assert len(numeric) > 200
+    missing = sorted({c for c in numeric if c not in known})
+    assert not missing, f"numbers in report.html tables not in the report: {missing}"
+
+
+def test_html_is_self_contained_and_script_free(page: str, every_plot: dict[str, bytes]) -> None:
+    assert page.startswith("<!DOCTYPE html>")
+    lowered = page.lower()
+    for forbidden in ("<script", "<link", "http://", "https://", "url(", "@import", "<iframe"):
+        assert forbidden not in lowered, forbidden
+    sources = re.findall(r'src="([^"]*)"', page)
+    assert len(sources) == len(every_plot)
+    assert all(s.startswith("data:image/png;base64,") for s in sources)
+    for name in every_plot:
+        assert f'id="fig-{name}"' in page
+    for table in TABLES:
+        assert f'id="{table}"' in page
+    # escaped, not interpreted
+    assert "ghdl &lt;stderr&gt; &amp; more" in page
+    assert "sample 17 (command): got -3, model 4" in page
+    assert "<td>command: 2</td>" in page  # a mapping cell (event counts)
+
+
+def test_html_is_deterministic(
+    full_report: dict[str, Any], every_plot: dict[str, bytes], page: str
+) -> None:
+    assert plots.render_html(full_report, every_plot) == page
+
+
+def test_html_without_build_verification_tracking_or_plots(analysis: DesignAnalysis) -> None:
+    """What `nrcgen analyze` has: no build, no verification, no tracking, no plots."""
+    report = json.loads(json.dumps(round_floats(analysis.to_dict())))
+    page = plots.render_html(report, {})
+    for present in ("table-loops", "table-gamma-table", "table-nodes", "table-coefficients"):
+        assert f'id="{present}"' in page
+    for absent in ("table-build", "table-verification", "table-tracking", "<img"):
+        assert absent not in page
+
+
+def test_chromium_loads_every_image_and_table(
+    tmp_path: Path, page: str, full_report: dict[str, Any], every_plot: dict[str, bytes]
+) -> None:
+    chromium = require_tool("chromium")
+    checked = tmp_path / "report-check.html"
+    assert page.count("</body>") == 1
+    checked.write_text(page.replace("</body>", CHECK_SCRIPT + "</body>"), encoding="utf-8")
+    profile = tmp_path / "profile"
+    run = subprocess.run(
+        [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom", checked.as_uri()],
+        capture_output=True,
+        text=True,
+        timeout=CHROMIUM_TIMEOUT_S,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    match = re.search(r'<pre id="nrcgen-check">(.*?)</pre>', run.stdout, re.DOTALL)
+    assert match, f"the check script did not run; stderr: {run.stderr[-2000:]}"
+    result = json.loads(html.unescape(match.group(1)))
+
+    images = {image["alt"]: image for image in result["images"]}
+    assert set(images) == set(every_plot)
+    for name, png in every_plot.items():
+        image = images[name]
+        assert image["complete"] and image["width"] > 0, f"{name} did not load: {image}"
+        assert (image["width"], image["height"]) == plots.png_size(png), name
+        # the pixels Chromium drew are the PNG's: a truncated PNG still has its size,
+        # but not its ink (dark pixels)
+        assert image["ink"] == pytest.approx(_ink(png), rel=0.01), name
+
+    tables = {table["id"]: table["rows"] for table in result["tables"]}
+    assert set(tables) == set(TABLES)
+    fixed = full_report["fixed"]
+    assert tables["table-loops"] == 1 + 3
+    assert tables["table-gamma-table"] == 1 + len(fixed["gamma_table"])
+    assert tables["table-nodes"] == 1 + len(fixed["nodes"])
+    assert tables["table-coefficients"] == 1 + len(fixed["coefficients"])
+    assert tables["table-sections"] == 1 + len(full_report["discrete"]["sections"])
+    assert tables["table-verification"] == 1 + len(VERIFICATION["targets"])
+    assert tables["table-tracking"] == 1 + len(full_report["tracking"]["table"])
