@@ -1046,6 +1046,26 @@ def _verification(data: Any) -> dict[str, Any] | None:
     }
 
 
+def _measured_error(data: Any) -> list[str] | None:
+    """One row: max and RMS of u_fixed - u_float (LSB, units), SQNR, measured/bound."""
+    if not isinstance(data, Mapping):
+        return None
+    keys = ("max_lsb", "max", "rms_lsb", "rms", "sqnr_db", "measured_over_bound", "samples")
+    return [show(data.get(key)) for key in keys]
+
+
+def _bandwidths(data: Any) -> list[list[str]] | None:
+    """Rows per engine: measured and analytic +-1/+-3 dB bandwidths of the closed loop."""
+    if not isinstance(data, Mapping):
+        return None
+    keys = ("bandwidth_1db_hz", "bandwidth_3db_hz", "analytic_1db_hz", "analytic_3db_hz", "peak_db")
+    return [
+        [str(engine)] + [show(values.get(key)) for key in keys]
+        for engine, values in data.items()
+        if isinstance(values, Mapping)
+    ]
+
+
 def _tracking(data: Any) -> dict[str, Any] | None:
     """The tracking table of report["tracking"] (a dict with "table", or the rows)."""
     table = data.get("table") if isinstance(data, Mapping) else data
@@ -1167,7 +1187,11 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[
             "files": [show(f) for f in build.get("files", [])],
         },
         "verification": _verification(r.get("verification")),
-        "tracking": _tracking(r.get("tracking")),
+        "tracking": _tracking(
+            r.get("tracking") or (r.get("closed_loop") or {}).get("tracking_table")
+        ),
+        "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
+        "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
         "figures": figures,
     }
 

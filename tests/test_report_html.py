@@ -79,6 +79,8 @@ TABLES = (
     "table-tracking",
     "table-verification",
     "table-build",
+    "table-measured-error",
+    "table-bandwidths",
 )
 VERIFICATION = {
     "passed": False,
@@ -263,3 +265,5 @@ def test_chromium_loads_every_image_and_table(
     assert tables["table-sections"] == 1 + len(full_report["discrete"]["sections"])
     assert tables["table-verification"] == 1 + len(VERIFICATION["targets"])
     assert tables["table-tracking"] == 1 + len(full_report["tracking"]["table"])
+    assert tables["table-measured-error"] == 2
+    assert tables["table-bandwidths"] == 1 + len(full_report["closed_loop"]["bandwidths"])
