@@ -14,7 +14,7 @@ import math
 import shutil
 import tempfile
 from collections.abc import Callable
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -157,6 +157,26 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     return files
 
 
+def _foreign_paths(target: Path, files: dict[str, str]) -> list[str]:
+    """Paths inside an earlier build that no build made (a user's files): replacing the
+    directory would lose them. A build's files are the new ones and those the earlier
+    build's report.json lists (the design's targets may have changed since)."""
+    known = {*files, MARKER}
+    try:
+        report = json.loads((target / REPORT_FILES[0]).read_text(encoding="utf-8"))
+        known.update(str(item) for item in report["build"]["files"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    folders = {str(parent) for item in known for parent in PurePosixPath(item).parents}
+    foreign = []
+    for path in sorted(target.rglob("*")):
+        relative = path.relative_to(target).as_posix()
+        is_folder = path.is_dir() and not path.is_symlink()
+        if relative not in (folders if is_folder else known):
+            foreign.append(relative)
+    return foreign
+
+
 def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
     """Write ``files`` as out_dir/name atomically; returns the build directory."""
     out_dir = Path(out_dir)
@@ -167,12 +187,20 @@ def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
         raise NrcgenError(
             f"{target}: exists and was not made by nrcgen build; refusing to replace it"
         )
+    foreign = _foreign_paths(target, files) if target.is_dir() else []
+    if foreign:
+        more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
+        raise NrcgenError(
+            f"{target}: holds {foreign[0]!r}{more}, which nrcgen build did not make; "
+            "refusing to replace it (move it out of the build directory)"
+        )
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=out_dir))
         staging.chmod(0o755)  # mkdtemp makes it private; a build is an ordinary directory
     except OSError as exc:
         raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
+    previous: Path | None = None
     try:
         for relative, text in files.items():
             path = staging / relative
@@ -180,17 +208,19 @@ def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
                 raise NrcgenError(f"{relative}: refusing to write outside {out_dir}")
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text, encoding="utf-8")
-        previous = None
         if target.exists():
             previous = Path(tempfile.mkdtemp(prefix=f".{name}.old.", dir=out_dir))
             target.replace(previous / name)
         staging.replace(target)
         if previous is not None:
             shutil.rmtree(previous, ignore_errors=True)
-    except OSError as exc:
+    except BaseException as exc:
         shutil.rmtree(staging, ignore_errors=True)
-        raise NrcgenError(f"{target}: cannot write: {exc.strerror or exc}") from None
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        if previous is not None:  # stopped between the two renames: put the old one back
+            if not target.exists() and (previous / name).exists():
+                (previous / name).replace(target)
+            shutil.rmtree(previous, ignore_errors=True)
+        if isinstance(exc, OSError):
+            raise NrcgenError(f"{target}: cannot write: {exc.strerror or exc}") from None
         raise
     return target

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -394,6 +395,9 @@ class Design(_Section):
 
 #: Aliases a design file may use; a "billion laughs" file needs many more.
 MAX_YAML_ALIASES = 50
+#: Values (scalars, lists, mappings) a file may expand to through its aliases: a design
+#: has about a hundred, while 50 aliases nested two by two would make 2**25.
+MAX_YAML_VALUES = 10_000
 
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 _YAML12_FLOAT = re.compile(
@@ -408,6 +412,41 @@ _YAML12_FLOAT = re.compile(
 
 class _AliasLimitError(yaml.YAMLError):
     """Raised by the loader when a file uses more than MAX_YAML_ALIASES aliases."""
+
+
+def _expansion_problem(root: yaml.Node) -> str | None:
+    """Why the node graph is refused: it expands to too many values, or is recursive.
+
+    Counts the values of the document as a tree (an alias counts its whole target each
+    time), memoised per node and without recursion, so a bomb is measured, not expanded.
+    """
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, finished = stack.pop()
+        children: list[yaml.Node] = []
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [item for pair in node.value for item in pair]
+        if finished:
+            total = 1 + sum(sizes[id(child)] for child in children)
+            sizes[id(node)] = min(total, MAX_YAML_VALUES + 1)
+            continue
+        if id(node) in sizes:
+            if sizes[id(node)] < 0:  # still open: node is its own descendant
+                mark = node.start_mark
+                return f"line {mark.line + 1}: a recursive YAML alias (refused: not a design)"
+            continue
+        sizes[id(node)] = -1
+        stack.append((node, True))
+        stack.extend((child, False) for child in children)
+    if sizes[id(root)] > MAX_YAML_VALUES:
+        return (
+            f"the YAML expands to more than {MAX_YAML_VALUES} values through its aliases "
+            "(refused: an alias bomb or a file that is not a design)"
+        )
+    return None
 
 
 class _DesignLoader(yaml.SafeLoader):
@@ -432,6 +471,12 @@ class _DesignLoader(yaml.SafeLoader):
                     "(refused: an alias bomb or a file that is not a design)"
                 )
         return super().compose_node(parent, index)
+
+    def construct_document(self, node: Any) -> Any:
+        problem = _expansion_problem(node)
+        if problem is not None:
+            raise _AliasLimitError(problem)
+        return super().construct_document(node)
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
         """Refuse duplicate keys: PyYAML would silently keep the last one."""
@@ -468,13 +513,26 @@ _TYPE_WORDS = {
 }
 
 
+def _key_text(key: Any) -> str:
+    """A key of the file as it goes into a message: quoted and escaped unless plain ASCII
+    (a key may hold a line break, a terminal escape or a look-alike letter)."""
+    text = str(key)
+    return text if text.isascii() and text.isprintable() else ascii(text)
+
+
+#: Values quoted in messages are shortened: a message stays one readable line.
+_show = reprlib.Repr()
+_show.maxstring = _show.maxother = _show.maxlong = 80
+_show.maxlevel = 3
+
+
 def _yaml_path(loc: tuple[Any, ...]) -> str:
     parts: list[str] = []
     for item in loc:
         if isinstance(item, int):
             parts.append(f"[{item}]")
         else:
-            parts.append(("." if parts else "") + str(item))
+            parts.append(("." if parts else "") + _key_text(item))
     return "".join(parts) or "(top level)"
 
 
@@ -527,11 +585,11 @@ def _first_error_message(error: ValidationError) -> str:
         return f"{path}: {message}"
     if kind == "literal_error":
         expected = err.get("ctx", {}).get("expected", "")
-        return f"{path}: must be one of {expected}, not {value!r}"
+        return f"{path}: must be one of {expected}, not {_show.repr(value)}"
     if kind in ("too_short", "too_long"):
-        return f"{path}: {err['msg'].lower()}, not {value!r}"
+        return f"{path}: {err['msg'].lower()}, not {_show.repr(value)}"
     words = _TYPE_WORDS.get(kind, err["msg"].lower())
-    return f"{path}: {words}, not {value!r}"
+    return f"{path}: {words}, not {_show.repr(value)}"
 
 
 def _read_text(path: Path) -> str:
@@ -555,6 +613,11 @@ def parse_design(text: str, source: str = "<design>") -> Design:
         raw = yaml.load(text, Loader=_DesignLoader)  # noqa: S506 (a SafeLoader)
     except _AliasLimitError as exc:
         raise DesignError(f"{source}: {exc}") from None
+    except RecursionError:
+        raise DesignError(f"{source}: YAML nested too deeply (refused: not a design)") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        reason = str(exc).split(";")[0]
+        raise DesignError(f"{source}: YAML value cannot be read: {reason}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -647,7 +710,7 @@ def _check_design(design: Design) -> str | None:
     for name, spec in design.discretization.sections.items():
         if name not in known:
             return (
-                f"discretization.sections.{name}: unknown section {name!r}; "
+                f"discretization.sections.{_key_text(name)}: unknown section {name!r}; "
                 f"this design's sections: {', '.join(known)}"
             )
         if spec.prewarp_hz is not None and spec.method != "tustin":

@@ -49,7 +49,8 @@ def identifier_problem(name: object) -> str | None:
     if not isinstance(name, str):
         return f"must be a string matching {NAME_PATTERN}, not {name!r}"
     if _NAME_RE.fullmatch(name) is None:
-        return f"must match {NAME_PATTERN}, not {name!r}"
+        # ascii(): a look-alike letter (Cyrillic 'с' for 'c') shows as \u0441
+        return f"must match {NAME_PATTERN}, not {ascii(name)}"
     if "__" in name or name.endswith("_"):
         return f"must not contain '__' or end with '_' (illegal in VHDL), not {name!r}"
     if name in RESERVED:

@@ -1,0 +1,18 @@
+# The paper's analytic case (Sec. III): one undamped-ish mode, g = 1, n = 3, gamma = 1, PI only.
+# n = 3 >= 2(sqrt2 + zeta) = 2.848: the resonant pair is completely damped (split on the real axis).
+name: 'x; system("rm -rf /")'
+description: one mode at 739 Hz, zeta 0.01, g = 1; NRC n = 3, gamma = 1; PI tracker
+sample_time_s: 30.0e-6
+
+plant:
+  gain: 1.0
+  modes:
+    - {freq_hz: 739.0, zeta: 0.01}
+
+damping:
+  n: 3.0
+  gamma: 1.0
+
+tracking:
+  kp: 0.7
+  wi_hz: 28.0

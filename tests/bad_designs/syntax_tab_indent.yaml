@@ -1,0 +1,3 @@
+# bad design: a tab character where YAML needs spaces
+plant:
+	gain: 1.0
