@@ -94,7 +94,11 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
     history = _history(fixed)
     nodes = []
     for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
-        acc_bits = max(qnode.accumulator_bits, qnode.fmt.word) + 1
+        # A node whose LSB is finer than its accumulator's gets an exact left shift in the
+        # model: fold it into the constants, so the generated code only ever shifts right.
+        acc_frac = max(qnode.accumulator_frac, qnode.fmt.frac)
+        widened = acc_frac - qnode.accumulator_frac
+        acc_bits = max(qnode.accumulator_bits + widened, qnode.fmt.word) + 1
         if acc_bits > C_ACCUMULATOR_MAX_BITS + 1:
             raise QuantizationError(
                 f"node {node.name!r}: its accumulator needs {acc_bits} bits; the generated "
@@ -106,7 +110,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
             coef = fixed.coefficients[term.coefficient] if term.coefficient else None
             frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
             code = term.gain * (coef.raw if coef else 1)
-            align = qnode.accumulator_frac - frac
+            align = acc_frac - frac
             constant = code << align
             operand_word = fixed.fmt(term.operand).word
             code_bits = max(abs(code).bit_length() + 1, 2)
@@ -144,7 +148,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "integer": fmt.integer,
                 "frac": fmt.frac,
                 "rounded": node.rounded,
-                "shift": qnode.accumulator_frac - fmt.frac,
+                "shift": acc_frac - fmt.frac,
                 "acc_bits": acc_bits,
                 "acc_msb": acc_bits - 1,
                 "terms": terms,

@@ -47,12 +47,13 @@ def test_constants_are_the_pre_shifted_codes() -> None:
             coef = fixed.coefficients[term.coefficient] if term.coefficient else None
             frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
             raw = term.gain * (coef.raw if coef else 1)
-            assert cterm["constant"] == raw * 2 ** (qnode.accumulator_frac - frac)
+            acc_frac = max(qnode.accumulator_frac, qnode.fmt.frac)  # finer node: folded in
+            assert cterm["constant"] == raw * 2 ** (acc_frac - frac)
             bits = cterm["vhdl_constant"].strip('"')
             value = int(bits, 2) - (1 << len(bits) if bits[0] == "1" else 0)
             assert value == raw  # VHDL: the code itself, the product shifted left
             assert value * 2 ** cterm["vhdl_shift"] == cterm["constant"]
-        assert cnode["shift"] == qnode.accumulator_frac - qnode.fmt.frac
+        assert cnode["shift"] == max(qnode.accumulator_frac, qnode.fmt.frac) - qnode.fmt.frac
 
 
 def test_templates_hold_no_arithmetic() -> None:

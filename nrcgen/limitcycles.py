@@ -1,0 +1,371 @@
+"""Limit cycles, dead bands and the truncation offset of the quantized controller.
+
+Runs of the bit-true controller with constant inputs, alone (:func:`run_open_loop`) and in
+the loop with the ZOH plant (:func:`run_closed_loop`, the stepping of
+:func:`nrcgen.closedloop.simulate_closed_loop`), and a period detector on the full integer
+state (every node value of a sample; with the previous sample's values it is the whole
+controller state): after ``samples`` samples, the smallest period p <= ``max_period`` with
+which the last ``window`` states repeat. p = 1 is a fixed point, p > 1 a limit cycle;
+amplitude is the command's peak-to-peak in LSB, ``float_deviation_lsb`` the last command
+minus the float engine's (same inputs; a fixed point away from the float one is a dead
+band). In closed loop the plant state is a float: the orbit is that of the integer
+controller state and the ADC code.
+
+The truncation offset: floor rounding has a mean error of -1/2 LSB (of each rounded node,
+exactly -(1 - 2^-s)/2 for s discarded bits and uniformly spread residues); in the inner
+loop u = -C_d(y) + eps, y = G u, the DC gain from the command's rounding to the command is
+1/(1 - gamma_eff): the near-integrator amplifies the bias. :func:`truncation_offset` runs
+that loop (reference = measured, so the tracker sees zero) with a zero-mean ADC dither
+that spreads the residues (from rest with zero input every product is 0 and the controller
+stays exactly at the zero state: the bias needs excitation), for truncate and
+round-half-even, and compares the mean command with the prediction: the float loop driven
+by the mean rounding error of every node.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from nrcgen.closedloop import BitTrueStepper, ZohPlant, simulate_closed_loop
+from nrcgen.engine import _compile, simulate_bittrue, simulate_float
+from nrcgen.fixedpoint import Rounding, overflow, shift_round
+from nrcgen.program import INPUTS, OUTPUT
+from nrcgen.quantize import FixedDesign, quantize
+from nrcgen.sampled import sampled_plant
+
+SAMPLES = 20000
+WINDOW = 1000
+MAX_PERIOD = 200
+DITHER_LSB = 8  # +- codes of uniform ADC dither for the offset runs
+DITHER_SEED = 20240610
+
+
+def find_period(
+    states: Sequence[Any], window: int = WINDOW, max_period: int = MAX_PERIOD
+) -> int | None:
+    """Smallest p <= max_period with states[t] == states[t - p] over the last ``window``.
+
+    1: a fixed point; None: neither within the record (or the record is too short).
+    """
+    n = len(states)
+    for p in range(1, max_period + 1):
+        if n < window + p:
+            return None
+        if all(states[t] == states[t - p] for t in range(n - window, n)):
+            return p
+    return None
+
+
+def classify(
+    states: Sequence[Any],
+    command: Sequence[int],
+    window: int,
+    max_period: int,
+    names: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """{kind, period, amplitude_lsb (command peak-to-peak), command_last, command_mean_lsb,
+    moving (per state component that moves over the window: its peak-to-peak in LSB)}."""
+    period = find_period(states, window, max_period)
+    tail = [int(c) for c in command[-window:]]
+    kind = "none" if period is None else ("fixed point" if period == 1 else "limit cycle")
+    moving: dict[str, int] = {}
+    if names is not None and states:
+        for i, name in enumerate(names):
+            column = [int(s[i]) for s in states[-window:]]
+            if max(column) != min(column):
+                moving[name] = max(column) - min(column)
+    return {
+        "kind": kind,
+        "period": period,
+        "amplitude_lsb": max(tail) - min(tail) if tail else 0,
+        "command_last": tail[-1] if tail else 0,
+        "command_mean_lsb": float(np.mean(tail)) if tail else 0.0,
+        "moving": moving,
+    }
+
+
+def run_open_loop(
+    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]
+) -> tuple[list[tuple[int, ...]], list[int]]:
+    """(state per sample, command codes) of the controller alone."""
+    result = simulate_bittrue(fixed, reference, measured, trace=True)
+    assert result.traces is not None
+    names = [n.name for n in fixed.nodes]
+    columns = [result.traces[n] for n in (*INPUTS, *names)]
+    states = list(zip(*columns, strict=True))
+    return states, list(result.command)  # type: ignore[arg-type]
+
+
+class _ResidueStepper(BitTrueStepper):
+    """:class:`BitTrueStepper` that also sums every rounded node's rounding error.
+
+    ``residue_sum[name]``: sum of (rounded - exact) in the node's LSB; ``active[name]``:
+    samples with a nonzero accumulator (a node that is always zero has no rounding error).
+    """
+
+    def reset(self) -> None:
+        super().reset()
+        self.residue_sum: dict[str, int] = {}  # in 2^-shift of the node's LSB
+        self.active: dict[str, int] = {}
+
+    def step(self, reference: int, measured: int) -> int:
+        history = self._history
+        cur = [0] * len(self.names)
+        cur[0], cur[1] = int(reference), int(measured)
+        for step in self._steps:
+            acc = 0
+            for signal, delay, gain, shift in step.terms:
+                value = cur[signal] if delay == 0 else history[delay - 1][signal]
+                acc += (gain * value) << shift
+            if step.clamp is not None:
+                acc = min(max(acc, -step.clamp), step.clamp)
+            value = shift_round(acc, step.shift, self._rounding) if step.shift else acc
+            if step.shift > 0:
+                name = self.names[step.index]
+                self.residue_sum[name] = self.residue_sum.get(name, 0) + (value << step.shift) - acc
+                self.active[name] = self.active.get(name, 0) + (acc != 0)
+            value, flagged = overflow(value, self._formats[step.index], self._modes[step.index])
+            if flagged:
+                self.events[self.names[step.index]] += 1
+            cur[step.index] = value
+        self._history = [cur, history[0]]
+        self.values = cur
+        return cur[self._out_index]
+
+
+@dataclass
+class LoopRun:
+    """A closed-loop run: controller state per sample, command codes, rounding statistics."""
+
+    states: list[tuple[int, ...]]
+    command: list[int]
+    mean_residue_lsb: dict[str, float]  # per rounded node: mean (rounded - exact), its LSB
+    active: dict[str, int]
+
+
+def run_closed_loop(
+    fixed: FixedDesign,
+    reference: Sequence[int],
+    inner_only: bool = False,
+    dither_lsb: int = 0,
+    seed: int = DITHER_SEED,
+) -> LoopRun:
+    """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
+
+    ``reference``: raw codes. ``inner_only``: the reference input gets the measured code
+    (the tracker sees zero error: the damping loop alone). ``dither_lsb``: uniform integer
+    noise in [-d, d] added to the ADC code (a seeded generator).
+    """
+    stepper = _ResidueStepper(fixed)
+    plant = ZohPlant(sampled_plant(fixed.design))
+    meas = fixed.input_formats["measured"]
+    ref = fixed.input_formats["reference"]
+    scale = 2.0**meas.frac
+    lsb_u = float(fixed.command_format.lsb)
+    rng = random.Random(seed)
+    states: list[tuple[int, ...]] = []
+    commands: list[int] = []
+    for r_code in reference:
+        code = round(plant.position() * scale)
+        if dither_lsb:
+            code += rng.randint(-dither_lsb, dither_lsb)
+        code = min(max(code, meas.raw_min), meas.raw_max)
+        r = min(max(code, ref.raw_min), ref.raw_max) if inner_only else int(r_code)
+        out = stepper.step(r, code)
+        states.append(tuple(stepper.values))
+        commands.append(out)
+        plant.advance(out * lsb_u)
+    n = max(len(commands), 1)
+    shifts = {stepper.names[st.index]: st.shift for st in stepper._steps}
+    means = {k: v / 2.0 ** shifts[k] / n for k, v in stepper.residue_sum.items()}
+    return LoopRun(states, commands, means, dict(stepper.active))
+
+
+def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
+    """The design quantized with another rounding mode; truncation gets twice the budget
+    (its command rounding takes 1 LSB instead of 1/2: the internal shares stay the same)."""
+    design = fixed.design
+    fp = design.fixed_point
+    if fp.rounding == rounding:
+        return fixed
+    budget = fp.error_budget_lsb
+    if rounding == "truncate" and fp.rounding != "truncate":
+        budget *= 2.0
+    elif fp.rounding == "truncate" and rounding != "truncate":
+        budget /= 2.0
+    new_fp = fp.model_copy(update={"rounding": rounding, "error_budget_lsb": budget})
+    return quantize(design.model_copy(update={"fixed_point": new_fp}))
+
+
+def uniform_bias_lsb(fixed: FixedDesign, active: dict[str, int] | None = None) -> dict[str, float]:
+    """Mean rounding error (node LSB) of every rounded node if its residues are uniform.
+
+    Truncation -(1 - 2^-s)/2 for s discarded bits, round-half-up +2^-s/2, half-even 0.
+    ``active``: nodes never active in a run (always zero) get 0.
+    """
+    names, steps = _compile(fixed)
+    out = {}
+    for step in steps:
+        name = names[step.index]
+        if step.shift <= 0 or (active is not None and not active.get(name)):
+            continue
+        if fixed.rounding is Rounding.TRUNCATE:
+            out[name] = -0.5 * (1.0 - 2.0**-step.shift)
+        elif fixed.rounding is Rounding.ROUND_HALF_UP:
+            out[name] = 0.5 * 2.0**-step.shift
+        else:
+            out[name] = 0.0
+    return out
+
+
+def predicted_offset(
+    fixed: FixedDesign, samples: int, bias_lsb: dict[str, float], inner_only: bool = True
+) -> np.ndarray:
+    """Command (value units) of the float loop driven only by constant rounding errors.
+
+    The same schedule and quantized coefficients as the float engine, the ZOH plant, no
+    ADC quantization, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
+    """
+    names, steps = _compile(fixed)
+    index = {name: i for i, name in enumerate(names)}
+    coeff = {c.name: c.quantized for c in fixed.coefficients.values()}
+    plan = []
+    for node, step in zip(fixed.program.nodes, steps, strict=True):
+        terms = tuple(
+            (index[t.operand], t.delay, t.gain * (coeff[t.coefficient] if t.coefficient else 1.0))
+            for t in node.terms
+        )
+        lsb = float(fixed.node(node.name).fmt.lsb)
+        clamp = None if step.clamp is None else step.clamp * lsb
+        plan.append((step.index, terms, clamp, bias_lsb.get(node.name, 0.0) * lsb))
+    plant = ZohPlant(sampled_plant(fixed.design))
+    history = [[0.0] * len(names), [0.0] * len(names)]
+    out = np.empty(samples)
+    for k in range(samples):
+        cur = [0.0] * len(names)
+        y = plant.position()
+        cur[1] = y
+        cur[0] = y if inner_only else 0.0
+        for node_index, terms, clamp, b in plan:
+            acc = b
+            for signal, delay, gain in terms:
+                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
+            if clamp is not None:
+                acc = min(max(acc, -clamp), clamp)
+            cur[node_index] = acc
+        history = [cur, history[0]]
+        out[k] = cur[index[OUTPUT]]
+        plant.advance(out[k])
+    return out
+
+
+def truncation_offset(
+    fixed: FixedDesign,
+    samples: int = SAMPLES,
+    window: int = WINDOW * 5,
+    dither_lsb: int = DITHER_LSB,
+) -> dict[str, Any]:
+    """Mean command (LSB) over the last ``window`` samples of the dithered inner loop.
+
+    For truncate and round-half-even (the same dither sequence): the measured mean, the
+    prediction with uniform residues (:func:`uniform_bias_lsb`) and with the residues'
+    measured means (what the linear propagation alone predicts), and the DC asymptote of
+    the command's own bias, bias/(1 - gamma_eff).
+    """
+    lsb = float(fixed.command_format.lsb)
+    zeros = [0] * samples
+    out: dict[str, Any] = {"samples": samples, "window": window, "dither_lsb": dither_lsb}
+    for mode in ("truncate", "round-half-even"):
+        variant = _with_rounding(fixed, mode)
+        run = run_closed_loop(variant, zeros, inner_only=True, dither_lsb=dither_lsb)
+        uniform = uniform_bias_lsb(variant, run.active)
+        gamma = variant.gamma_effective
+        amplification = 1.0 / (1.0 - gamma) if gamma < 1.0 else math.inf
+        bias_cmd = uniform.get(OUTPUT, 0.0)
+
+        def window_mean(bias: dict[str, float], variant: FixedDesign = variant) -> float:
+            return float(np.mean(predicted_offset(variant, samples, bias)[-window:])) / lsb
+
+        out[mode] = {
+            "gamma_effective": gamma,
+            "amplification": amplification,
+            "command_bias_lsb": bias_cmd,
+            "command_dc_asymptote_lsb": bias_cmd * amplification if bias_cmd else 0.0,
+            "uniform_bias_lsb": uniform,
+            "measured_bias_lsb": run.mean_residue_lsb,
+            "measured_mean_lsb": float(np.mean(run.command[-window:])),
+            "predicted_mean_lsb": window_mean(uniform),
+            "predicted_from_measured_bias_lsb": window_mean(run.mean_residue_lsb),
+        }
+    t, r = out["truncate"], out["round-half-even"]
+    out["measured_difference_lsb"] = t["measured_mean_lsb"] - r["measured_mean_lsb"]
+    out["predicted_difference_lsb"] = t["predicted_mean_lsb"] - r["predicted_mean_lsb"]
+    out["predicted_from_measured_bias_difference_lsb"] = (
+        t["predicted_from_measured_bias_lsb"] - r["predicted_from_measured_bias_lsb"]
+    )
+    return out
+
+
+def limit_cycles(
+    fixed: FixedDesign,
+    samples: int = SAMPLES,
+    window: int = WINDOW,
+    max_period: int = MAX_PERIOD,
+    levels: Sequence[float] = (0.0, 1.0 / 64),
+    offset: bool = True,
+) -> dict[str, Any]:
+    """Fixed points and limit cycles under constant inputs, alone and in the loop (JSON-ready).
+
+    ``levels``: constant inputs as fractions of the reference full scale. Open loop: r = y =
+    level (zero error), and a pulse of 1/8 full scale on both inputs then zero (the state
+    left behind). Closed loop: constant reference, and a 1/8 full-scale step held then
+    released to zero. ``offset``: add :func:`truncation_offset`.
+    """
+    ref = fixed.input_formats["reference"]
+    names = [*INPUTS, *(n.name for n in fixed.nodes)]
+    pulse = [round(ref.raw_max / 8)] * (samples // 10) + [0] * (samples - samples // 10)
+    lsb = float(fixed.command_format.lsb)
+    cases_open = []
+
+    def open_case(label: str, r: list[int], y: list[int]) -> dict[str, Any]:
+        states, command = run_open_loop(fixed, r, y)
+        floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
+        found = classify(states, command, window, max_period, names)
+        return {"input": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
+
+    def closed_case(label: str, r: list[int]) -> dict[str, Any]:
+        loop = run_closed_loop(fixed, r)
+        values = np.asarray(r, dtype=float) * float(ref.lsb)
+        floating = float(simulate_closed_loop(fixed, values, "float").command[-1]) / lsb
+        found = classify(loop.states, loop.command, window, max_period, names)
+        return (
+            {"reference": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
+        )
+
+    for level in levels:
+        code = round(level * ref.raw_max)
+        cases_open.append(open_case(f"r = y = {code}", [code] * samples, [code] * samples))
+    cases_open.append(open_case("pulse then zero", pulse, pulse))
+    cases_closed = []
+    for level in levels:
+        code = round(level * ref.raw_max)
+        cases_closed.append(closed_case(f"{code}", [code] * samples))
+    cases_closed.append(closed_case("step then zero", pulse))
+    out: dict[str, Any] = {
+        "rounding": fixed.rounding.value,
+        "samples": samples,
+        "window": window,
+        "max_period": max_period,
+        "gamma_effective": fixed.gamma_effective,
+        "open_loop": cases_open,
+        "closed_loop": cases_closed,
+    }
+    if offset:
+        out["truncation_offset"] = truncation_offset(fixed)
+    return out

@@ -1,0 +1,316 @@
+"""Property-based verification on random valid designs (tests/strategies.py).
+
+For every drawn design that quantize accepts, on the test stream of
+:func:`nrcgen.vectors.stimulus` (steps, chirp, full scale, per-node worst-case windows,
+random and small codes):
+
+* ``model``: |u_fixed - u_float| <= ``error_bound_command`` on every sample, no node ever
+  exceeds its proven range (``trace=True``), no internal node overflows or saturates;
+* ``c``: the generated C (gcc, strict flags) == the bit-true Python engine, every sample;
+* ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample.
+
+The three targets draw the same designs (derandomized, one inner test function), and
+share one model run per design (cached). Designs refused by quantize/render (budget,
+node or accumulator too wide) are ``assume``d away and counted; the counts are printed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+
+from nrcgen import vectors
+from nrcgen.codegen import render
+from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.errors import QuantizationError
+from nrcgen.quantize import FixedDesign, quantize
+from nrcgen.verify import TargetResult, verify_c, verify_vhdl
+from tests.conftest import design_from, require_tool
+from tests.strategies import classify_refusal, designs
+
+DESIGNS = int(os.environ.get("NRCGEN_RANDOM_DESIGNS", "20"))
+#: Samples per design for GHDL (about 2 ms per sample on a 2-core machine): a cut of the
+#: full stream with its steps, the end of the worst-case windows, random and small codes.
+SAMPLES = int(os.environ.get("NRCGEN_RANDOM_SAMPLES", "3000"))
+#: The model and the C run the whole default stream (every worst-case window) up to this.
+FULL_CAP = int(os.environ.get("NRCGEN_RANDOM_FULL_CAP", "8000"))
+#: A clamped integrator that needs more samples than this at full scale to go from clamp to
+#: clamp makes nrcgen.vectors' worst-case windows slow (seconds at 20000, a stall and > 1 GB
+#: at 500000): such designs are skipped and counted.
+MAX_CHARGE = 50000
+#: Different draws can give the same design (e.g. the simplest ones hypothesis tries first):
+#: each is verified once, and the run stops counting at DESIGNS distinct designs.
+SETTINGS = settings(
+    max_examples=2 * DESIGNS,
+    database=None,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+
+
+@dataclass
+class ModelRun:
+    """One accepted design: its quantization, the test stream and the model's answers."""
+
+    fixed: FixedDesign
+    files: dict[str, str]
+    reference: list[int]
+    measured: list[int]
+    expected: list[int]
+    cut: tuple[list[int], list[int], list[int]]  # the GHDL stream: reference, measured, codes
+    error_ratio: float  # max |u_fixed - u_float| / error_bound_command
+    range_ratios: dict[str, float]  # per node: max |value| / range_bound
+    clamped: frozenset[str]  # clamped integrator states (they reach the clamp by design)
+    internal_overflows: dict[str, int]
+    worst_case_complete: bool  # every worst-case window fits in the stream
+    finer_nodes: tuple[str, ...]  # rounded nodes whose LSB is finer than their accumulator's
+
+
+def cut_indices(built: vectors.Stimulus, samples: int = SAMPLES) -> list[int]:
+    """About ``samples`` sample indices of the stream, in order: the first 1000 (zeros,
+    steps), the last 1000 before ``random`` (worst-case windows), 600 random, the last 400
+    (small codes, quiet)."""
+    total = len(built.reference)
+    if total <= samples:
+        return list(range(total))
+    start = {seg.name: seg.start for seg in built.segments}
+    random_start = start.get("random", total)
+    head = samples // 3  # 1000 of 3000
+    random_n = samples // 5  # 600
+    tail = samples - 2 * head - random_n  # 400
+    ranges = [
+        (0, head),
+        (random_start - head, random_start),
+        (random_start, random_start + random_n),
+        (total - tail, total),
+    ]
+    keep = sorted({i for low, high in ranges for i in range(max(low, 0), min(high, total))})
+    return keep
+
+
+def model_run(data: dict[str, Any]) -> ModelRun | str:
+    """Quantize, render and run both engines; a refusal returns its short reason."""
+    try:
+        fixed = quantize(design_from(data))
+        files = render(fixed)
+    except QuantizationError as exc:
+        return classify_refusal(str(exc))
+    if vectors._integrator_charge(fixed) > MAX_CHARGE:
+        return f"skipped: integrator charge > {MAX_CHARGE} samples"
+    built = vectors.build_stimulus(fixed, None)
+    if len(built.reference) > FULL_CAP:
+        segments = [
+            vectors.Segment(seg.name, seg.start, min(seg.stop, FULL_CAP))
+            for seg in built.segments
+            if seg.start < FULL_CAP
+        ]
+        built = vectors.Stimulus(built.reference[:FULL_CAP], built.measured[:FULL_CAP], segments)
+    reference, measured = built.reference, built.measured
+    bittrue = simulate_bittrue(fixed, reference, measured, trace=True)
+    floating = simulate_float(fixed, reference, measured)
+    lsb = float(fixed.command_format.lsb)
+    error = np.abs(np.asarray(bittrue.command, dtype=float) * lsb - floating.command)
+    assert bittrue.traces is not None
+    ranges = {}
+    for node in fixed.nodes:
+        peak = max(abs(int(v)) for v in bittrue.traces[node.name]) * float(node.fmt.lsb)
+        ranges[node.name] = peak / node.range_bound if node.range_bound > 0 else float(peak > 0)
+    keep = cut_indices(built)
+    cut_r = [reference[i] for i in keep]
+    cut_y = [measured[i] for i in keep]
+    cut_u = simulate_bittrue(fixed, cut_r, cut_y).command
+    windows = {s.name for s in built.segments if s.name.startswith("worst_case:")}
+    wanted = {f"worst_case:{n}" for n in vectors.worst_case_nodes(fixed)}
+    return ModelRun(
+        fixed=fixed,
+        files=files,
+        reference=reference,
+        measured=measured,
+        expected=list(bittrue.command),
+        cut=(cut_r, cut_y, list(cut_u)),
+        error_ratio=float(np.max(error)) / fixed.error_bound_command,
+        range_ratios=ranges,
+        clamped=frozenset(n.name for n in fixed.nodes if n.clamp_raw is not None),
+        internal_overflows={k: v for k, v in bittrue.overflows.items() if k != "command"},
+        worst_case_complete=wanted <= windows,
+        finer_nodes=tuple(
+            n.name for n in fixed.nodes if n.rounded and n.accumulator_frac < n.fmt.frac
+        ),
+    )
+
+
+def write_sources(
+    run: ModelRun, root: Path, reference: list[int], measured: list[int], expected: list[int]
+) -> tuple[Path, Path]:
+    """Generated files and vectors in ``root``: (stimulus, expected file)."""
+    for relative, text in run.files.items():
+        path = root / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    stimulus = root / "stimulus.txt"
+    stimulus.write_text(vectors.format_vectors(reference, measured))
+    expected_file = root / "expected.txt"
+    expected_file.write_text(vectors.format_expected(expected))
+    return stimulus, expected_file
+
+
+def run_target(run: ModelRun, target: str) -> TargetResult:
+    """Verify one target (``c`` or ``vhdl``) of a run against the bit-true model."""
+    name = run.fixed.design.name
+    with tempfile.TemporaryDirectory(prefix="nrcgen-random-") as tmp:
+        root = Path(tmp)
+        if target == "c":
+            stimulus, _ = write_sources(run, root, run.reference, run.measured, run.expected)
+            return verify_c(root, name, stimulus, run.expected)
+        stimulus, expected_file = write_sources(run, root, *run.cut)
+        return verify_vhdl(root, name, stimulus, expected_file, len(run.cut[2]))
+
+
+def model_problems(run: ModelRun) -> list[str]:
+    """What the model run breaks of the properties (empty: all hold)."""
+    problems = []
+    if not run.error_ratio <= 1.0:
+        problems.append(f"|u_fixed - u_float| = {run.error_ratio:.6g} x the proven bound")
+    for node, ratio in run.range_ratios.items():
+        if not ratio <= 1.0:
+            problems.append(f"node {node}: peak = {ratio:.6g} x its proven range")
+    if run.internal_overflows:
+        problems.append(f"internal overflow/saturation events {run.internal_overflows}")
+    return problems
+
+
+# ---------------------------------------------------------------------------------------
+
+_CACHE: dict[str, ModelRun | str] = {}
+
+
+def _cached_run(data: dict[str, Any]) -> ModelRun | str:
+    key = json.dumps(data, sort_keys=True)
+    if key not in _CACHE:
+        _CACHE[key] = model_run(data)
+    return _CACHE[key]
+
+
+@dataclass
+class Tally:
+    designs: set[str] = field(default_factory=set)
+    samples: int = 0
+    refusals: dict[str, str] = field(default_factory=dict)  # design key -> reason
+    error_ratio: float = 0.0
+    range_ratio: float = 0.0  # largest over nodes other than clamped integrator states
+    range_node: str = ""
+    worst_case_complete: int = 0
+    known_issue: set[str] = field(default_factory=set)  # designs skipped: KNOWN_ISSUE
+
+    def summary(self, target: str) -> str:
+        refused = Counter(self.refusals.values())
+        text = (
+            f"random designs [{target}]: {len(self.designs)} designs, {self.samples} samples "
+            f"verified; {sum(refused.values())} refused "
+            f"({', '.join(f'{k}: {v}' for k, v in sorted(refused.items())) or 'none'})"
+        )
+        if self.known_issue:
+            text += f"; {len(self.known_issue)} with a {KNOWN_ISSUE}"
+        if target == "model":
+            text += (
+                f"; max error/bound {self.error_ratio:.4f}, max range ratio "
+                f"{self.range_ratio:.9f} ({self.range_node}); all worst-case windows in "
+                f"{self.worst_case_complete}/{len(self.designs)} streams"
+            )
+        return text
+
+
+#: Found by this test: a rounded node whose format has more fraction bits than its
+#: accumulator (a short coefficient feeding a node that a fine command LSB needs fine) has
+#: shift < 0. The model shifts left exactly (fixedpoint.shift_round); the C and VHDL
+#: templates only handle shift > 0 and drop the left shift. Such designs are skipped for
+#: the targets (counted) until the templates handle it; test_known_issue_... pins it.
+KNOWN_ISSUE = "rounded node finer than its accumulator (fixed: the shift is folded in)"
+KNOWN_ISSUE_DESIGN: dict[str, Any] = {
+    "name": "rand",
+    "sample_time_s": 2e-05,
+    "plant": {"gain": 0.4838798015447046, "modes": [{"freq_hz": 100.0, "zeta": 0.005}]},
+    "damping": {"n": 1.0, "k": 0.6199886811606945},
+    "tracking": {"kp": 1.0},
+    "fixed_point": {
+        "reference": {"signed": True, "word": 19, "integer": 5},
+        "measured": {"signed": True, "word": 20, "integer": 5},
+        "command": {"signed": True, "word": 31, "integer": 1},
+        "coefficients": {"word": 12},
+        "rounding": "truncate",
+        "error_budget_lsb": 1.5,
+    },
+}
+
+TARGETS = [
+    pytest.param("model", id="model"),
+    pytest.param("c", id="c", marks=pytest.mark.gcc),
+    pytest.param("vhdl", id="vhdl", marks=pytest.mark.ghdl),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", TARGETS)
+def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """Python model == C == VHDL, error within the bound, nodes within their ranges."""
+    if target == "c":
+        require_tool("cc")
+    if target == "vhdl":
+        require_tool("ghdl")
+    tally = Tally()
+
+    @SETTINGS
+    @given(designs())
+    def check(data: dict[str, Any]) -> None:
+        key = json.dumps(data, sort_keys=True)
+        if key in tally.designs or len(tally.designs) >= DESIGNS:
+            return  # verified already, or enough distinct designs
+        run = _cached_run(data)
+        if isinstance(run, str):
+            tally.refusals[key] = run
+            assume(False)
+            return
+        if target == "model":
+            problems = model_problems(run)
+            assert not problems, f"{problems} for {data}"
+            if run.error_ratio > tally.error_ratio:
+                tally.error_ratio = run.error_ratio
+            free = {k: v for k, v in run.range_ratios.items() if k not in run.clamped}
+            node, ratio = max(free.items(), key=lambda kv: kv[1])
+            if ratio > tally.range_ratio:
+                tally.range_ratio, tally.range_node = ratio, node
+            tally.worst_case_complete += run.worst_case_complete
+        else:
+            if run.finer_nodes:  # the case the regression test below pins: counted
+                tally.known_issue.add(key)
+            result = run_target(run, target)
+            assert result.passed, f"{result.summary()} ({result.detail}) for {data}"
+        tally.designs.add(key)
+        tally.samples += len(run.cut[0] if target == "vhdl" else run.expected)
+
+    check()
+    with capsys.disabled():
+        print(f"\n{tally.summary(target)}")
+    assert len(tally.designs) == DESIGNS
+
+
+@pytest.mark.gcc
+def test_rounded_node_finer_than_its_accumulator() -> None:
+    """Regression (found by hypothesis): pi = kp e has 25 fraction bits in its accumulator
+    but 33 in its format; the model shifts left exactly, so must the generated code."""
+    require_tool("cc")
+    run = model_run(KNOWN_ISSUE_DESIGN)
+    assert isinstance(run, ModelRun)
+    assert run.finer_nodes == ("pi",)
+    result = run_target(run, "c")
+    assert result.passed, result.summary()
