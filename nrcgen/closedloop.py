@@ -34,10 +34,9 @@ import numpy.typing as npt
 from nrcgen import analysis
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
-from nrcgen.engine import _compile
+from nrcgen.engine import BitTrueStepper, FloatStepper
 from nrcgen.errors import NrcgenError
-from nrcgen.fixedpoint import FxFormat, Overflow, overflow, shift_round
-from nrcgen.program import INPUTS, OUTPUT
+from nrcgen.fixedpoint import FxFormat
 from nrcgen.quantize import FixedDesign, fixed_controller
 from nrcgen.sampled import (
     DiscreteSystem,
@@ -64,130 +63,6 @@ REFERENCE_KINDS = ("chirp", "file", "sine", "step")
 
 # ---------------------------------------------------------------------------------------
 # Per-sample engines (the batch engines of nrcgen.engine, one sample at a time)
-
-
-class BitTrueStepper:
-    """:func:`nrcgen.engine.simulate_bittrue` one sample at a time, for a closed loop.
-
-    The same compiled schedule (``engine._compile``) and the same arithmetic, statement by
-    statement: exact products and sums, ``shift_round`` to a rounded node's LSB, then its
-    overflow mode (the command always saturates). ``events`` counts overflows per node.
-    """
-
-    def __init__(self, fixed: FixedDesign) -> None:
-        names, steps = _compile(fixed)
-        self.names = names
-        self._steps = steps
-        self._formats = [fixed.fmt(name) for name in names]
-        self._rounding = fixed.rounding
-        modes = [Overflow(fixed.overflow)] * len(names)
-        modes[names.index(OUTPUT)] = Overflow.SATURATE
-        self._modes = modes
-        self._out_index = names.index(OUTPUT)
-        self._limits = [
-            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
-            for name in INPUTS
-        ]
-        self._labels = [fixed.input_formats[name].label for name in INPUTS]
-        self.reset()
-
-    def reset(self) -> None:
-        """Zero state (every x[n-1], x[n-2] = 0) and zero event counts."""
-        size = len(self.names)
-        self._history = [[0] * size, [0] * size]
-        self.events = dict.fromkeys(self.names[len(INPUTS) :], 0)
-        self.values: list[int] = [0] * size
-
-    def step(self, reference: int, measured: int) -> int:
-        """The raw command code for one sample's raw input codes."""
-        for i, code in enumerate((reference, measured)):
-            low, high = self._limits[i]
-            if not low <= int(code) <= high:
-                raise ValueError(f"{INPUTS[i]} code {code} is outside {self._labels[i]}")
-        history = self._history
-        formats, modes, rounding = self._formats, self._modes, self._rounding
-        cur = [0] * len(self.names)
-        cur[0], cur[1] = int(reference), int(measured)
-        for step in self._steps:
-            acc = 0
-            for signal, delay, gain, shift in step.terms:
-                value = cur[signal] if delay == 0 else history[delay - 1][signal]
-                acc += (gain * value) << shift
-            if step.clamp is not None:
-                acc = min(max(acc, -step.clamp), step.clamp)
-            value = shift_round(acc, step.shift, rounding) if step.shift else acc
-            value, flagged = overflow(value, formats[step.index], modes[step.index])
-            if flagged:
-                self.events[self.names[step.index]] += 1
-            cur[step.index] = value
-        self._history = [cur, history[0]]
-        self.values = cur
-        return cur[self._out_index]
-
-
-class FloatStepper:
-    """:func:`nrcgen.engine.simulate_float` one sample at a time (same operation order)."""
-
-    def __init__(self, fixed: FixedDesign) -> None:
-        names, steps = _compile(fixed)
-        self.names = names
-        formats = [fixed.fmt(name) for name in names]
-        coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
-        index = {name: i for i, name in enumerate(names)}
-        plan = []
-        for node, step in zip(fixed.program.nodes, steps, strict=True):
-            terms = tuple(
-                (
-                    index[t.operand],
-                    t.delay,
-                    t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
-                )
-                for t in node.terms
-            )
-            clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
-            plan.append((step.index, terms, clamp))
-        self._plan = plan
-        cmd = formats[index[OUTPUT]]
-        self._low, self._high = float(cmd.min_value), float(cmd.max_value)
-        self._scale = [float(formats[0].lsb), float(formats[1].lsb)]
-        self._limits = [
-            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
-            for name in INPUTS
-        ]
-        self._labels = [fixed.input_formats[name].label for name in INPUTS]
-        self._out_index = index[OUTPUT]
-        self.reset()
-
-    def reset(self) -> None:
-        """Zero state and zero saturation count."""
-        size = len(self.names)
-        self._history = [[0.0] * size, [0.0] * size]
-        self.events: dict[str, int] = {OUTPUT: 0}
-        self.values: list[float] = [0.0] * size
-
-    def step(self, reference: int, measured: int) -> float:
-        """The command value (saturated to the command format) for one sample's raw codes."""
-        for i, code in enumerate((reference, measured)):
-            low, high = self._limits[i]
-            if not low <= int(code) <= high:
-                raise ValueError(f"{INPUTS[i]} code {code} is outside {self._labels[i]}")
-        history = self._history
-        cur = [0.0] * len(self.names)
-        cur[0], cur[1] = int(reference) * self._scale[0], int(measured) * self._scale[1]
-        for node_index, terms, clamp in self._plan:
-            acc = 0.0
-            for signal, delay, gain in terms:
-                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
-            if clamp is not None:
-                acc = min(max(acc, -clamp), clamp)
-            cur[node_index] = acc
-        out = self._out_index
-        if not self._low <= cur[out] <= self._high:
-            self.events[OUTPUT] += 1
-            cur[out] = min(max(cur[out], self._low), self._high)
-        self._history = [cur, history[0]]
-        self.values = cur
-        return cur[out]
 
 
 # ---------------------------------------------------------------------------------------

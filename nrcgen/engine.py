@@ -73,26 +73,58 @@ def _check_inputs(fixed: FixedDesign, reference: Sequence[int], measured: Sequen
                 raise ValueError(f"{name} code {code} is outside {fmt.label}")
 
 
-def simulate_bittrue(
-    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int], trace: bool = False
-) -> SimulationResult:
-    """Raw command codes for raw input codes, exactly as the generated code computes them."""
-    _check_inputs(fixed, reference, measured)
-    names, steps = _compile(fixed)
-    formats = [fixed.fmt(name) for name in names]
-    rounding = fixed.rounding
-    modes = [Overflow(fixed.overflow)] * len(names)
-    modes[names.index(OUTPUT)] = Overflow.SATURATE
-    size = len(names)
-    history = [[0] * size, [0] * size]  # values at n-1 and n-2
-    events = dict.fromkeys(names[len(INPUTS) :], 0)
-    traces: dict[str, list[int]] | None = {n: [] for n in names} if trace else None
-    out: list[int] = []
-    out_index = names.index(OUTPUT)
-    for r_code, y_code in zip(reference, measured, strict=True):
-        cur = [0] * size
-        cur[0], cur[1] = int(r_code), int(y_code)
-        for step in steps:
+class _InputCheck:
+    _limits: list[tuple[int, int]]
+    _labels: list[str]
+
+    def _check(self, reference: int, measured: int) -> None:
+        for i, code in enumerate((reference, measured)):
+            low, high = self._limits[i]
+            if not low <= int(code) <= high:
+                raise ValueError(f"{INPUTS[i]} code {code} is outside {self._labels[i]}")
+
+
+class BitTrueStepper(_InputCheck):
+    """The bit-true engine one sample at a time (the batch engine and the closed loop use it).
+
+    The compiled schedule (``_compile``), statement by statement: exact products and
+    sums, ``shift_round`` to a rounded node's LSB, then its overflow mode (the command
+    always saturates). ``events`` counts overflows per node.
+    """
+
+    def __init__(self, fixed: FixedDesign) -> None:
+        names, steps = _compile(fixed)
+        self.names = names
+        self._steps = steps
+        self._formats = [fixed.fmt(name) for name in names]
+        self._rounding = fixed.rounding
+        modes = [Overflow(fixed.overflow)] * len(names)
+        modes[names.index(OUTPUT)] = Overflow.SATURATE
+        self._modes = modes
+        self._out_index = names.index(OUTPUT)
+        self._limits = [
+            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
+            for name in INPUTS
+        ]
+        self._labels = [fixed.input_formats[name].label for name in INPUTS]
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state (every x[n-1], x[n-2] = 0) and zero event counts."""
+        size = len(self.names)
+        self._history = [[0] * size, [0] * size]
+        self.events = dict.fromkeys(self.names[len(INPUTS) :], 0)
+        self.values: list[int] = [0] * size
+
+    def step(self, reference: int, measured: int, check: bool = True) -> int:
+        """The raw command code for one sample's raw input codes (``check``: their range)."""
+        if check:
+            self._check(reference, measured)
+        history = self._history
+        formats, modes, rounding = self._formats, self._modes, self._rounding
+        cur = [0] * len(self.names)
+        cur[0], cur[1] = int(reference), int(measured)
+        for step in self._steps:
             acc = 0
             for signal, delay, gain, shift in step.terms:
                 value = cur[signal] if delay == 0 else history[delay - 1][signal]
@@ -102,14 +134,90 @@ def simulate_bittrue(
             value = shift_round(acc, step.shift, rounding) if step.shift else acc
             value, flagged = overflow(value, formats[step.index], modes[step.index])
             if flagged:
-                events[names[step.index]] += 1
+                self.events[self.names[step.index]] += 1
             cur[step.index] = value
-        history = [cur, history[0]]
-        out.append(cur[out_index])
+        self._history = [cur, history[0]]
+        self.values = cur
+        return cur[self._out_index]
+
+
+class FloatStepper(_InputCheck):
+    """The float engine one sample at a time (the batch engine and the closed loop use it)."""
+
+    def __init__(self, fixed: FixedDesign) -> None:
+        names, steps = _compile(fixed)
+        self.names = names
+        formats = [fixed.fmt(name) for name in names]
+        coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
+        index = {name: i for i, name in enumerate(names)}
+        plan = []
+        for node, step in zip(fixed.program.nodes, steps, strict=True):
+            terms = tuple(
+                (
+                    index[t.operand],
+                    t.delay,
+                    t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
+                )
+                for t in node.terms
+            )
+            clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
+            plan.append((step.index, terms, clamp))
+        self._plan = plan
+        cmd = formats[index[OUTPUT]]
+        self._low, self._high = float(cmd.min_value), float(cmd.max_value)
+        self._scale = [float(formats[0].lsb), float(formats[1].lsb)]
+        self._limits = [
+            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
+            for name in INPUTS
+        ]
+        self._labels = [fixed.input_formats[name].label for name in INPUTS]
+        self._out_index = index[OUTPUT]
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state and zero saturation count."""
+        size = len(self.names)
+        self._history = [[0.0] * size, [0.0] * size]
+        self.events: dict[str, int] = {OUTPUT: 0}
+        self.values: list[float] = [0.0] * size
+
+    def step(self, reference: int, measured: int, check: bool = True) -> float:
+        """The command value (saturated to the command format) for one sample's raw codes."""
+        if check:
+            self._check(reference, measured)
+        history = self._history
+        cur = [0.0] * len(self.names)
+        cur[0], cur[1] = int(reference) * self._scale[0], int(measured) * self._scale[1]
+        for node_index, terms, clamp in self._plan:
+            acc = 0.0
+            for signal, delay, gain in terms:
+                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
+            if clamp is not None:
+                acc = min(max(acc, -clamp), clamp)
+            cur[node_index] = acc
+        out = self._out_index
+        if not self._low <= cur[out] <= self._high:
+            self.events[OUTPUT] += 1
+            cur[out] = min(max(cur[out], self._low), self._high)
+        self._history = [cur, history[0]]
+        self.values = cur
+        return cur[out]
+
+
+def simulate_bittrue(
+    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int], trace: bool = False
+) -> SimulationResult:
+    """Raw command codes for raw input codes, exactly as the generated code computes them."""
+    _check_inputs(fixed, reference, measured)
+    stepper = BitTrueStepper(fixed)
+    traces: dict[str, list[int]] | None = {n: [] for n in stepper.names} if trace else None
+    out: list[int] = []
+    for r_code, y_code in zip(reference, measured, strict=True):
+        out.append(stepper.step(r_code, y_code, check=False))  # checked above
         if traces is not None:
-            for i, name in enumerate(names):
-                traces[name].append(cur[i])
-    return SimulationResult(out, {k: v for k, v in events.items() if v}, traces)
+            for name, value in zip(stepper.names, stepper.values, strict=True):
+                traces[name].append(value)
+    return SimulationResult(out, {k: v for k, v in stepper.events.items() if v}, traces)
 
 
 def simulate_float(
@@ -117,48 +225,13 @@ def simulate_float(
 ) -> SimulationResult:
     """Command values (float64) of the same structure and coefficients, without rounding."""
     _check_inputs(fixed, reference, measured)
-    names, steps = _compile(fixed)
-    formats = [fixed.fmt(name) for name in names]
-    coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
-    index = {name: i for i, name in enumerate(names)}
-    program = fixed.program
-    plan = []
-    for node, step in zip(program.nodes, steps, strict=True):
-        terms = tuple(
-            (
-                index[t.operand],
-                t.delay,
-                t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
-            )
-            for t in node.terms
-        )
-        clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
-        plan.append((step.index, terms, clamp))
-    cmd = formats[index[OUTPUT]]
-    low, high = float(cmd.min_value), float(cmd.max_value)
-    scale = [float(formats[0].lsb), float(formats[1].lsb)]
-    size = len(names)
-    history = [[0.0] * size, [0.0] * size]
-    traces: dict[str, list[float]] | None = {n: [] for n in names} if trace else None
+    stepper = FloatStepper(fixed)
+    traces: dict[str, list[float]] | None = {n: [] for n in stepper.names} if trace else None
     out = np.empty(len(reference))
-    out_index = index[OUTPUT]
-    saturations = 0
     for n, (r_code, y_code) in enumerate(zip(reference, measured, strict=True)):
-        cur = [0.0] * size
-        cur[0], cur[1] = int(r_code) * scale[0], int(y_code) * scale[1]
-        for node_index, terms, clamp in plan:
-            acc = 0.0
-            for signal, delay, gain in terms:
-                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
-            if clamp is not None:
-                acc = min(max(acc, -clamp), clamp)
-            cur[node_index] = acc
-        if not low <= cur[out_index] <= high:
-            saturations += 1
-            cur[out_index] = min(max(cur[out_index], low), high)
-        history = [cur, history[0]]
-        out[n] = cur[out_index]
+        out[n] = stepper.step(r_code, y_code, check=False)  # checked above
         if traces is not None:
-            for i, name in enumerate(names):
-                traces[name].append(cur[i])
+            for name, value in zip(stepper.names, stepper.values, strict=True):
+                traces[name].append(value)
+    saturations = stepper.events[OUTPUT]
     return SimulationResult(out, {OUTPUT: saturations} if saturations else {}, traces)
