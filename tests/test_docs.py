@@ -46,7 +46,7 @@ def test_every_key_of_the_shared_schema_is_accepted() -> None:
 def test_readme_starts_with_install_and_test_commands() -> None:
     head = (ROOT / "README.md").read_text().splitlines()[:6]
     text = "\n".join(head)
-    assert "pip install -e . && nrcgen analyze examples/p621_nrc.yaml" in text
+    assert "pip install -e . && nrcgen build examples/p621_nrc.yaml" in text
     assert "bash .ci/run" in text
     ci = (ROOT / ".ci" / "run").read_text()
     assert "python3 -m pytest" in ci
