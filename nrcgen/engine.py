@@ -12,7 +12,7 @@ per node, never silent.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -107,6 +107,9 @@ class BitTrueStepper(_InputCheck):
             for name in INPUTS
         ]
         self._labels = [fixed.input_formats[name].label for name in INPUTS]
+        #: called as (node, exact accumulator, rounded value, shift) at every rounding, so
+        #: an analysis can watch the rounding errors without a second copy of this loop
+        self.observe_rounding: Callable[[str, int, int, int], None] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -132,6 +135,8 @@ class BitTrueStepper(_InputCheck):
             if step.clamp is not None:
                 acc = min(max(acc, -step.clamp), step.clamp)
             value = shift_round(acc, step.shift, rounding) if step.shift else acc
+            if self.observe_rounding is not None and step.shift > 0:
+                self.observe_rounding(self.names[step.index], acc, value, step.shift)
             value, flagged = overflow(value, formats[step.index], modes[step.index])
             if flagged:
                 self.events[self.names[step.index]] += 1

@@ -34,7 +34,7 @@ import numpy as np
 
 from nrcgen.closedloop import BitTrueStepper, ZohPlant, simulate_closed_loop
 from nrcgen.engine import _compile, simulate_bittrue, simulate_float
-from nrcgen.fixedpoint import Rounding, overflow, shift_round
+from nrcgen.fixedpoint import Rounding
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.sampled import sampled_plant
@@ -114,29 +114,13 @@ class _ResidueStepper(BitTrueStepper):
         self.residue_sum: dict[str, int] = {}  # in 2^-shift of the node's LSB
         self.active: dict[str, int] = {}
 
-    def step(self, reference: int, measured: int) -> int:
-        history = self._history
-        cur = [0] * len(self.names)
-        cur[0], cur[1] = int(reference), int(measured)
-        for step in self._steps:
-            acc = 0
-            for signal, delay, gain, shift in step.terms:
-                value = cur[signal] if delay == 0 else history[delay - 1][signal]
-                acc += (gain * value) << shift
-            if step.clamp is not None:
-                acc = min(max(acc, -step.clamp), step.clamp)
-            value = shift_round(acc, step.shift, self._rounding) if step.shift else acc
-            if step.shift > 0:
-                name = self.names[step.index]
-                self.residue_sum[name] = self.residue_sum.get(name, 0) + (value << step.shift) - acc
-                self.active[name] = self.active.get(name, 0) + (acc != 0)
-            value, flagged = overflow(value, self._formats[step.index], self._modes[step.index])
-            if flagged:
-                self.events[self.names[step.index]] += 1
-            cur[step.index] = value
-        self._history = [cur, history[0]]
-        self.values = cur
-        return cur[self._out_index]
+    def __init__(self, fixed: FixedDesign) -> None:
+        super().__init__(fixed)
+        self.observe_rounding = self._record
+
+    def _record(self, name: str, acc: int, value: int, shift: int) -> None:
+        self.residue_sum[name] = self.residue_sum.get(name, 0) + (value << shift) - acc
+        self.active[name] = self.active.get(name, 0) + (acc != 0)
 
 
 @dataclass
