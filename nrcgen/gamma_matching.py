@@ -110,6 +110,37 @@ def _slow_pole(poles: np.ndarray, sample_time_s: float) -> dict[str, object]:
     }
 
 
+def width_sweep(design: Design) -> list[dict[str, object]]:
+    """Per coefficient fraction width (8..32): DF1 with every coefficient rounded to nearest
+    versus the all-pass/split form with k toward zero: gamma_eff, the sampled first-order
+    inner loop's poles (z-plane) and stability. The gamma table and its plot both use it."""
+    b0, b1, alpha = nrc_discrete(design)
+    plant = sampled_plant(design)
+    gain = Fraction(design.plant.gain)
+    rows: list[dict[str, object]] = []
+    for bits in TABLE_FRAC_BITS:
+        df1_gamma, (b, a) = df1_gamma_effective(design, bits, b0, b1, alpha)
+        df1_poles = inner_loop_poles_z(plant, b, a)
+        _, tk = directed_gain(design, _fmt_frac(design.k, bits))
+        ta_fmt = _fmt_frac(alpha, bits)
+        ta_raw, _ = quantize_value(alpha, ta_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+        ta = float(ta_raw * ta_fmt.lsb)
+        t0, t1 = split_form(b0, ta)
+        chosen_poles = inner_loop_poles_z(plant, (float(tk) * t0, float(tk) * t1), (1.0, -ta))
+        rows.append(
+            {
+                "frac_bits": bits,
+                "df1_round_gamma_effective": df1_gamma,
+                "df1_round_stable": bool(np.all(np.abs(df1_poles) < 1.0)),
+                "df1_round_poles_z": df1_poles,
+                "chosen_gamma_effective": float(gain * tk),
+                "chosen_stable": bool(np.all(np.abs(chosen_poles) < 1.0)),
+                "chosen_poles_z": chosen_poles,
+            }
+        )
+    return rows
+
+
 @dataclass(frozen=True)
 class GammaMatching:
     gamma_requested: float
@@ -148,26 +179,19 @@ def analyze_gamma(design: Design) -> GammaMatching:
     n0, n1 = split_form(b0, alpha_q)
     poles = inner_loop_poles_z(plant, (kq * n0, kq * n1), (1.0, -alpha_q))
     stable = bool(np.all(np.abs(poles) < 1.0))
-    table = []
-    for bits in TABLE_FRAC_BITS:
-        df1_gamma, (b, a) = df1_gamma_effective(design, bits, b0, b1, alpha)
-        df1_poles = inner_loop_poles_z(plant, b, a)
-        tfmt = _fmt_frac(k, bits)
-        _, tk = directed_gain(design, tfmt)
-        ta_fmt = _fmt_frac(alpha, bits)
-        ta_raw, _ = quantize_value(alpha, ta_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
-        ta = float(ta_raw * ta_fmt.lsb)
-        t0, t1 = split_form(b0, ta)
-        chosen_poles = inner_loop_poles_z(plant, (float(tk) * t0, float(tk) * t1), (1.0, -ta))
-        table.append(
-            {
-                "frac_bits": bits,
-                "df1_round_gamma_effective": df1_gamma,
-                "df1_round_stable": bool(np.all(np.abs(df1_poles) < 1.0)),
-                "chosen_gamma_effective": float(gain * tk),
-                "chosen_stable": bool(np.all(np.abs(chosen_poles) < 1.0)),
-            }
-        )
+    table = [
+        {
+            key: row[key]
+            for key in (
+                "frac_bits",
+                "df1_round_gamma_effective",
+                "df1_round_stable",
+                "chosen_gamma_effective",
+                "chosen_stable",
+            )
+        }
+        for row in width_sweep(design)
+    ]
     g = design.plant.gain
     kp = design.tracking.kp
     return GammaMatching(

@@ -36,14 +36,7 @@ from nrcgen.analysis import loop_responses
 from nrcgen.codegen import _environment
 from nrcgen.config import Design
 from nrcgen.engine import simulate_bittrue, simulate_float
-from nrcgen.fixedpoint import FxFormat, Rounding, integer_bits_for, quantize_value
-from nrcgen.gamma_matching import (
-    TABLE_FRAC_BITS,
-    df1_gamma_effective,
-    directed_gain,
-    nrc_discrete,
-    split_form,
-)
+from nrcgen.gamma_matching import width_sweep
 from nrcgen.models import StateSpace
 from nrcgen.pipeline import DesignAnalysis
 from nrcgen.quantize import FixedDesign, fixed_controller
@@ -53,7 +46,6 @@ from nrcgen.sampled import (
     DiscreteSystem,
     continuous_sections,
     discrete_controller,
-    inner_loop_poles_z,
     sampled_loop_responses,
     sampled_plant,
 )
@@ -546,12 +538,6 @@ def dual_loop_plot(analysis: DesignAnalysis) -> bytes:
 # 4. gamma ~ 1: gamma_eff and the slow pole per coefficient width
 
 
-def _frac_format(value: float, frac_bits: int) -> FxFormat:
-    """The gamma table's coefficient format: enough integer bits, ``frac_bits`` fraction."""
-    integer = integer_bits_for(abs(value), signed=True)
-    return FxFormat(signed=True, word=integer + frac_bits, integer=integer)
-
-
 def _slow(poles: Array, sample_time_s: float) -> dict[str, object]:
     slow = complex(poles[int(np.argmin(np.abs(poles - 1.0)))])
     s = cmath.log(slow) / sample_time_s
@@ -571,28 +557,16 @@ def gamma_sweep(design: Design) -> list[dict[str, object]]:
     The slow pole is the inner-loop pole nearest z = 1; ``*_slow_pole_sigma_hz`` is
     -Re(ln z / T) / 2 pi: positive for a decaying (stable) pole, negative for a growing one.
     """
-    b0, b1, alpha = nrc_discrete(design)
-    plant = sampled_plant(design)
     t = design.sample_time_s
-    gain = design.plant.gain
     rows: list[dict[str, object]] = []
-    for bits in TABLE_FRAC_BITS:
-        df1_gamma, (b, a) = df1_gamma_effective(design, bits, b0, b1, alpha)
-        df1 = _slow(inner_loop_poles_z(plant, b, a), t)
-        _, k_q = directed_gain(design, _frac_format(design.k, bits))
-        alpha_fmt = _frac_format(alpha, bits)
-        alpha_raw, _ = quantize_value(alpha, alpha_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
-        alpha_q = float(alpha_raw * alpha_fmt.lsb)
-        n0, n1 = split_form(b0, alpha_q)
-        chosen_poles = inner_loop_poles_z(
-            plant, (float(k_q) * n0, float(k_q) * n1), (1.0, -alpha_q)
-        )
-        chosen = _slow(chosen_poles, t)
+    for row in width_sweep(design):
+        df1 = _slow(row["df1_round_poles_z"], t)  # type: ignore[arg-type]
+        chosen = _slow(row["chosen_poles_z"], t)  # type: ignore[arg-type]
         rows.append(
             {
-                "frac_bits": bits,
-                "df1_round_gamma_effective": df1_gamma,
-                "chosen_gamma_effective": float(gain * k_q),
+                "frac_bits": row["frac_bits"],
+                "df1_round_gamma_effective": row["df1_round_gamma_effective"],
+                "chosen_gamma_effective": row["chosen_gamma_effective"],
                 **{f"df1_round_{key}": value for key, value in df1.items()},
                 **{f"chosen_{key}": value for key, value in chosen.items()},
             }
