@@ -31,16 +31,16 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from nrcgen import analysis
+from nrcgen import analysis, fastengine
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
 from nrcgen.engine import BitTrueStepper, FloatStepper
 from nrcgen.errors import NrcgenError
 from nrcgen.fixedpoint import FxFormat
+from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.quantize import FixedDesign, fixed_controller
 from nrcgen.sampled import (
     DiscreteSystem,
-    SampledPlant,
     continuous_sections,
     sampled_loop_responses,
     sampled_plant,
@@ -62,32 +62,7 @@ REFERENCE_KINDS = ("chirp", "file", "sine", "step")
 
 
 # ---------------------------------------------------------------------------------------
-# Per-sample engines (the batch engines of nrcgen.engine, one sample at a time)
-
-
-# ---------------------------------------------------------------------------------------
 # The plant
-
-
-class ZohPlant:
-    """x[k+1] = Phi x[k] + Gamma u[k], y[k] = c x[k]: the plant between two sample instants.
-
-    ``u[k]`` is held over [kT, (k+1)T) (the DAC); ``position()`` is y(kT), which depends on
-    commands up to u[k-1] only (the plant has no feedthrough), so the controller can read it
-    before computing u[k].
-    """
-
-    def __init__(self, plant: SampledPlant) -> None:
-        self._phi = np.ascontiguousarray(plant.phi)
-        self._gamma = np.ascontiguousarray(plant.gamma_u[:, 0])
-        self._c = np.ascontiguousarray(plant.c[0])
-        self.x = np.zeros(self._phi.shape[0])
-
-    def position(self) -> float:
-        return float(self._c @ self.x)
-
-    def advance(self, command: float) -> None:
-        self.x = self._phi @ self.x + self._gamma * command
 
 
 def simulate_plant(design: Design, command: npt.ArrayLike) -> Array:
@@ -96,7 +71,7 @@ def simulate_plant(design: Design, command: npt.ArrayLike) -> Array:
     The same stepping as the closed loop: the exact ZOH discretization with the fractional
     delay (:func:`nrcgen.sampled.sampled_plant`).
     """
-    plant = ZohPlant(sampled_plant(design))
+    plant = ZohPlant(plant_rows(design))
     values = np.asarray(command, dtype=float)
     out = np.empty(values.size)
     for k, u in enumerate(values):
@@ -152,11 +127,31 @@ def _check_engine(engine: str) -> None:
         raise NrcgenError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
 
 
+IMPLEMENTATIONS = ("auto", "fast", "reference")
+
+
+def _use_fast(fixed: FixedDesign, engine: str, samples: int, implementation: str) -> bool:
+    """Whether the C loop kernel runs this (``auto``: where it applies)."""
+    if implementation not in IMPLEMENTATIONS:
+        raise NrcgenError(
+            f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}"
+        )
+    if implementation == "reference" or engine == "continuous":
+        return False
+    possible = (
+        fastengine.loop_possible(fixed, samples) if engine == "bittrue" else fastengine.available()
+    )
+    if implementation == "fast" and not possible:
+        raise NrcgenError(f"the fast loop kernel does not apply here ({engine}, {samples} samples)")
+    return possible
+
+
 def simulate_closed_loop(
     fixed: FixedDesign,
     reference: npt.ArrayLike,
     engine: str = "bittrue",
     oversample: int = OVERSAMPLE,
+    implementation: str = "auto",
 ) -> ClosedLoopResult:
     """The dual loop u = C_t (r - y) - C_d y (Sec. II) on the ZOH plant, from zero state.
 
@@ -175,6 +170,13 @@ def simulate_closed_loop(
     samples by cubic convolution (:func:`catmull_rom_weights`; it looks two samples ahead,
     and holds the first and last values beyond the record). The fine-rate loop is lifted
     exactly to one step per T (:func:`continuous_loop`).
+
+    ``implementation`` (``bittrue`` and ``float``): ``reference`` steps the Python engines
+    (:class:`~nrcgen.engine.BitTrueStepper`, :class:`~nrcgen.engine.FloatStepper`) and
+    :class:`~nrcgen.plant.ZohPlant`; ``fast`` runs the same loop in the C kernels of
+    :mod:`nrcgen.fastengine` (the generated controller; the same doubles for the plant and
+    the float engine: the results are identical); ``auto`` is ``fast`` where a compiler
+    exists and the design fits the generated C.
     """
     _check_engine(engine)
     values = np.array(reference, dtype=float).ravel()  # a copy: the result owns it
@@ -200,10 +202,12 @@ def simulate_closed_loop(
     meas_fmt = fixed.input_formats["measured"]
     cmd_fmt = fixed.command_format
     ref_codes, ref_saturated = to_codes(values, ref_fmt)
+    if _use_fast(fixed, engine, values.size, implementation):
+        return _fast_closed_loop(fixed, engine, time_s, ref_codes, ref_saturated)
     stepper: BitTrueStepper | FloatStepper = (
         BitTrueStepper(fixed) if engine == "bittrue" else FloatStepper(fixed)
     )
-    plant = ZohPlant(sampled_plant(design))
+    plant = ZohPlant(plant_rows(design))
     n = values.size
     y_scale = 2.0**meas_fmt.frac
     y_low, y_high = meas_fmt.raw_min, meas_fmt.raw_max
@@ -247,6 +251,42 @@ def simulate_closed_loop(
         reference_codes=ref_codes,
         measured_codes=y_codes,
         command_codes=u_codes,
+        events=events,
+    )
+
+
+def _fast_closed_loop(
+    fixed: FixedDesign, engine: str, time_s: Array, ref_codes: Array, ref_saturated: int
+) -> ClosedLoopResult:
+    """:func:`simulate_closed_loop` through the C loop kernels (the same results)."""
+    ref_fmt = fixed.input_formats["reference"]
+    meas_fmt = fixed.input_formats["measured"]
+    if engine == "bittrue":
+        run = fastengine.loop_bittrue(fixed, ref_codes)
+        command = run.command.astype(np.int64)
+        values = command * float(fixed.command_format.lsb)
+        codes: Array | None = command
+    else:
+        run = fastengine.loop_float(fixed, ref_codes)
+        values, codes = run.command, None
+    events = {name: count for name, count in run.events.items() if count}
+    if run.adc_saturated:
+        events["adc"] = run.adc_saturated
+    if ref_saturated:
+        events["reference"] = ref_saturated
+    measured_codes = run.measured.astype(np.int64)
+    assert run.position is not None
+    return ClosedLoopResult(
+        engine=engine,
+        sample_time_s=fixed.design.sample_time_s,
+        time_s=time_s,
+        reference=ref_codes * float(ref_fmt.lsb),
+        measured=measured_codes * float(meas_fmt.lsb),
+        position=run.position,
+        command=values,
+        reference_codes=ref_codes,
+        measured_codes=measured_codes,
+        command_codes=codes,
         events=events,
     )
 
@@ -522,15 +562,33 @@ def analytic_t_yr(
     return t_yr_response(fixed, engine)(w)
 
 
-def _phase_lag(t_yr: Callable[[Array], Array], frequency_hz: float) -> float:
-    grid = np.linspace(frequency_hz / 4096.0, frequency_hz, 4096)
-    phase = np.unwrap(np.angle(t_yr(2.0 * math.pi * grid)))
-    return float(-np.degrees(phase[-1]))
+#: Points of the grid on which the phase of T_yr is unwrapped from DC.
+PHASE_GRID_POINTS = 4096
+
+
+def _phase_lags(t_yr: Callable[[Array], Array], frequencies_hz: Sequence[float]) -> list[float]:
+    """-arg T_yr(f) in degrees for each f, unwrapped from DC, from one evaluation of T_yr.
+
+    The phase is unwrapped on a uniform grid of PHASE_GRID_POINTS points from ~0 to the
+    highest f; arg T_yr(f) itself is computed at f and takes the 2 pi branch nearest to
+    the unwrapped phase at the grid point just below f."""
+    freqs = np.asarray(frequencies_hz, dtype=float)
+    top = float(np.max(freqs))
+    grid = np.linspace(top / PHASE_GRID_POINTS, top, PHASE_GRID_POINTS)
+    values = t_yr(2.0 * math.pi * np.concatenate([grid, freqs]))
+    unwrapped = np.unwrap(np.angle(values[:PHASE_GRID_POINTS]))
+    lags = []
+    for f, value in zip(freqs, values[PHASE_GRID_POINTS:], strict=True):
+        below = unwrapped[max(int(np.searchsorted(grid, f, side="right")) - 1, 0)]
+        angle = float(np.angle(value))
+        angle += 2.0 * math.pi * round((below - angle) / (2.0 * math.pi))
+        lags.append(-math.degrees(angle))
+    return lags
 
 
 def phase_lag_deg(fixed: FixedDesign, frequency_hz: float, engine: str = "bittrue") -> float:
     """phi_l = -arg T_yr(f) in degrees, unwrapped from DC (T_yr(0) = 1 with the integrator)."""
-    return _phase_lag(t_yr_response(fixed, engine), frequency_hz)
+    return _phase_lags(t_yr_response(fixed, engine), [frequency_hz])[0]
 
 
 def settle_samples(fixed: FixedDesign) -> int:
@@ -647,6 +705,15 @@ def tracking_table(
     amp = default_amplitude(fixed) if amplitude is None else float(amplitude)
     settle = settle_samples(fixed) if skip is None else skip
     responses = {engine: t_yr_response(fixed, engine) for engine in engines}
+    freqs = [float(f) for f in frequencies_hz]
+    lags = (
+        {
+            engine: dict(zip(freqs, _phase_lags(responses[engine], freqs), strict=True))
+            for engine in engines
+        }
+        if freqs
+        else {}
+    )
     rows: list[dict[str, object]] = []
     for freq in frequencies_hz:
         freq = float(freq)
@@ -655,7 +722,7 @@ def tracking_table(
         w = 2.0 * math.pi * freq
         for engine in engines:
             kind = "continuous" if engine == "continuous" else "sampled"
-            lag = _phase_lag(responses[engine], freq)
+            lag = lags[engine][freq]
             shift = _round_half_away(lag / (360.0 * freq) / ts)
             n = settle + window + max(shift, 0)
             t = np.arange(n) * ts

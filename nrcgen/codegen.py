@@ -12,6 +12,7 @@ writes). Python prepares every integer, shift, width and name; the Jinja2 templa
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -149,6 +150,8 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "frac": fmt.frac,
                 "rounded": node.rounded,
                 "shift": acc_frac - fmt.frac,
+                "index": len(nodes),
+                "c_rounded": "rounded" if acc_frac > fmt.frac else "acc",
                 "acc_bits": acc_bits,
                 "acc_msb": acc_bits - 1,
                 "terms": terms,
@@ -195,6 +198,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
         ],
         "command": {"label": command.label, "word": command.word, "msb": command.word - 1},
         "node_count": len(nodes),
+        "any_rounded": any(node["shift"] > 0 for node in nodes),
         "publish_step": len(nodes) + 1,
         "history": [
             {
@@ -230,7 +234,9 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
     }
 
 
+@functools.cache
 def _environment() -> jinja2.Environment:
+    """The template environment (one per process: templates compile once)."""
     local = Path(__file__).resolve().parents[1] / "templates"
     if local.is_dir():
         loader: jinja2.BaseLoader = jinja2.FileSystemLoader(str(local))

@@ -146,28 +146,41 @@ class BitTrueStepper(_InputCheck):
         return cur[self._out_index]
 
 
+FloatPlan = list[tuple[int, tuple[tuple[int, int, float], ...], float | None]]
+
+
+def float_plan(fixed: FixedDesign) -> FloatPlan:
+    """The float engine's schedule: per node (signal index, terms (signal index, delay,
+    gain x quantized coefficient), anti-windup clamp in value units or None); signal
+    indices as ``_compile`` numbers them (the inputs first)."""
+    names, steps = _compile(fixed)
+    formats = [fixed.fmt(name) for name in names]
+    coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
+    index = {name: i for i, name in enumerate(names)}
+    plan = []
+    for node, step in zip(fixed.program.nodes, steps, strict=True):
+        terms = tuple(
+            (
+                index[t.operand],
+                t.delay,
+                t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
+            )
+            for t in node.terms
+        )
+        clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
+        plan.append((step.index, terms, clamp))
+    return plan
+
+
 class FloatStepper(_InputCheck):
     """The float engine one sample at a time (the batch engine and the closed loop use it)."""
 
     def __init__(self, fixed: FixedDesign) -> None:
-        names, steps = _compile(fixed)
+        names, _steps = _compile(fixed)
         self.names = names
         formats = [fixed.fmt(name) for name in names]
-        coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
         index = {name: i for i, name in enumerate(names)}
-        plan = []
-        for node, step in zip(fixed.program.nodes, steps, strict=True):
-            terms = tuple(
-                (
-                    index[t.operand],
-                    t.delay,
-                    t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
-                )
-                for t in node.terms
-            )
-            clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
-            plan.append((step.index, terms, clamp))
-        self._plan = plan
+        self._plan = float_plan(fixed)
         cmd = formats[index[OUTPUT]]
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
         self._scale = [float(formats[0].lsb), float(formats[1].lsb)]

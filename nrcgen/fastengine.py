@@ -32,19 +32,26 @@ import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from nrcgen import __version__
 from nrcgen.codegen import _environment, build_context
-from nrcgen.engine import SimulationResult, simulate_bittrue
+from nrcgen.engine import SimulationResult, float_plan, simulate_bittrue
 from nrcgen.errors import NrcgenError
-from nrcgen.program import INPUTS
+from nrcgen.plant import PlantRows, plant_rows
+from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
 
-CFLAGS = ("-std=c99", "-O2", "-shared", "-fPIC")
+CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC")
+LIBS = ("-lm",)
 ENGINES = ("auto", "fast", "reference")
 _TEMPLATES = {"{name}.h": "c/controller.h.j2", "{name}.c": "c/controller.c.j2"}
 _BATCH_TEMPLATE = "c/batch.c.j2"
+_LOOP_TEMPLATE = "c/loop.c.j2"
+_FLOAT_TEMPLATE = "c/float_loop.c.j2"
+_FLOAT_KERNEL = "nrcgen_float_loop"
 
 #: How many shared libraries this process compiled (a cache hit does not count).
 compile_count = 0
@@ -97,6 +104,7 @@ def sources(fixed: FixedDesign) -> dict[str, str]:
         for path, t in _TEMPLATES.items()
     }
     files[f"{name}_batch.c"] = env.get_template(_BATCH_TEMPLATE).render(context)
+    files[f"{name}_loop.c"] = env.get_template(_LOOP_TEMPLATE).render(context)
     return files
 
 
@@ -113,7 +121,7 @@ def _compiler_id(cc: str) -> str:
 
 def _cache_key(files: dict[str, str], cc: str) -> str:
     digest = hashlib.sha256()
-    for part in (_compiler_id(cc), " ".join(CFLAGS), *sorted(files.items())):
+    for part in (_compiler_id(cc), " ".join(CFLAGS + LIBS), *sorted(files.items())):
         text = part if isinstance(part, str) else f"{part[0]}\0{part[1]}"
         digest.update(text.encode())
         digest.update(b"\0\0")
@@ -132,7 +140,7 @@ def _compile(files: dict[str, str], library: Path, cc: str) -> None:
         c_files = [str(work / f) for f in files if f.endswith(".c")]
         try:
             done = subprocess.run(
-                [cc, *CFLAGS, "-o", str(out), *c_files], capture_output=True, check=False
+                [cc, *CFLAGS, "-o", str(out), *c_files, *LIBS], capture_output=True, check=False
             )
         except OSError as exc:
             raise NrcgenError(f"{cc}: cannot run: {exc}") from None
@@ -170,6 +178,9 @@ def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
         pointer = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
         run.argtypes = [ctypes.c_int64, pointer, pointer, pointer]
         run.restype = None
+        loop = getattr(lib, f"{name}_loop")
+        loop.argtypes = _LOOP_ARGTYPES
+        loop.restype = ctypes.c_int
         _loaded[key] = lib
     return _loaded[key], name
 
@@ -249,3 +260,379 @@ def simulate(
     meas = np.asarray(measured).tolist() if isinstance(measured, np.ndarray) else measured
     result = simulate_bittrue(fixed, ref, meas, trace=trace)
     return EngineResult(result.command, result.overflows, result.traces, "reference")
+
+
+# ---------------------------------------------------------------------------------------
+# Loop kernels: the controller alone with per-node observation, or in the loop with the plant
+
+_I64 = ctypes.POINTER(ctypes.c_int64)
+_F64 = ctypes.POINTER(ctypes.c_double)
+_I32 = ctypes.POINTER(ctypes.c_int32)
+
+
+class _Plant(ctypes.Structure):
+    _fields_ = [
+        ("states", ctypes.c_int64),
+        ("row_start", _I64),
+        ("column", _I64),
+        ("phi", _F64),
+        ("gamma", _F64),
+        ("c_terms", ctypes.c_int64),
+        ("c_column", _I64),
+        ("c", _F64),
+        ("x", _F64),
+        ("x_next", _F64),
+    ]
+
+
+class _Schedule(ctypes.Structure):
+    _fields_ = [
+        ("signals", ctypes.c_int64),
+        ("nodes", ctypes.c_int64),
+        ("node_signal", _I64),
+        ("term_start", _I64),
+        ("term_signal", _I64),
+        ("term_delay", _I64),
+        ("term_gain", _F64),
+        ("bias", _F64),
+        ("has_clamp", _I32),
+        ("clamp", _F64),
+        ("out_signal", ctypes.c_int64),
+        ("cur", _F64),
+        ("prev1", _F64),
+        ("prev2", _F64),
+    ]
+
+
+_LOOP_ARGTYPES = [
+    ctypes.c_int64,  # n
+    _I32,  # reference
+    _I32,  # measured_in
+    _I32,  # dither
+    ctypes.c_int32,  # inner_only
+    ctypes.POINTER(_Plant),
+    ctypes.c_double,  # y_scale
+    ctypes.c_int64,  # y_low
+    ctypes.c_int64,  # y_high
+    ctypes.c_int64,  # r_low
+    ctypes.c_int64,  # r_high
+    ctypes.c_double,  # u_lsb
+    _F64,  # position
+    _I32,  # measured_out
+    _I32,  # command_out
+    _I64,  # events
+    _I64,  # residue
+    _I64,  # active
+    _I64,  # trace
+    _I64,  # adc_saturated
+]
+
+_FLOAT_ARGTYPES = [
+    ctypes.c_int64,  # n
+    ctypes.c_int32,  # flags
+    _I32,  # reference
+    _I32,  # measured_in
+    ctypes.POINTER(_Schedule),
+    ctypes.c_double,  # in_scale0
+    ctypes.c_double,  # in_scale1
+    ctypes.c_double,  # cmd_low
+    ctypes.c_double,  # cmd_high
+    ctypes.POINTER(_Plant),
+    ctypes.c_double,  # y_scale
+    ctypes.c_int64,  # y_low
+    ctypes.c_int64,  # y_high
+    _F64,  # position
+    _I32,  # measured_out
+    _F64,  # command_out
+    _I64,  # saturations
+    _I64,  # adc_saturated
+]
+
+_PLANT = 1
+_DIRECT = 2
+_INNER_ONLY = 4
+_SATURATE = 8
+
+
+def _pointer(array: np.ndarray | None, kind: Any) -> Any:
+    return None if array is None else array.ctypes.data_as(kind)
+
+
+class _Arrays:
+    """Keeps the numpy arrays a ctypes structure points into alive while it is used."""
+
+    def __init__(self) -> None:
+        self.kept: list[np.ndarray] = []
+
+    def i64(self, values: Sequence[int] | np.ndarray) -> Any:
+        array = np.ascontiguousarray(values, dtype=np.int64)
+        self.kept.append(array)
+        return _pointer(array, _I64)
+
+    def f64(self, values: Sequence[float] | np.ndarray) -> Any:
+        array = np.ascontiguousarray(values, dtype=np.float64)
+        self.kept.append(array)
+        return _pointer(array, _F64)
+
+    def i32(self, values: Sequence[int] | np.ndarray) -> Any:
+        array = np.ascontiguousarray(values, dtype=np.int32)
+        self.kept.append(array)
+        return _pointer(array, _I32)
+
+
+def _plant_struct(rows: PlantRows, keep: _Arrays) -> _Plant:
+    return _Plant(
+        rows.states,
+        keep.i64(rows.row_start),
+        keep.i64(rows.column or (0,)),
+        keep.f64(rows.phi or (0.0,)),
+        keep.f64(rows.gamma),
+        len(rows.c),
+        keep.i64(rows.c_column or (0,)),
+        keep.f64(rows.c or (0.0,)),
+        keep.f64(np.zeros(rows.states)),
+        keep.f64(np.zeros(rows.states)),
+    )
+
+
+@dataclass(frozen=True)
+class LoopRun:
+    """One run of a loop kernel (or of its Python reference, for comparison).
+
+    ``position``: y(kT) before the ADC (None for the controller alone); ``measured``: the
+    ADC (or given) codes; ``command``: raw command codes (bit-true) or values (float);
+    ``events``: overflow/saturation counts per node (bit-true) or ``{"command": n}``
+    (float); ``residue_sum``: per rounded node the sum of (rounded * 2^shift - exact), in
+    2^-shift of the node's LSB; ``active``: per rounded node, samples with a nonzero
+    accumulator; ``trace``: None or (n, 2 + nodes) int64 rows (reference, measured, nodes).
+    """
+
+    position: np.ndarray | None
+    measured: np.ndarray
+    command: np.ndarray
+    events: dict[str, int]
+    residue_sum: dict[str, int]
+    active: dict[str, int]
+    adc_saturated: int
+    trace: np.ndarray | None = None
+
+
+def _node_shifts(fixed: FixedDesign) -> list[int]:
+    return [max(q.accumulator_frac, q.fmt.frac) - q.fmt.frac for q in fixed.nodes]
+
+
+def loop_possible(fixed: FixedDesign, samples: int) -> bool:
+    """The bit-true loop kernel applies: :func:`fast_possible`, and the residue sums of
+    ``samples`` samples fit 63 bits (each residue is below 2^shift)."""
+    shifts = _node_shifts(fixed)
+    return fast_possible(fixed) and max(shifts, default=0) + max(samples, 1).bit_length() <= 62
+
+
+def loop_bittrue(
+    fixed: FixedDesign,
+    reference: Sequence[int] | np.ndarray,
+    measured: Sequence[int] | np.ndarray | None = None,
+    plant: PlantRows | None = None,
+    *,
+    dither: Sequence[int] | np.ndarray | None = None,
+    inner_only: bool = False,
+    trace: bool = False,
+) -> LoopRun:
+    """The generated controller in C, observed at every node; alone or with the plant.
+
+    ``measured`` given: the controller alone on (reference, measured) codes. Else the loop
+    with ``plant`` (default: the design's ZOH plant) exactly as
+    :func:`nrcgen.closedloop.simulate_closed_loop` steps it: the ADC code nearest
+    y * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the reference code
+    ``reference[k]``, or with ``inner_only`` the ADC code saturated to the reference format.
+    """
+    n = len(reference)
+    if not loop_possible(fixed, n):
+        raise NrcgenError("the bit-true loop kernel does not apply to this design or length")
+    ref = _codes(fixed, "reference", reference)
+    meas = None if measured is None else _codes(fixed, "measured", measured)
+    if meas is not None and meas.size != n:
+        raise ValueError("reference and measured must have the same length")
+    lib, name = kernel(fixed)
+    keep = _Arrays()
+    rows = plant if plant is not None else plant_rows(fixed.design)
+    plant_struct = _plant_struct(rows, keep)
+    meas_fmt, ref_fmt = fixed.input_formats["measured"], fixed.input_formats["reference"]
+    noise = None
+    if dither is not None and meas is None:
+        noise = np.ascontiguousarray(dither, dtype=np.int32)
+        if noise.size != n:
+            raise ValueError("dither must have one value per sample")
+    nodes = len(fixed.nodes)
+    position = np.zeros(n) if meas is None else None
+    measured_out = np.empty(n, dtype=np.int32)
+    command = np.empty(n, dtype=np.int32)
+    events = np.zeros(nodes, dtype=np.int64)
+    residue = np.zeros(nodes, dtype=np.int64)
+    active = np.zeros(nodes, dtype=np.int64)
+    rows_out = np.empty((n, nodes + 2), dtype=np.int64) if trace else None
+    adc = np.zeros(1, dtype=np.int64)
+    failed = getattr(lib, f"{name}_loop")(
+        n,
+        _pointer(ref, _I32),
+        _pointer(meas, _I32),
+        _pointer(noise, _I32),
+        int(inner_only),
+        ctypes.byref(plant_struct),
+        float(2.0**meas_fmt.frac),
+        meas_fmt.raw_min,
+        meas_fmt.raw_max,
+        ref_fmt.raw_min,
+        ref_fmt.raw_max,
+        float(fixed.command_format.lsb),
+        _pointer(position, _F64),
+        _pointer(measured_out, _I32),
+        _pointer(command, _I32),
+        _pointer(events, _I64),
+        _pointer(residue, _I64),
+        _pointer(active, _I64),
+        _pointer(rows_out, _I64),
+        _pointer(adc, _I64),
+    )
+    if failed:
+        raise NrcgenError("closed loop: the plant output is not finite")
+    names = [q.name for q in fixed.nodes]
+    shifts = _node_shifts(fixed)
+    rounded = [i for i, s in enumerate(shifts) if s > 0]
+    return LoopRun(
+        position=position,
+        measured=measured_out,
+        command=command,
+        events={names[i]: int(events[i]) for i in range(nodes)},
+        residue_sum={names[i]: int(residue[i]) for i in rounded},
+        active={names[i]: int(active[i]) for i in rounded},
+        adc_saturated=int(adc[0]),
+        trace=rows_out,
+    )
+
+
+def float_kernel() -> ctypes.CDLL:
+    """The design-independent float loop kernel (compiled once per compiler)."""
+    cc = compiler()
+    files = {
+        f"{_FLOAT_KERNEL}.c": _environment()
+        .get_template(_FLOAT_TEMPLATE)
+        .render(version=__version__)
+    }
+    key = _cache_key(files, cc)
+    if key not in _loaded:
+        library = cache_dir() / f"{_FLOAT_KERNEL}-{key[:24]}.so"
+        if not library.is_file():
+            _compile(files, library, cc)
+        lib = ctypes.CDLL(str(library))
+        function = getattr(lib, _FLOAT_KERNEL)
+        function.argtypes = _FLOAT_ARGTYPES
+        function.restype = ctypes.c_int
+        _loaded[key] = lib
+    return _loaded[key]
+
+
+def loop_float(
+    fixed: FixedDesign,
+    reference: Sequence[int] | np.ndarray | None,
+    measured: Sequence[int] | np.ndarray | None = None,
+    plant: PlantRows | None = None,
+    *,
+    samples: int | None = None,
+    direct: bool = False,
+    inner_only: bool = False,
+    saturate: bool = True,
+    bias: dict[str, float] | None = None,
+) -> LoopRun:
+    """The float engine in C: alone on codes, or in the loop with the plant.
+
+    ``measured`` given: :func:`nrcgen.engine.simulate_float` on the codes. Else the loop
+    as :func:`nrcgen.closedloop.simulate_closed_loop` (``float``) runs it; ``direct``: the
+    controller reads y itself (no ADC); ``inner_only``: the reference input is the measured
+    one (then ``reference`` may be None, with ``samples``); ``saturate``: the command
+    saturates (the float engine) or not; ``bias``: a constant added to a node's
+    accumulator before its terms (value units; :func:`nrcgen.limitcycles.predicted_offset`).
+    """
+    if not available():
+        raise NrcgenError(f"{compiler()}: no C compiler for the float loop kernel")
+    n = samples if reference is None else len(reference)
+    if n is None:
+        raise ValueError("give reference or samples")
+    ref = None if reference is None else _codes(fixed, "reference", reference)
+    meas = None if measured is None else _codes(fixed, "measured", measured)
+    if meas is not None and (ref is None or meas.size != n):
+        raise ValueError("reference and measured must have the same length")
+    if meas is None and ref is None and not inner_only and not direct:
+        raise ValueError("a closed loop needs a reference")
+    plan = float_plan(fixed)
+    names = [*INPUTS, *(q.name for q in fixed.nodes)]
+    keep = _Arrays()
+    starts = [0]
+    term_signal, term_delay, term_gain = [], [], []
+    for _signal, terms, _clamp in plan:
+        for signal, delay, gain in terms:
+            term_signal.append(signal)
+            term_delay.append(delay)
+            term_gain.append(gain)
+        starts.append(len(term_signal))
+    node_bias = [0.0] * len(plan)
+    for i, (signal, _terms, _clamp) in enumerate(plan):
+        node_bias[i] = float((bias or {}).get(names[signal], 0.0))
+    schedule = _Schedule(
+        len(names),
+        len(plan),
+        keep.i64([signal for signal, _, _ in plan]),
+        keep.i64(starts),
+        keep.i64(term_signal or [0]),
+        keep.i64(term_delay or [0]),
+        keep.f64(term_gain or [0.0]),
+        keep.f64(node_bias),
+        keep.i32([clamp is not None for _, _, clamp in plan]),
+        keep.f64([0.0 if clamp is None else clamp for _, _, clamp in plan]),
+        names.index(OUTPUT),
+        keep.f64(np.zeros(len(names))),
+        keep.f64(np.zeros(len(names))),
+        keep.f64(np.zeros(len(names))),
+    )
+    rows = plant if plant is not None else plant_rows(fixed.design)
+    plant_struct = _plant_struct(rows, keep)
+    flags = (_SATURATE if saturate else 0) | (0 if meas is not None else _PLANT)
+    flags |= (_DIRECT if direct else 0) | (_INNER_ONLY if inner_only else 0)
+    meas_fmt, ref_fmt = fixed.input_formats["measured"], fixed.input_formats["reference"]
+    cmd = fixed.command_format
+    position = np.zeros(n) if meas is None else None
+    measured_out = np.zeros(n, dtype=np.int32)
+    command = np.empty(n)
+    saturations = np.zeros(1, dtype=np.int64)
+    adc = np.zeros(1, dtype=np.int64)
+    failed = getattr(float_kernel(), _FLOAT_KERNEL)(
+        n,
+        flags,
+        _pointer(ref, _I32),
+        _pointer(meas, _I32),
+        ctypes.byref(schedule),
+        float(ref_fmt.lsb),
+        float(meas_fmt.lsb),
+        float(cmd.min_value),
+        float(cmd.max_value),
+        ctypes.byref(plant_struct),
+        float(2.0**meas_fmt.frac),
+        meas_fmt.raw_min,
+        meas_fmt.raw_max,
+        _pointer(position, _F64),
+        _pointer(measured_out, _I32),
+        _pointer(command, _F64),
+        _pointer(saturations, _I64),
+        _pointer(adc, _I64),
+    )
+    if failed:
+        raise NrcgenError("closed loop: the plant output is not finite")
+    return LoopRun(
+        position=position,
+        measured=meas if meas is not None else measured_out,
+        command=command,
+        events={OUTPUT: int(saturations[0])},
+        residue_sum={},
+        active={},
+        adc_saturated=int(adc[0]),
+    )

@@ -25,19 +25,19 @@ by the mean rounding error of every node.
 from __future__ import annotations
 
 import math
-import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from nrcgen.closedloop import BitTrueStepper, ZohPlant, simulate_closed_loop
-from nrcgen.engine import _compile, simulate_bittrue, simulate_float
+from nrcgen import fastengine
+from nrcgen.closedloop import IMPLEMENTATIONS, simulate_closed_loop
+from nrcgen.engine import BitTrueStepper, _compile, float_plan, simulate_bittrue, simulate_float
 from nrcgen.fixedpoint import Rounding
+from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.sampled import sampled_plant
 
 SAMPLES = 20000
 WINDOW = 1000
@@ -54,6 +54,13 @@ def find_period(
     1: a fixed point; None: neither within the record (or the record is too short).
     """
     n = len(states)
+    if isinstance(states, np.ndarray):  # rows of integer states: compare whole blocks
+        for p in range(1, max_period + 1):
+            if n < window + p:
+                return None
+            if np.array_equal(states[n - window :], states[n - window - p : n - p]):
+                return p
+        return None
     for p in range(1, max_period + 1):
         if n < window + p:
             return None
@@ -75,11 +82,12 @@ def classify(
     tail = [int(c) for c in command[-window:]]
     kind = "none" if period is None else ("fixed point" if period == 1 else "limit cycle")
     moving: dict[str, int] = {}
-    if names is not None and states:
+    if names is not None and len(states):
+        tail_states = np.asarray(states[-window:], dtype=np.int64)
+        spread = tail_states.max(axis=0) - tail_states.min(axis=0)
         for i, name in enumerate(names):
-            column = [int(s[i]) for s in states[-window:]]
-            if max(column) != min(column):
-                moving[name] = max(column) - min(column)
+            if spread[i]:
+                moving[name] = int(spread[i])
     return {
         "kind": kind,
         "period": period,
@@ -90,15 +98,31 @@ def classify(
     }
 
 
+def _fast(fixed: FixedDesign, samples: int, implementation: str) -> bool:
+    """Whether to run the C loop kernels (``auto``: where they apply; same results)."""
+    if implementation not in IMPLEMENTATIONS:
+        raise ValueError(f"implementation must be one of {IMPLEMENTATIONS}, not {implementation!r}")
+    if implementation == "reference":
+        return False
+    return implementation == "fast" or fastengine.loop_possible(fixed, samples)
+
+
 def run_open_loop(
-    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]
-) -> tuple[list[tuple[int, ...]], list[int]]:
+    fixed: FixedDesign,
+    reference: Sequence[int],
+    measured: Sequence[int],
+    implementation: str = "auto",
+) -> tuple[np.ndarray, list[int]]:
     """(state per sample, command codes) of the controller alone."""
+    if _fast(fixed, len(reference), implementation):
+        run = fastengine.loop_bittrue(fixed, reference, measured, trace=True)
+        assert run.trace is not None
+        return run.trace, run.command.tolist()
     result = simulate_bittrue(fixed, reference, measured, trace=True)
     assert result.traces is not None
     names = [n.name for n in fixed.nodes]
     columns = [result.traces[n] for n in (*INPUTS, *names)]
-    states = list(zip(*columns, strict=True))
+    states = np.array(columns, dtype=np.int64).T.reshape(len(reference), len(columns))
     return states, list(result.command)  # type: ignore[arg-type]
 
 
@@ -127,10 +151,16 @@ class _ResidueStepper(BitTrueStepper):
 class LoopRun:
     """A closed-loop run: controller state per sample, command codes, rounding statistics."""
 
-    states: list[tuple[int, ...]]
+    states: np.ndarray  # (samples, 2 + nodes) int64: reference, measured, node values
     command: list[int]
     mean_residue_lsb: dict[str, float]  # per rounded node: mean (rounded - exact), its LSB
     active: dict[str, int]
+
+
+def dither_codes(samples: int, dither_lsb: int, seed: int = DITHER_SEED) -> np.ndarray:
+    """Uniform integer ADC dither in [-dither_lsb, dither_lsb], one per sample (seeded)."""
+    rng = np.random.default_rng(seed)
+    return rng.integers(-dither_lsb, dither_lsb, size=samples, endpoint=True).astype(np.int32)
 
 
 def run_closed_loop(
@@ -139,36 +169,54 @@ def run_closed_loop(
     inner_only: bool = False,
     dither_lsb: int = 0,
     seed: int = DITHER_SEED,
+    implementation: str = "auto",
 ) -> LoopRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
     ``reference``: raw codes. ``inner_only``: the reference input gets the measured code
     (the tracker sees zero error: the damping loop alone). ``dither_lsb``: uniform integer
-    noise in [-d, d] added to the ADC code (a seeded generator).
+    noise in [-d, d] added to the ADC code (a seeded generator, one draw per sample).
+    ``implementation``: ``reference`` (Python), ``fast`` (the C loop kernel), ``auto``.
     """
+    noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
+    if _fast(fixed, len(reference), implementation):
+        run = fastengine.loop_bittrue(
+            fixed, reference, dither=noise, inner_only=inner_only, trace=True
+        )
+        assert run.trace is not None
+        count = max(len(reference), 1)
+        shifts = dict(
+            zip((q.name for q in fixed.nodes), fastengine._node_shifts(fixed), strict=True)
+        )
+        observed = bool(reference)  # the reference engine observes nothing in 0 samples
+        means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
+        active = {k: v for k, v in run.active.items() if observed}
+        return LoopRun(run.trace, run.command.tolist(), means, active)
     stepper = _ResidueStepper(fixed)
-    plant = ZohPlant(sampled_plant(fixed.design))
+    plant = ZohPlant(plant_rows(fixed.design))
     meas = fixed.input_formats["measured"]
     ref = fixed.input_formats["reference"]
     scale = 2.0**meas.frac
     lsb_u = float(fixed.command_format.lsb)
-    rng = random.Random(seed)
-    states: list[tuple[int, ...]] = []
+    noise_list = noise.tolist() if noise is not None else None
+    states: list[list[int]] = []
     commands: list[int] = []
-    for r_code in reference:
+    for k, r_code in enumerate(reference):
         code = round(plant.position() * scale)
-        if dither_lsb:
-            code += rng.randint(-dither_lsb, dither_lsb)
+        if noise_list is not None:
+            code += noise_list[k]
         code = min(max(code, meas.raw_min), meas.raw_max)
         r = min(max(code, ref.raw_min), ref.raw_max) if inner_only else int(r_code)
         out = stepper.step(r, code)
-        states.append(tuple(stepper.values))
+        states.append(list(stepper.values))
         commands.append(out)
         plant.advance(out * lsb_u)
     n = max(len(commands), 1)
     shifts = {stepper.names[st.index]: st.shift for st in stepper._steps}
     means = {k: v / 2.0 ** shifts[k] / n for k, v in stepper.residue_sum.items()}
-    return LoopRun(states, commands, means, dict(stepper.active))
+    width = len(stepper.names)
+    rows = np.array(states, dtype=np.int64).reshape(len(states), width)
+    return LoopRun(rows, commands, means, dict(stepper.active))
 
 
 def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
@@ -209,26 +257,37 @@ def uniform_bias_lsb(fixed: FixedDesign, active: dict[str, int] | None = None) -
 
 
 def predicted_offset(
-    fixed: FixedDesign, samples: int, bias_lsb: dict[str, float], inner_only: bool = True
+    fixed: FixedDesign,
+    samples: int,
+    bias_lsb: dict[str, float],
+    inner_only: bool = True,
+    implementation: str = "auto",
 ) -> np.ndarray:
     """Command (value units) of the float loop driven only by constant rounding errors.
 
-    The same schedule and quantized coefficients as the float engine, the ZOH plant, no
-    ADC quantization, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
+    The same schedule and quantized coefficients as the float engine
+    (:func:`nrcgen.engine.float_plan`), the ZOH plant, no ADC quantization, no command
+    saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
-    names, steps = _compile(fixed)
-    index = {name: i for i, name in enumerate(names)}
-    coeff = {c.name: c.quantized for c in fixed.coefficients.values()}
-    plan = []
-    for node, step in zip(fixed.program.nodes, steps, strict=True):
-        terms = tuple(
-            (index[t.operand], t.delay, t.gain * (coeff[t.coefficient] if t.coefficient else 1.0))
-            for t in node.terms
+    bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
+    if implementation != "reference" and fastengine.available():
+        run = fastengine.loop_float(
+            fixed,
+            None,
+            samples=samples,
+            direct=True,
+            inner_only=inner_only,
+            saturate=False,
+            bias=bias,
         )
-        lsb = float(fixed.node(node.name).fmt.lsb)
-        clamp = None if step.clamp is None else step.clamp * lsb
-        plan.append((step.index, terms, clamp, bias_lsb.get(node.name, 0.0) * lsb))
-    plant = ZohPlant(sampled_plant(fixed.design))
+        return run.command
+    names = [*INPUTS, *(n.name for n in fixed.nodes)]
+    plan = [
+        (signal, terms, clamp, bias.get(names[signal], 0.0))
+        for signal, terms, clamp in float_plan(fixed)
+    ]
+    index = {name: i for i, name in enumerate(names)}
+    plant = ZohPlant(plant_rows(fixed.design))
     history = [[0.0] * len(names), [0.0] * len(names)]
     out = np.empty(samples)
     for k in range(samples):
@@ -254,6 +313,7 @@ def truncation_offset(
     samples: int = SAMPLES,
     window: int = WINDOW * 5,
     dither_lsb: int = DITHER_LSB,
+    implementation: str = "auto",
 ) -> dict[str, Any]:
     """Mean command (LSB) over the last ``window`` samples of the dithered inner loop.
 
@@ -267,14 +327,17 @@ def truncation_offset(
     out: dict[str, Any] = {"samples": samples, "window": window, "dither_lsb": dither_lsb}
     for mode in ("truncate", "round-half-even"):
         variant = _with_rounding(fixed, mode)
-        run = run_closed_loop(variant, zeros, inner_only=True, dither_lsb=dither_lsb)
+        run = run_closed_loop(
+            variant, zeros, inner_only=True, dither_lsb=dither_lsb, implementation=implementation
+        )
         uniform = uniform_bias_lsb(variant, run.active)
         gamma = variant.gamma_effective
         amplification = 1.0 / (1.0 - gamma) if gamma < 1.0 else math.inf
         bias_cmd = uniform.get(OUTPUT, 0.0)
 
         def window_mean(bias: dict[str, float], variant: FixedDesign = variant) -> float:
-            return float(np.mean(predicted_offset(variant, samples, bias)[-window:])) / lsb
+            offset = predicted_offset(variant, samples, bias, implementation=implementation)
+            return float(np.mean(offset[-window:])) / lsb
 
         out[mode] = {
             "gamma_effective": gamma,
@@ -303,6 +366,7 @@ def limit_cycles(
     max_period: int = MAX_PERIOD,
     levels: Sequence[float] = (0.0, 1.0 / 64),
     offset: bool = True,
+    implementation: str = "auto",
 ) -> dict[str, Any]:
     """Fixed points and limit cycles under constant inputs, alone and in the loop (JSON-ready).
 
@@ -318,15 +382,19 @@ def limit_cycles(
     cases_open = []
 
     def open_case(label: str, r: list[int], y: list[int]) -> dict[str, Any]:
-        states, command = run_open_loop(fixed, r, y)
-        floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
+        states, command = run_open_loop(fixed, r, y, implementation)
+        if implementation != "reference" and fastengine.available():
+            floating = float(fastengine.loop_float(fixed, r, y).command[-1]) / lsb
+        else:
+            floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
         found = classify(states, command, window, max_period, names)
         return {"input": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
 
     def closed_case(label: str, r: list[int]) -> dict[str, Any]:
-        loop = run_closed_loop(fixed, r)
+        loop = run_closed_loop(fixed, r, implementation=implementation)
         values = np.asarray(r, dtype=float) * float(ref.lsb)
-        floating = float(simulate_closed_loop(fixed, values, "float").command[-1]) / lsb
+        run = simulate_closed_loop(fixed, values, "float", implementation=implementation)
+        floating = float(run.command[-1]) / lsb
         found = classify(loop.states, loop.command, window, max_period, names)
         return (
             {"reference": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
@@ -351,5 +419,5 @@ def limit_cycles(
         "closed_loop": cases_closed,
     }
     if offset:
-        out["truncation_offset"] = truncation_offset(fixed)
+        out["truncation_offset"] = truncation_offset(fixed, implementation=implementation)
     return out

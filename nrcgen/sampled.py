@@ -458,12 +458,24 @@ def sampled_loop_responses(
     design: Design, controller: DiscreteController
 ) -> Callable[[Array], dict[str, Array]]:
     """An evaluator of G, C_t, C_d, G_d, L, T_yr, S_yn at z = e^{j w T} (as in
-    :func:`nrcgen.analysis.loop_responses`, with the sampled plant)."""
+    :func:`nrcgen.analysis.loop_responses`, with the sampled plant).
+
+    The analyses ask for several responses on the same grid one after the other: the last
+    few grids' results are remembered (returned as copies, so callers cannot alter them)."""
     t = design.sample_time_s
     plant_fn = DiscreteSystem.from_plant(sampled_plant(design), t).response_fn()
+    memo: dict[bytes, dict[str, Array]] = {}
 
     def evaluate(omega_rad_s: Array) -> dict[str, Array]:
         w = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
+        key = w.shape.__repr__().encode() + w.tobytes()
+        if key not in memo:
+            if len(memo) >= 8:
+                memo.pop(next(iter(memo)))
+            memo[key] = _responses(w)
+        return {name: value.copy() for name, value in memo[key].items()}
+
+    def _responses(w: Array) -> dict[str, Array]:
         g = plant_fn(w)
         c_t, c_d = controller.response(w)
         inner = 1.0 + g * c_d

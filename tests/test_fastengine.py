@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nrcgen import fastengine, vectors
-from nrcgen.engine import simulate_bittrue
+from nrcgen import closedloop, fastengine, limitcycles, vectors
+from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
 
@@ -136,3 +136,148 @@ def test_cache_is_reused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
     fastengine.simulate_fast(fixed, [1, 2], [0, 0])  # on-disk hit
     assert fastengine.compile_count == before + 1
     assert library.stat().st_mtime_ns == mtime
+
+
+# ---------------------------------------------------------------------------------------
+# Loop kernels: the generated controller observed per node, the plant and the float engine
+
+
+def _narrow_wrap_design() -> FixedDesign:
+    """Wrap with a 10-bit command: saturation and wrap events actually happen."""
+    data = example_dict()
+    data["fixed_point"].update({"overflow": "wrap"})
+    data["fixed_point"]["command"] = {"signed": True, "word": 10, "integer": 1}
+    return quantize(design_from(data))
+
+
+def _assert_arrays_equal(name: str, got: np.ndarray, want: np.ndarray) -> None:
+    got, want = np.asarray(got), np.asarray(want)
+    assert got.shape == want.shape, f"{name}: shape {got.shape} != {want.shape}"
+    differ = np.flatnonzero(got.ravel() != want.ravel())
+    if differ.size:
+        i = int(differ[0])
+        pytest.fail(
+            f"{name}: first mismatch at {i}: fast {got.ravel()[i]!r}, reference {want.ravel()[i]!r}"
+        )
+
+
+LOOP_REFERENCES = ("sine:800:2", "step:7.9", "chirp:10:1500:6")
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+@pytest.mark.parametrize("engine", ["bittrue", "float"])
+@pytest.mark.parametrize("spec", LOOP_REFERENCES)
+def test_closed_loop_kernel_equals_reference(path: Path, engine: str, spec: str) -> None:
+    """Every position (the same doubles), ADC code, command and event count, sample by sample."""
+    require_tool("cc")
+    fixed = quantize(design_from(example_dict(path.stem)))
+    t = fixed.design.sample_time_s
+    reference = closedloop.reference_signal(spec, 2500 * t, t)
+    fast = closedloop.simulate_closed_loop(fixed, reference, engine, implementation="fast")
+    slow = closedloop.simulate_closed_loop(fixed, reference, engine, implementation="reference")
+    for name in ("position", "measured", "command", "reference"):
+        _assert_arrays_equal(name, getattr(fast, name), getattr(slow, name))
+    if engine == "bittrue":
+        _assert_arrays_equal("command codes", fast.command_codes, slow.command_codes)
+    _assert_arrays_equal("ADC codes", fast.measured_codes, slow.measured_codes)
+    assert fast.events == slow.events
+
+
+@pytest.mark.gcc
+def test_closed_loop_kernel_counts_saturations_like_reference() -> None:
+    """A reference beyond what the narrow command can follow: command and ADC saturate."""
+    require_tool("cc")
+    fixed = _narrow_wrap_design()
+    t = fixed.design.sample_time_s
+    reference = closedloop.reference_signal("sine:300:19", 3000 * t, t)
+    for engine in ("bittrue", "float"):
+        fast = closedloop.simulate_closed_loop(fixed, reference, engine, implementation="fast")
+        slow = closedloop.simulate_closed_loop(fixed, reference, engine, implementation="reference")
+        assert slow.events.get("command"), f"{engine}: the command should saturate"
+        assert fast.events == slow.events
+        _assert_arrays_equal(f"{engine} position", fast.position, slow.position)
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize("case", ["p621", "narrow-wrap", "truncate-df1"])
+def test_open_loop_kernel_observes_every_node_like_reference(case: str) -> None:
+    """Node values (traces), overflow events and rounding residues of the observed C equal
+    the reference engine's; the float kernel equals simulate_float."""
+    require_tool("cc")
+    if case == "narrow-wrap":
+        fixed = _narrow_wrap_design()
+    else:
+        data = example_dict()
+        if case == "truncate-df1":
+            data["fixed_point"].update(
+                {"rounding": "truncate", "nrc_structure": "df1", "error_budget_lsb": 2.0}
+            )
+            data["accept"] = {"unstable_inner_loop": True}
+        fixed = quantize(design_from(data))
+    reference, measured = vectors.stimulus(fixed, GRID_SAMPLES)
+    want = simulate_bittrue(fixed, reference, measured, trace=True)
+    run = fastengine.loop_bittrue(fixed, reference, measured, trace=True)
+    _assert_arrays_equal("command", run.command, np.array(want.command))
+    assert {k: v for k, v in run.events.items() if v} == want.overflows
+    if case == "narrow-wrap":
+        assert want.overflows, "the stimulus should overflow the narrow command"
+    assert want.traces is not None and run.trace is not None
+    for column, name in enumerate([*want.traces]):
+        _assert_arrays_equal(f"trace {name}", run.trace[:, column], np.array(want.traces[name]))
+    stepper = limitcycles._ResidueStepper(fixed)
+    for r_code, y_code in zip(reference, measured, strict=True):
+        stepper.step(r_code, y_code)
+    assert run.residue_sum == stepper.residue_sum
+    assert run.active == stepper.active
+    floating = fastengine.loop_float(fixed, reference, measured)
+    want_float = simulate_float(fixed, reference, measured)
+    _assert_arrays_equal("float command", floating.command, want_float.command)
+    assert floating.events["command"] == want_float.overflows.get("command", 0)
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize("rounding", ["truncate", "round-half-even"])
+def test_dithered_inner_loop_and_offset_prediction_equal_reference(rounding: str) -> None:
+    """The limit-cycle analysis' runs: dithered inner loop (states, command, residue means)
+    and the bias-driven float loop of the offset prediction, fast against reference."""
+    require_tool("cc")
+    fixed = limitcycles._with_rounding(quantize(design_from(example_dict())), rounding)
+    zeros = [0] * 2000
+    fast = limitcycles.run_closed_loop(
+        fixed, zeros, inner_only=True, dither_lsb=8, implementation="fast"
+    )
+    slow = limitcycles.run_closed_loop(
+        fixed, zeros, inner_only=True, dither_lsb=8, implementation="reference"
+    )
+    _assert_arrays_equal("states", fast.states, slow.states)
+    assert fast.command == slow.command
+    assert fast.mean_residue_lsb == slow.mean_residue_lsb and fast.active == slow.active
+    bias = limitcycles.uniform_bias_lsb(fixed)
+    assert any(bias.values()) or rounding != "truncate"
+    for inner_only in (True, False):
+        _assert_arrays_equal(
+            f"offset (inner_only={inner_only})",
+            limitcycles.predicted_offset(fixed, 2000, bias, inner_only, implementation="fast"),
+            limitcycles.predicted_offset(fixed, 2000, bias, inner_only, implementation="reference"),
+        )
+
+
+@pytest.mark.gcc
+def test_limit_cycle_analysis_is_the_same_on_both_implementations() -> None:
+    require_tool("cc")
+    fixed = quantize(design_from(example_dict("textbook_nrc")))
+    kwargs = {"samples": 3000, "window": 400, "max_period": 50}
+    fast = limitcycles.limit_cycles(fixed, **kwargs, implementation="fast")
+    slow = limitcycles.limit_cycles(fixed, **kwargs, implementation="reference")
+    assert fast == slow
+
+
+@pytest.mark.gcc
+def test_loop_kernel_refuses_what_it_cannot_sum_exactly() -> None:
+    """Residue sums are exact int64: a record long enough to overflow them is refused."""
+    require_tool("cc")
+    fixed = quantize(design_from(example_dict()))
+    widest = max(fastengine._node_shifts(fixed))
+    assert fastengine.loop_possible(fixed, 2 ** (62 - widest) - 1)
+    assert not fastengine.loop_possible(fixed, 2 ** (62 - widest))
