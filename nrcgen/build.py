@@ -9,11 +9,14 @@ that an earlier nrcgen build made (its ``.nrcgen-build`` marker says so).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import re
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -28,6 +31,11 @@ from nrcgen.errors import NrcgenError
 from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
+
+try:
+    import fcntl
+except ImportError:  # Windows: no lock (see _out_dir_lock)
+    fcntl = None  # type: ignore[assignment]
 
 MARKER = ".nrcgen-build"
 REPORT_FILES = ("report/report.json", "report/report.md", "report/report.html")
@@ -177,11 +185,165 @@ def _foreign_paths(target: Path, files: dict[str, str]) -> list[str]:
     return foreign
 
 
+#: Leftovers of a build killed where no cleanup runs (SIGKILL), as
+#: :func:`write_build` names them: ``.NAME.XXXXXXXX`` (staging) and ``.NAME.old.XXXXXXXX``
+#: (the previous build moved aside), XXXXXXXX being :func:`tempfile.mkdtemp`'s letters.
+_LEFTOVER = re.compile(r"\.(?P<name>[^./]+)\.(?P<old>old\.)?[a-z0-9_]{8}")
+#: What ``.NAME.old.XXXXXXXX/NAME`` is renamed to before its removal: a half-removed
+#: previous build is then never mistaken for one that can be put back.
+_DISCARDED = ".nrcgen-discarded"
+
+
+@contextlib.contextmanager
+def _out_dir_lock(out_dir: Path) -> Iterator[bool]:
+    """Hold an exclusive ``flock`` on the directory out_dir itself (no lock file) while
+    the block runs; yields whether the lock is held. The kernel drops the lock when its
+    process dies, even by SIGKILL, so while it is held no live build writes into out_dir.
+    Without ``fcntl`` (Windows) or where flock fails on a directory (some network file
+    systems) nothing is locked: builds still replace atomically but concurrent builds of
+    one design may fail, and leftovers of a killed build are left alone."""
+    if fcntl is None:
+        yield False
+        return
+    try:
+        fd = os.open(out_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        yield False
+        return
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)  # waits for a concurrent build to finish
+            locked = True
+        except OSError:
+            locked = False
+        yield locked
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _is_ours(directory: Path) -> bool:
+    """A real directory that is empty or holds the build marker (which :func:`write_build`
+    writes first and :func:`_remove_ours` removes last)."""
+    if directory.is_symlink() or not directory.is_dir():
+        return False
+    return _is_build(directory) or not any(directory.iterdir())
+
+
+def _is_build(directory: Path) -> bool:
+    """A real directory holding the build marker (a regular file)."""
+    marker = directory / MARKER
+    return (
+        directory.is_dir()
+        and not directory.is_symlink()
+        and marker.is_file()
+        and not marker.is_symlink()
+    )
+
+
+def _remove_ours(directory: Path) -> None:
+    """Remove a directory :func:`write_build` made, its marker last: interrupted, it
+    leaves a directory still recognisably ours (empty or marked)."""
+    try:
+        for entry in directory.iterdir():
+            if entry.name == MARKER:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+        (directory / MARKER).unlink(missing_ok=True)
+        directory.rmdir()
+    except OSError:
+        shutil.rmtree(directory, ignore_errors=True)
+
+
+def _discard_previous(previous: Path, name: str) -> None:
+    """Remove ``previous`` (a ``.NAME.old.XXXXXXXX`` directory and the build in it). The
+    build is first renamed to ``.nrcgen-discarded``: interrupted, the removal never leaves
+    a half-removed build under its own name."""
+    if (previous / name).is_dir():
+        (previous / name).rename(previous / _DISCARDED)
+    shutil.rmtree(previous / _DISCARDED, ignore_errors=True)
+    previous.rmdir()
+
+
+def _recover(out_dir: Path) -> None:
+    """Clean up after builds into out_dir that were killed: call only with out_dir locked
+    (then no live build has a staging or old directory there).
+
+    A previous build stranded in ``.NAME.old.XXXXXXXX/NAME`` (killed between the two
+    renames) goes back to out_dir/NAME when that is missing, whichever design is being
+    built now; stale staging and old directories are removed. Only directories named as
+    write_build names them and holding only what it puts there are touched: a staging
+    directory that is empty or holds the marker; an old directory that is empty, holds a
+    ``.nrcgen-discarded`` directory, or holds exactly NAME with its marker (then removed
+    only once out_dir/NAME is an nrcgen build again). Best effort: on an error the
+    directory is left as it is."""
+    try:
+        leftovers = [
+            (match, entry)
+            for entry in out_dir.iterdir()
+            if (match := _LEFTOVER.fullmatch(entry.name)) is not None
+            and entry.is_dir()
+            and not entry.is_symlink()
+        ]
+    except OSError:
+        return
+    olds = []
+    for match, entry in leftovers:
+        try:
+            if match["old"]:
+                olds.append((entry.stat().st_mtime_ns, match["name"], entry))
+            elif _is_ours(entry):
+                _remove_ours(entry)
+        except OSError:
+            continue
+    for _, name, previous in sorted(olds, reverse=True):  # the newest first
+        try:
+            contents = [entry.name for entry in previous.iterdir()]
+            build, target = previous / name, out_dir / name
+            if contents == [name] and _is_build(build):
+                if not target.exists() and not target.is_symlink():
+                    build.rename(target)
+                    previous.rmdir()
+                elif _is_build(target):
+                    _discard_previous(previous, name)
+            elif contents == [] or (
+                contents == [_DISCARDED]
+                and (previous / _DISCARDED).is_dir()
+                and not (previous / _DISCARDED).is_symlink()
+            ):
+                _discard_previous(previous, name)
+        except OSError:
+            continue
+
+
 def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
-    """Write ``files`` as out_dir/name atomically; returns the build directory."""
+    """Write ``files`` as out_dir/name atomically; returns the build directory.
+
+    The files go into a staging directory ``out_dir/.NAME.XXXXXXXX`` (the marker first);
+    the previous build is renamed to ``.NAME.old.XXXXXXXX/NAME``, the staging directory to
+    out_dir/NAME, and the previous build is removed. An exception undoes all of that. The
+    whole sequence, with the checks before it, runs under an exclusive lock on out_dir
+    (:func:`_out_dir_lock`): concurrent builds into one directory take turns, and under
+    the lock the leftovers of a killed build (SIGKILL) are stale, so :func:`_recover` puts
+    a stranded previous build back and removes them first. Without a lock (Windows) there
+    is no such recovery."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NrcgenError(f"{out_dir}: cannot build there: it is a file, not a directory")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
+    with _out_dir_lock(out_dir) as locked:
+        if locked:
+            _recover(out_dir)
+        return _write_locked(files, out_dir, name)
+
+
+def _write_locked(files: dict[str, str], out_dir: Path, name: str) -> Path:
+    """:func:`write_build` once out_dir exists and is locked."""
     target = out_dir / name
     if target.exists() and not (target / MARKER).is_file():
         raise NrcgenError(
@@ -195,27 +357,30 @@ def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
             "refusing to replace it (move it out of the build directory)"
         )
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=out_dir))
         staging.chmod(0o755)  # mkdtemp makes it private; a build is an ordinary directory
     except OSError as exc:
         raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
     previous: Path | None = None
     try:
-        for relative, text in files.items():
+        # the marker first: a killed build's staging directory is recognisably ours
+        for relative in sorted(files, key=lambda relative: relative != MARKER):
             path = staging / relative
             if staging.resolve() not in path.resolve().parents:
                 raise NrcgenError(f"{relative}: refusing to write outside {out_dir}")
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
+            path.write_text(files[relative], encoding="utf-8")
         if target.exists():
             previous = Path(tempfile.mkdtemp(prefix=f".{name}.old.", dir=out_dir))
             target.replace(previous / name)
         staging.replace(target)
         if previous is not None:
-            shutil.rmtree(previous, ignore_errors=True)
+            try:
+                _discard_previous(previous, name)
+            except OSError:
+                shutil.rmtree(previous, ignore_errors=True)
     except BaseException as exc:
-        shutil.rmtree(staging, ignore_errors=True)
+        _remove_ours(staging)
         if previous is not None:  # stopped between the two renames: put the old one back
             if not target.exists() and (previous / name).exists():
                 (previous / name).replace(target)
