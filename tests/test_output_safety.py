@@ -6,14 +6,21 @@ replacing OUT/NAME wholesale would lose it, so the build refuses, names the file
 leaves everything as it was. A build's own files are those it writes now and those the
 earlier build's report.json lists (a design whose targets changed may drop some).
 
-The writer is tested with small synthetic file sets; one pair of real ``nrcgen build``
-subprocesses checks concurrent builds against ``build_files`` of the same designs.
+A build killed outright (SIGKILL: no cleanup runs) leaves the previous build and its own
+temporary directories; the next build into OUT, of any design, puts a stranded previous
+build back and removes the leftovers, never those of a build still running (builds into
+one OUT take turns: a flock on OUT) nor a user's lookalike.
+
+The writer is tested with small synthetic file sets, in child processes where a real
+signal or a second process matters; two pairs of real ``nrcgen build`` subprocesses check
+concurrent builds (two designs, one design twice) against ``build_files``.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -268,6 +275,18 @@ def test_sigint_midway_leaves_the_previous_build(tmp_path: Path) -> None:
 # --- concurrent builds -----------------------------------------------------------------
 
 
+def _nrcgen_build(source: Path, out: Path) -> subprocess.Popen[str]:
+    """A real `nrcgen build SOURCE -o OUT` process."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "nrcgen", "build", str(source), "-o", str(out)],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
 def test_two_designs_built_at_once_into_one_directory(tmp_path: Path) -> None:
     """Two `nrcgen build` processes started together: both complete, each byte for byte
     what ``build_files`` makes of its design, and nothing else appears. The designs are
@@ -281,18 +300,7 @@ def test_two_designs_built_at_once_into_one_directory(tmp_path: Path) -> None:
     out.mkdir()
     (out / "user.txt").write_text("keep\n")
     before = _snapshot(tmp_path)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    processes = [
-        subprocess.Popen(
-            [sys.executable, "-m", "nrcgen", "build", str(source), "-o", str(out)],
-            cwd=ROOT,
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for source in sources.values()
-    ]
+    processes = [_nrcgen_build(source, out) for source in sources.values()]
     expected = {  # meanwhile, in this process
         "textbook_nrc": example_build("textbook_nrc"),
         "textbook_twin": build_files(design_from(twin)),
@@ -306,3 +314,239 @@ def test_two_designs_built_at_once_into_one_directory(tmp_path: Path) -> None:
     assert {path: after[path] for path in before} == before
     added = {path.split("/")[1] for path in set(after) - set(before)}
     assert added == set(sources)  # no staging or old directories left
+
+
+def test_one_design_built_twice_at_once(tmp_path: Path) -> None:
+    """Two `nrcgen build` processes of the same design into one directory: they take
+    turns replacing OUT/NAME (the lock on OUT), both succeed, the result is the build."""
+    out = tmp_path / "out"
+    source = ROOT / "examples" / "textbook_nrc.yaml"
+    processes = [_nrcgen_build(source, out) for _ in range(2)]
+    expected = example_build("textbook_nrc")
+    for process in processes:
+        _, stderr = process.communicate(timeout=300)
+        assert process.returncode == 0, stderr
+    assert _tree(out / "textbook_nrc") == expected
+    assert _names(out) == ["textbook_nrc"]
+
+
+# --- builds killed with SIGKILL (no cleanup runs) and the lock on OUT --------------------
+
+#: write_build of the files in argv[4] (JSON) into argv[2]/argv[3], stopped as argv[1] says:
+#: "hang" sleeps a minute and "stall" a second once the marker and two files are staged,
+#: "kill-between-renames" SIGKILLs itself once the old build is moved out of the way,
+#: "plain" just builds. Prints "ready" before write_build and "done" when it returns.
+KILLABLE_WRITER = """
+import json, os, signal, sys, time
+from pathlib import Path
+from nrcgen.build import write_build
+mode, out, name = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
+files = json.loads(Path(sys.argv[4]).read_text())
+write_text, replace = Path.write_text, Path.replace
+calls = {"write": 0, "replace": 0}
+def slow_write(self, *args, **kwargs):
+    calls["write"] += 1
+    if calls["write"] == 4:
+        time.sleep(60.0 if mode == "hang" else 1.0)
+    return write_text(self, *args, **kwargs)
+def killing_replace(self, target):
+    calls["replace"] += 1  # 1 moves the old build aside, 2 the new one into place
+    if calls["replace"] == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return replace(self, target)
+if mode in ("hang", "stall"):
+    Path.write_text = slow_write
+elif mode == "kill-between-renames":
+    Path.replace = killing_replace
+print("ready", flush=True)
+write_build(files, out, name)
+print("done", flush=True)
+"""
+
+STAGING = re.compile(rf"\.{NAME}\.[a-z0-9_]{{8}}")
+OLD = re.compile(rf"\.{NAME}\.old\.[a-z0-9_]{{8}}")
+
+
+def _writer(mode: str, out: Path, files: dict[str, str], name: str = NAME) -> Any:
+    """KILLABLE_WRITER in a process of its own (the file set beside OUT)."""
+    spec = out.parent / f"{mode}.json"
+    spec.write_text(json.dumps(files))
+    return subprocess.Popen(
+        [sys.executable, "-c", KILLABLE_WRITER, mode, str(out), name, str(spec)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _names(directory: Path) -> list[str]:
+    return sorted(path.name for path in directory.iterdir())
+
+
+def _matching(out: Path, pattern: re.Pattern[str]) -> list[Path]:
+    return [path for path in out.iterdir() if pattern.fullmatch(path.name)]
+
+
+def _wait_staged(process: Any, out: Path, count: int) -> Path:
+    """The writer's staging directory once it holds ``count`` files."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and process.poll() is None:
+        for staging in _matching(out, STAGING):
+            if sum(path.is_file() for path in staging.rglob("*")) >= count:
+                return staging
+        time.sleep(0.01)
+    process.kill()
+    _, stderr = process.communicate(timeout=60)
+    raise AssertionError(f"the writer did not stage {count} files: {stderr}")
+
+
+def test_sigkill_while_writing_then_the_next_build_cleans_up(tmp_path: Path) -> None:
+    """SIGKILL midway leaves the previous build as it was and a staging directory (no
+    cleanup runs); the next build replaces the previous one and removes the leftover."""
+    out = tmp_path / "out"
+    write_build(_files("v1"), out, NAME)
+    before = _snapshot(out / NAME)
+    process = _writer("hang", out, _files("v2"))
+    staging = _wait_staged(process, out, 3)
+    process.kill()
+    process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    assert _snapshot(out / NAME) == before
+    assert (staging / MARKER).is_file()  # the killed build's leftover, marked first
+    write_build(_files("v3"), out, NAME)
+    assert _tree(out / NAME) == _files("v3")
+    assert _names(out) == [NAME]
+
+
+def _killed_between_the_renames(out: Path) -> tuple[dict[str, Any], Path]:
+    """Build v1, then kill a build of v2 right after it moved v1 aside; returns the
+    snapshot of v1 and the old directory it is stranded in."""
+    write_build(_files("v1"), out, NAME)
+    before = _snapshot(out / NAME)
+    process = _writer("kill-between-renames", out, _files("v2"))
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGKILL, stderr
+    assert not (out / NAME).exists()
+    [old] = _matching(out, OLD)
+    assert _names(old) == [NAME]
+    assert _snapshot(old / NAME) == before
+    assert len(_matching(out, STAGING)) == 1  # the complete new build, never moved in
+    return before, old
+
+
+def test_sigkill_between_the_renames_then_the_next_build_replaces(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _killed_between_the_renames(out)
+    write_build(_files("v3"), out, NAME)
+    assert _tree(out / NAME) == _files("v3")
+    assert _names(out) == [NAME]
+
+
+def test_sigkill_between_the_renames_then_another_design_restores(tmp_path: Path) -> None:
+    """A build of another design into OUT puts the stranded previous build of demo back
+    where it was (same bytes, same mtimes) and removes the rest of the leftovers."""
+    out = tmp_path / "out"
+    before, _ = _killed_between_the_renames(out)
+    other = _files("other")
+    write_build(other, out, "other")
+    assert _snapshot(out / NAME) == before
+    assert _tree(out / "other") == other
+    assert _names(out) == [NAME, "other"]
+
+
+def test_a_restored_build_gets_the_usual_checks(tmp_path: Path) -> None:
+    """A stranded previous build is put back before the checks: a user's file in it makes
+    the build refuse, and the file is back where the user left it."""
+    out = tmp_path / "out"
+    target = write_build(_files("v1"), out, NAME)
+    (target / "notes.txt").write_text("my work\n")
+    before = _snapshot(target)
+    old = out / f".{NAME}.old.abcd_123"
+    old.mkdir()
+    target.rename(old / NAME)  # what a build killed between its renames leaves
+    with pytest.raises(NrcgenError, match=f"^{target}: holds 'notes.txt'.*did not make"):
+        write_build(_files("v2"), out, NAME)
+    assert _snapshot(target) == before
+    assert _names(out) == [NAME]
+
+
+@pytest.mark.parametrize("name", [NAME, "other"], ids=["same design", "another design"])
+def test_a_live_build_is_waited_for_not_cleaned_up(tmp_path: Path, name: str) -> None:
+    """A build (in another process) holds the lock while it writes: this build waits for
+    it instead of taking its staging directory for a leftover, then replaces it."""
+    out = tmp_path / "out"
+    write_build(_files("v1"), out, NAME)
+    process = _writer("stall", out, _files("theirs"))
+    _wait_staged(process, out, 3)  # then it stalls for a second
+    ours = _files("ours")
+    write_build(ours, out, name)
+    stdout, stderr = process.communicate(timeout=60)
+    assert (process.returncode, stdout) == (0, "ready\ndone\n"), stderr
+    if name == NAME:  # theirs first, then ours replaced it
+        assert _tree(out / NAME) == ours
+    else:
+        assert _tree(out / NAME) == _files("theirs")
+        assert _tree(out / name) == ours
+    assert _names(out) == sorted({NAME, name})
+
+
+def test_the_lock_is_a_flock_on_out_itself(tmp_path: Path) -> None:
+    """While another process holds ``flock(OUT)`` a build waits, and writes nothing."""
+    fcntl = pytest.importorskip("fcntl")
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        process = _writer("plain", out, _files("v1"))
+        assert process.stdout is not None
+        assert process.stdout.readline() == "ready\n"
+        time.sleep(1.0)
+        assert process.poll() is None
+        assert _names(out) == []
+    finally:
+        os.close(fd)
+    stdout, stderr = process.communicate(timeout=60)
+    assert (process.returncode, stdout) == (0, "done\n"), stderr
+    assert _tree(out / NAME) == _files("v1")
+
+
+def test_lookalikes_of_leftovers_are_never_touched(tmp_path: Path) -> None:
+    """Only directories named exactly as a build names its leftovers, holding only what a
+    build puts there, are removed or restored; a user's lookalike is left alone."""
+    out = tmp_path / "out"
+    write_build(_files("v1"), out, NAME)
+    staged, previous = tmp_path / "staged", tmp_path / "previous"  # to link to
+    (previous / NAME).mkdir(parents=True)
+    (previous / NAME / MARKER).write_text("x\n")
+    staged.mkdir()
+    (staged / MARKER).write_text("x\n")
+    lookalikes = {
+        f".{NAME}.keep/notes.txt": "user",  # not mkdtemp's 8 letters
+        f".{NAME}.old.mine/{NAME}/{MARKER}": "user",
+        f".{NAME}.abcdefgh/notes.txt": "user",  # a staging name, but no marker
+        f".{NAME}.old.abcdefgh/{NAME}/notes.txt": "user",  # no marker
+        f".{NAME}.old.bcdefghi/{NAME}/{MARKER}": "user",  # and a second entry:
+        f".{NAME}.old.bcdefghi/notes.txt": "user",
+        f".{NAME}.old.cdefghij/other/{MARKER}": "user",  # not the name in its name
+        f".{NAME}.old.defghijk/.nrcgen-discarded": "user",  # a file, not a directory
+        f".{NAME}.Abcdefgh/{MARKER}": "user",  # mkdtemp uses no capitals
+    }
+    for relative, text in lookalikes.items():
+        (out / relative).parent.mkdir(parents=True, exist_ok=True)
+        (out / relative).write_text(text)
+    (out / f".{NAME}.zzzzzzzz").write_text("a file\n")
+    (out / f".{NAME}.efghijkl").symlink_to(staged, target_is_directory=True)
+    (out / f".{NAME}.old.fghijklm").symlink_to(previous, target_is_directory=True)
+    before = _snapshot(tmp_path)
+    user = {path: state for path, state in before.items() if not path.startswith(f"out/{NAME}")}
+    write_build(_files("v2"), out, NAME)
+    write_build(_files("x"), out, "other")
+    after = _snapshot(tmp_path)
+    assert {path: after.get(path) for path in user} == user
+    (out / NAME).rename(tmp_path / "moved")  # OUT/demo missing: still nothing restored
+    write_build(_files("x"), out, "other")
+    after = _snapshot(tmp_path)
+    assert {path: after.get(path) for path in user} == user
+    assert not (out / NAME).exists()
