@@ -324,6 +324,7 @@ _LOOP_ARGTYPES = [
     _I64,  # residue
     _I64,  # active
     _I64,  # trace
+    ctypes.c_int64,  # trace_from
     _I64,  # adc_saturated
 ]
 
@@ -437,6 +438,7 @@ def loop_bittrue(
     dither: Sequence[int] | np.ndarray | None = None,
     inner_only: bool = False,
     trace: bool = False,
+    trace_last: int | None = None,
 ) -> LoopRun:
     """The generated controller in C, observed at every node; alone or with the plant.
 
@@ -445,6 +447,8 @@ def loop_bittrue(
     :func:`nrcgen.closedloop.simulate_closed_loop` steps it: the ADC code nearest
     y * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the reference code
     ``reference[k]``, or with ``inner_only`` the ADC code saturated to the reference format.
+    ``trace``: record every node of every sample, or with ``trace_last`` of the last
+    ``trace_last`` samples only (memory for what is kept, not for the run).
     """
     n = len(reference)
     if not loop_possible(fixed, n):
@@ -470,7 +474,8 @@ def loop_bittrue(
     events = np.zeros(nodes, dtype=np.int64)
     residue = np.zeros(nodes, dtype=np.int64)
     active = np.zeros(nodes, dtype=np.int64)
-    rows_out = np.empty((n, nodes + 2), dtype=np.int64) if trace else None
+    trace_from = 0 if trace_last is None else max(n - trace_last, 0)
+    rows_out = np.empty((n - trace_from, nodes + 2), dtype=np.int64) if trace else None
     adc = np.zeros(1, dtype=np.int64)
     failed = getattr(lib, f"{name}_loop")(
         n,
@@ -492,6 +497,7 @@ def loop_bittrue(
         _pointer(residue, _I64),
         _pointer(active, _I64),
         _pointer(rows_out, _I64),
+        trace_from,
         _pointer(adc, _I64),
     )
     if failed:

@@ -112,10 +112,14 @@ def run_open_loop(
     reference: Sequence[int],
     measured: Sequence[int],
     implementation: str = "auto",
+    keep_states: int | None = None,
 ) -> tuple[np.ndarray, list[int]]:
-    """(state per sample, command codes) of the controller alone."""
+    """(state per sample, command codes) of the controller alone; ``keep_states``: only the
+    last that many states."""
     if _fast(fixed, len(reference), implementation):
-        run = fastengine.loop_bittrue(fixed, reference, measured, trace=True)
+        run = fastengine.loop_bittrue(
+            fixed, reference, measured, trace=True, trace_last=keep_states
+        )
         assert run.trace is not None
         return run.trace, run.command.tolist()
     result = simulate_bittrue(fixed, reference, measured, trace=True)
@@ -123,7 +127,8 @@ def run_open_loop(
     names = [n.name for n in fixed.nodes]
     columns = [result.traces[n] for n in (*INPUTS, *names)]
     states = np.array(columns, dtype=np.int64).T.reshape(len(reference), len(columns))
-    return states, list(result.command)  # type: ignore[arg-type]
+    kept = states if keep_states is None else states[max(len(states) - keep_states, 0) :]
+    return kept, list(result.command)  # type: ignore[arg-type]
 
 
 class _ResidueStepper(BitTrueStepper):
@@ -170,6 +175,7 @@ def run_closed_loop(
     dither_lsb: int = 0,
     seed: int = DITHER_SEED,
     implementation: str = "auto",
+    keep_states: int | None = None,
 ) -> LoopRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
@@ -177,13 +183,18 @@ def run_closed_loop(
     (the tracker sees zero error: the damping loop alone). ``dither_lsb``: uniform integer
     noise in [-d, d] added to the ADC code (a seeded generator, one draw per sample).
     ``implementation``: ``reference`` (Python), ``fast`` (the C loop kernel), ``auto``.
+    ``keep_states``: keep only the last that many states (None: all).
     """
     noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
     if _fast(fixed, len(reference), implementation):
         run = fastengine.loop_bittrue(
-            fixed, reference, dither=noise, inner_only=inner_only, trace=True
+            fixed,
+            reference,
+            dither=noise,
+            inner_only=inner_only,
+            trace=keep_states != 0,
+            trace_last=keep_states,
         )
-        assert run.trace is not None
         count = max(len(reference), 1)
         shifts = dict(
             zip((q.name for q in fixed.nodes), fastengine._node_shifts(fixed), strict=True)
@@ -191,7 +202,9 @@ def run_closed_loop(
         observed = bool(reference)  # the reference engine observes nothing in 0 samples
         means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
         active = {k: v for k, v in run.active.items() if observed}
-        return LoopRun(run.trace, run.command.tolist(), means, active)
+        width = len(fixed.nodes) + len(INPUTS)
+        states = run.trace if run.trace is not None else np.zeros((0, width), dtype=np.int64)
+        return LoopRun(states, run.command.tolist(), means, active)
     stepper = _ResidueStepper(fixed)
     plant = ZohPlant(plant_rows(fixed.design))
     meas = fixed.input_formats["measured"]
@@ -215,6 +228,8 @@ def run_closed_loop(
     shifts = {stepper.names[st.index]: st.shift for st in stepper._steps}
     means = {k: v / 2.0 ** shifts[k] / n for k, v in stepper.residue_sum.items()}
     width = len(stepper.names)
+    if keep_states is not None:
+        states = states[max(len(states) - keep_states, 0) :]
     rows = np.array(states, dtype=np.int64).reshape(len(states), width)
     return LoopRun(rows, commands, means, dict(stepper.active))
 
