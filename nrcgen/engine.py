@@ -14,12 +14,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
-from nrcgen.fixedpoint import Overflow, overflow, shift_round
+from nrcgen.fixedpoint import Overflow, Rounding
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,9 @@ def _check_inputs(fixed: FixedDesign, reference: Sequence[int], measured: Sequen
         raise ValueError("reference and measured must have the same length")
     for name, codes in zip(INPUTS, (reference, measured), strict=True):
         fmt = fixed.input_formats[name]
+        low, high = fmt.raw_min, fmt.raw_max
         for code in codes:
-            if not fmt.raw_min <= int(code) <= fmt.raw_max:
+            if not low <= int(code) <= high:
                 raise ValueError(f"{name} code {code} is outside {fmt.label}")
 
 
@@ -84,23 +88,87 @@ class _InputCheck:
                 raise ValueError(f"{INPUTS[i]} code {code} is outside {self._labels[i]}")
 
 
+#: a BitTrueStepper node: (index, name, terms as (state slot, pre-shifted gain), clamped,
+#: clamp high, clamp low, shift, half, odd, raw_min, raw_max, wraps, word mask)
+_BitTrueNode = tuple[
+    int, str, tuple[tuple[int, int], ...], bool, int, int, int, int, int, int, int, bool, int
+]
+
+
+def _rounding_constants(shift: int, rounding: Rounding) -> tuple[int, int]:
+    """``(half, odd)`` with ``shift_round(acc, shift, rounding) == (acc + half + (odd & (acc >>
+    shift))) >> shift`` for every int ``acc`` (``shift > 0``; ``>>`` is floor division).
+
+    Truncate: (0, 0). Half-up: (2^(s-1), 0). Half-even: (2^(s-1) - 1, 1): with ``acc = q 2^s +
+    r``, adding ``2^(s-1) - 1 + (q & 1)`` carries into ``q`` iff ``r > 2^(s-1)``, or ``r ==
+    2^(s-1)`` and ``q`` is odd.
+    """
+    if shift <= 0 or rounding == Rounding.TRUNCATE:
+        return 0, 0
+    if rounding == Rounding.ROUND_HALF_UP:
+        return 1 << (shift - 1), 0
+    if rounding == Rounding.ROUND_HALF_EVEN:
+        return (1 << (shift - 1)) - 1, 1
+    raise ValueError(f"unknown rounding mode {rounding!r}")
+
+
+def _flat_index(signal: int, delay: int, size: int) -> int:
+    """Where ``signal`` delayed by ``delay`` samples lives in a stepper's state vector."""
+    if not 0 <= delay <= 2:
+        raise ValueError(f"delay {delay} is not supported (0, 1 or 2 samples)")
+    return delay * size + signal
+
+
 class BitTrueStepper(_InputCheck):
     """The bit-true engine one sample at a time (the batch engine and the closed loop use it).
 
     The compiled schedule (``_compile``), statement by statement: exact products and
     sums, ``shift_round`` to a rounded node's LSB, then its overflow mode (the command
     always saturates). ``events`` counts overflows per node.
+
+    For speed the schedule is precompiled once into per-node tuples: every term's gain is
+    pre-shifted (``(g * v) << s == (g << s) * v`` exactly on ints) and indexes one flat state
+    vector ``[x[n], x[n-1], x[n-2]]``; the design's rounding mode becomes a constant pair
+    ``(half, odd)`` of ``(acc + half + (odd & (acc >> s))) >> s`` (see ``_rounding_constants``)
+    and the overflow mode compares with the format's precomputed limits.
+    ``tests/test_engine.py`` pins this against a per-term interpreter on ``shift_round`` and
+    ``overflow``.
     """
 
     def __init__(self, fixed: FixedDesign) -> None:
         names, steps = _compile(fixed)
         self.names = names
         self._steps = steps
-        self._formats = [fixed.fmt(name) for name in names]
-        self._rounding = fixed.rounding
-        modes = [Overflow(fixed.overflow)] * len(names)
-        modes[names.index(OUTPUT)] = Overflow.SATURATE
-        self._modes = modes
+        size = len(names)
+        self._size = size
+        rounding = Rounding(fixed.rounding)
+        wrap = Overflow(fixed.overflow) is Overflow.WRAP
+        self._plan: list[_BitTrueNode] = []
+        for step in steps:
+            fmt = fixed.fmt(names[step.index])
+            half, odd = _rounding_constants(step.shift, rounding)
+            terms = tuple(
+                (_flat_index(signal, delay, size), gain << shift)
+                for signal, delay, gain, shift in step.terms
+            )
+            clamp = step.clamp
+            self._plan.append(
+                (
+                    step.index,
+                    names[step.index],
+                    terms,
+                    clamp is not None,
+                    0 if clamp is None else clamp,
+                    0 if clamp is None else -clamp,
+                    step.shift,
+                    half,
+                    odd,
+                    fmt.raw_min,
+                    fmt.raw_max,
+                    wrap and names[step.index] != OUTPUT,  # the command always saturates
+                    (1 << fmt.word) - 1,
+                )
+            )
         self._out_index = names.index(OUTPUT)
         self._limits = [
             (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
@@ -115,7 +183,7 @@ class BitTrueStepper(_InputCheck):
     def reset(self) -> None:
         """Zero state (every x[n-1], x[n-2] = 0) and zero event counts."""
         size = len(self.names)
-        self._history = [[0] * size, [0] * size]
+        self._state = [0] * (3 * size)  # [x[n] | x[n-1] | x[n-2]], one slot per signal
         self.events = dict.fromkeys(self.names[len(INPUTS) :], 0)
         self.values: list[int] = [0] * size
 
@@ -123,50 +191,84 @@ class BitTrueStepper(_InputCheck):
         """The raw command code for one sample's raw input codes (``check``: their range)."""
         if check:
             self._check(reference, measured)
-        history = self._history
-        formats, modes, rounding = self._formats, self._modes, self._rounding
-        cur = [0] * len(self.names)
-        cur[0], cur[1] = int(reference), int(measured)
-        for step in self._steps:
+        x = self._state
+        x[0], x[1] = int(reference), int(measured)
+        observe = self.observe_rounding
+        for (
+            index,
+            name,
+            terms,
+            clamped,
+            clamp_high,
+            clamp_low,
+            shift,
+            half,
+            odd,
+            low,
+            high,
+            wrap,
+            mask,
+        ) in self._plan:
             acc = 0
-            for signal, delay, gain, shift in step.terms:
-                value = cur[signal] if delay == 0 else history[delay - 1][signal]
-                acc += (gain * value) << shift
-            if step.clamp is not None:
-                acc = min(max(acc, -step.clamp), step.clamp)
-            value = shift_round(acc, step.shift, rounding) if step.shift else acc
-            if self.observe_rounding is not None and step.shift > 0:
-                self.observe_rounding(self.names[step.index], acc, value, step.shift)
-            value, flagged = overflow(value, formats[step.index], modes[step.index])
-            if flagged:
-                self.events[self.names[step.index]] += 1
-            cur[step.index] = value
-        self._history = [cur, history[0]]
+            for j, gain in terms:
+                acc += gain * x[j]
+            if clamped:
+                if acc > clamp_high:
+                    acc = clamp_high
+                elif acc < clamp_low:
+                    acc = clamp_low
+            if shift > 0:
+                if odd:
+                    value = (acc + half + ((acc >> shift) & 1)) >> shift
+                else:
+                    value = (acc + half) >> shift
+                if observe is not None:
+                    observe(name, acc, value, shift)
+            elif shift:
+                value = acc << -shift
+            else:
+                value = acc
+            if value > high or value < low:
+                self.events[name] += 1
+                if wrap:
+                    value = ((value - low) & mask) + low
+                else:
+                    value = high if value > high else low
+            x[index] = value
+        size = self._size
+        cur = x[:size]
+        x[2 * size :] = x[size : 2 * size]
+        x[size : 2 * size] = cur
         self.values = cur
         return cur[self._out_index]
 
 
 class FloatStepper(_InputCheck):
-    """The float engine one sample at a time (the batch engine and the closed loop use it)."""
+    """The float engine one sample at a time (the batch engine and the closed loop use it).
+
+    Same flat state vector as :class:`BitTrueStepper`; the float operations are those of the
+    schedule in term order (``acc = 0.0``, ``acc += gain * value``, clamp), nothing reordered.
+    """
 
     def __init__(self, fixed: FixedDesign) -> None:
         names, steps = _compile(fixed)
         self.names = names
+        size = len(names)
+        self._size = size
         formats = [fixed.fmt(name) for name in names]
         coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
         index = {name: i for i, name in enumerate(names)}
-        plan = []
+        plan: list[tuple[int, tuple[tuple[int, float], ...], bool, float, float]] = []
         for node, step in zip(fixed.program.nodes, steps, strict=True):
             terms = tuple(
                 (
-                    index[t.operand],
-                    t.delay,
+                    _flat_index(index[t.operand], t.delay, size),
                     t.gain * (coeff_value[t.coefficient] if t.coefficient else 1.0),
                 )
                 for t in node.terms
             )
-            clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
-            plan.append((step.index, terms, clamp))
+            clamp = 0.0 if step.clamp is None else step.clamp * float(formats[step.index].lsb)
+            plan.append((step.index, terms, step.clamp is not None, clamp, -clamp))
         self._plan = plan
         cmd = formats[index[OUTPUT]]
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
@@ -182,7 +284,7 @@ class FloatStepper(_InputCheck):
     def reset(self) -> None:
         """Zero state and zero saturation count."""
         size = len(self.names)
-        self._history = [[0.0] * size, [0.0] * size]
+        self._state = [0.0] * (3 * size)  # [x[n] | x[n-1] | x[n-2]], one slot per signal
         self.events: dict[str, int] = {OUTPUT: 0}
         self.values: list[float] = [0.0] * size
 
@@ -190,23 +292,35 @@ class FloatStepper(_InputCheck):
         """The command value (saturated to the command format) for one sample's raw codes."""
         if check:
             self._check(reference, measured)
-        history = self._history
-        cur = [0.0] * len(self.names)
-        cur[0], cur[1] = int(reference) * self._scale[0], int(measured) * self._scale[1]
-        for node_index, terms, clamp in self._plan:
+        x = self._state
+        x[0], x[1] = int(reference) * self._scale[0], int(measured) * self._scale[1]
+        for node_index, terms, clamped, clamp_high, clamp_low in self._plan:
             acc = 0.0
-            for signal, delay, gain in terms:
-                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
-            if clamp is not None:
-                acc = min(max(acc, -clamp), clamp)
-            cur[node_index] = acc
+            for j, gain in terms:
+                acc += gain * x[j]
+            if clamped:  # min(max(acc, -clamp), clamp), NaN and signed zeros included
+                if acc > clamp_high:
+                    acc = clamp_high
+                elif acc < clamp_low:
+                    acc = clamp_low
+            x[node_index] = acc
         out = self._out_index
-        if not self._low <= cur[out] <= self._high:
+        if not self._low <= x[out] <= self._high:
             self.events[OUTPUT] += 1
-            cur[out] = min(max(cur[out], self._low), self._high)
-        self._history = [cur, history[0]]
+            x[out] = min(max(x[out], self._low), self._high)
+        size = self._size
+        cur = x[:size]
+        x[2 * size :] = x[size : 2 * size]
+        x[size : 2 * size] = cur
         self.values = cur
         return cur[out]
+
+
+def _columns(names: list[str], rows: list[list[T]]) -> dict[str, list[T]]:
+    """Per-sample value rows (``stepper.values``) as one trace per signal."""
+    if not rows:
+        return {name: [] for name in names}
+    return {name: list(column) for name, column in zip(names, zip(*rows, strict=True), strict=True)}
 
 
 def simulate_bittrue(
@@ -215,13 +329,14 @@ def simulate_bittrue(
     """Raw command codes for raw input codes, exactly as the generated code computes them."""
     _check_inputs(fixed, reference, measured)
     stepper = BitTrueStepper(fixed)
-    traces: dict[str, list[int]] | None = {n: [] for n in stepper.names} if trace else None
+    step = stepper.step
     out: list[int] = []
+    rows: list[list[int]] = []
     for r_code, y_code in zip(reference, measured, strict=True):
-        out.append(stepper.step(r_code, y_code, check=False))  # checked above
-        if traces is not None:
-            for name, value in zip(stepper.names, stepper.values, strict=True):
-                traces[name].append(value)
+        out.append(step(r_code, y_code, False))  # checked above
+        if trace:
+            rows.append(stepper.values)  # a new list every sample
+    traces = _columns(stepper.names, rows) if trace else None
     return SimulationResult(out, {k: v for k, v in stepper.events.items() if v}, traces)
 
 
@@ -231,12 +346,15 @@ def simulate_float(
     """Command values (float64) of the same structure and coefficients, without rounding."""
     _check_inputs(fixed, reference, measured)
     stepper = FloatStepper(fixed)
-    traces: dict[str, list[float]] | None = {n: [] for n in stepper.names} if trace else None
-    out = np.empty(len(reference))
-    for n, (r_code, y_code) in enumerate(zip(reference, measured, strict=True)):
-        out[n] = stepper.step(r_code, y_code, check=False)  # checked above
-        if traces is not None:
-            for name, value in zip(stepper.names, stepper.values, strict=True):
-                traces[name].append(value)
+    step = stepper.step
+    out: list[float] = []
+    rows: list[list[float]] = []
+    for r_code, y_code in zip(reference, measured, strict=True):
+        out.append(step(r_code, y_code, False))  # checked above
+        if trace:
+            rows.append(stepper.values)  # a new list every sample
+    traces = _columns(stepper.names, rows) if trace else None
     saturations = stepper.events[OUTPUT]
-    return SimulationResult(out, {OUTPUT: saturations} if saturations else {}, traces)
+    return SimulationResult(
+        np.array(out, dtype=np.float64), {OUTPUT: saturations} if saturations else {}, traces
+    )

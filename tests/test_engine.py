@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
 import pytest
 import scipy.signal
 
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.engine import (
+    BitTrueStepper,
+    FloatStepper,
+    _rounding_constants,
+    simulate_bittrue,
+    simulate_float,
+)
+from nrcgen.fixedpoint import FxFormat, Overflow, Rounding, overflow, shift_round
+from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import design_from, example_dict
 
@@ -241,3 +250,169 @@ def test_fixed_sections_are_the_transfer_functions_the_float_engine_runs(method,
         cd = scipy.signal.lfilter(b, a, cd)
     result = simulate_float(fixed, r_codes, y_codes)
     np.testing.assert_allclose(result.command, x - cd, rtol=0, atol=1e-12 * np.max(np.abs(x - cd)))
+
+
+# ---------------------------------------------------------------------------------------
+# The precompiled steppers against a straightforward per-term interpreter
+
+
+class _PlainBitTrue:
+    """The bit-true schedule read term by term from the program, quantized by
+    ``fixedpoint.shift_round`` / ``fixedpoint.overflow`` (no precompiled constants)."""
+
+    def __init__(self, fixed: FixedDesign) -> None:
+        self.fixed = fixed
+        self.names = [*INPUTS, *(n.name for n in fixed.program.nodes)]
+        self.history: list[dict[str, int]] = [dict.fromkeys(self.names, 0)] * 2
+        self.events = dict.fromkeys(self.names[2:], 0)
+        self.rounded: list[tuple[str, int, int, int]] = []
+
+    def step(self, reference: int, measured: int) -> dict[str, int]:
+        fixed = self.fixed
+        cur = {"reference": reference, "measured": measured}
+        for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
+            acc = 0
+            for term in node.terms:
+                coef = fixed.coefficients[term.coefficient] if term.coefficient else None
+                gain = term.gain * (coef.raw if coef else 1)
+                frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
+                value = (
+                    cur[term.operand]
+                    if term.delay == 0
+                    else self.history[term.delay - 1][term.operand]
+                )
+                acc += (gain * value) << (qnode.accumulator_frac - frac)
+            if qnode.clamp_raw is not None:
+                acc = min(max(acc, -qnode.clamp_raw), qnode.clamp_raw)
+            shift = qnode.accumulator_frac - qnode.fmt.frac
+            value = shift_round(acc, shift, fixed.rounding)
+            if shift > 0:
+                self.rounded.append((node.name, acc, value, shift))
+            mode = Overflow.SATURATE if node.name == OUTPUT else Overflow(fixed.overflow)
+            value, flagged = overflow(value, qnode.fmt, mode)
+            self.events[node.name] += flagged
+            cur[node.name] = value
+        self.history = [cur, self.history[0]]
+        return cur
+
+
+class _PlainFloat:
+    """The float schedule term by term: acc = 0.0, acc += gain * value, clamp, saturate."""
+
+    def __init__(self, fixed: FixedDesign) -> None:
+        self.fixed = fixed
+        self.names = [*INPUTS, *(n.name for n in fixed.program.nodes)]
+        self.history: list[dict[str, float]] = [dict.fromkeys(self.names, 0.0)] * 2
+        self.saturations = 0
+
+    def step(self, reference: int, measured: int) -> dict[str, float]:
+        fixed = self.fixed
+        q = {c.name: c.quantized for c in fixed.coefficients.values()}
+        cur = {
+            name: code * float(fixed.input_formats[name].lsb)
+            for name, code in zip(INPUTS, (reference, measured), strict=True)
+        }
+        for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
+            acc = 0.0
+            for t in node.terms:
+                value = cur[t.operand] if t.delay == 0 else self.history[t.delay - 1][t.operand]
+                acc += t.gain * (q[t.coefficient] if t.coefficient else 1.0) * value
+            if qnode.clamp_raw is not None:
+                clamp = qnode.clamp_raw * float(qnode.fmt.lsb)
+                acc = min(max(acc, -clamp), clamp)
+            cur[node.name] = acc
+        low, high = float(fixed.command_format.min_value), float(fixed.command_format.max_value)
+        if not low <= cur[OUTPUT] <= high:
+            self.saturations += 1
+            cur[OUTPUT] = min(max(cur[OUTPUT], low), high)
+        self.history = [cur, self.history[0]]
+        return cur
+
+
+def _stressed(fixed: FixedDesign, narrow_bits: int) -> FixedDesign:
+    """Every node ``narrow_bits`` integer bits short, so they overflow (the integrator's clamp
+    too, so it still clamps); the command with more fraction bits than its accumulator (a
+    negative shift: an exact left shift)."""
+    nodes = []
+    for node in fixed.nodes:
+        fmt = node.fmt
+        if node.name == OUTPUT:
+            extra = node.accumulator_frac - fmt.frac + 2
+            fmt = FxFormat(True, fmt.word + extra - narrow_bits, fmt.integer - narrow_bits)
+        else:
+            fmt = FxFormat(True, fmt.word - narrow_bits, fmt.integer - narrow_bits)
+        clamp = None if node.clamp_raw is None else node.clamp_raw >> narrow_bits
+        nodes.append(dataclasses.replace(node, fmt=fmt, clamp_raw=clamp))
+    return dataclasses.replace(fixed, nodes=tuple(nodes))
+
+
+def _stress_codes(fixed: FixedDesign, n: int) -> tuple[list[int], list[int]]:
+    """Full-scale noise, opposite extremes held (the integrator clamps, the command
+    saturates), then small signals (ties of the rounding modes on the short command shift)."""
+    rng = np.random.default_rng(17)
+    out = []
+    for name, sign in zip(INPUTS, (1, -1), strict=True):
+        fmt = fixed.input_formats[name]
+        noise = rng.integers(fmt.raw_min, fmt.raw_max + 1, n // 2)
+        held = np.repeat([sign * fmt.raw_max, -sign * fmt.raw_max], n // 6)
+        small = rng.integers(-40, 41, n - noise.size - held.size)
+        out.append([int(v) for v in np.concatenate([noise, held, small])])
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
+@pytest.mark.parametrize("overflow_mode", OVERFLOWS)
+@pytest.mark.parametrize(
+    ("name", "narrow"), [("p621_nrc", 0), ("p621_nrc", 3), ("textbook_nrc", 2)]
+)
+def test_steppers_equal_a_plain_per_term_interpreter(
+    rounding: str, overflow_mode: str, name: str, narrow: int
+) -> None:
+    """Codes, every node's value, events and observed roundings; floats bit for bit."""
+    fixed = quantize(_design(name, rounding=rounding, overflow=overflow_mode))
+    if narrow:
+        fixed = _stressed(fixed, narrow)
+    reference, measured = _stress_codes(fixed, 1200)
+    stepper, plain = BitTrueStepper(fixed), _PlainBitTrue(fixed)
+    seen: list[tuple[str, int, int, int]] = []
+    stepper.observe_rounding = lambda *args: seen.append(args)
+    clamp = fixed.node("pi_integrator").clamp_raw
+    clamped = 0
+    for k, (r, y) in enumerate(zip(reference, measured, strict=True)):
+        code = stepper.step(r, y)
+        want = plain.step(r, y)
+        assert stepper.values == [want[n] for n in stepper.names], f"sample {k}"
+        assert code == want[OUTPUT]
+        clamped += abs(want["pi_integrator"]) == clamp
+    assert clamped > 0 or (narrow and overflow_mode == "wrap")  # a wrapped error averages out
+    assert seen == plain.rounded
+    assert stepper.events == plain.events
+    assert stepper.events[OUTPUT] > 0
+    if narrow:
+        assert sum(v for k, v in stepper.events.items() if k != OUTPUT) > 0, "no overflow"
+    assert any(shift < 0 for shift in (s.shift for s in stepper._steps)) == bool(narrow)
+    batch = simulate_bittrue(fixed, reference, measured, trace=True)
+    assert batch.traces is not None
+    assert batch.overflows == {k: v for k, v in stepper.events.items() if v}
+    stepper.reset()
+    assert batch.command == [stepper.step(r, y) for r, y in zip(reference, measured, strict=True)]
+
+    floats, plain_f = FloatStepper(fixed), _PlainFloat(fixed)
+    for k, (r, y) in enumerate(zip(reference, measured, strict=True)):
+        floats.step(r, y)
+        want_f = plain_f.step(r, y)
+        got = [v.hex() for v in floats.values]  # bit for bit, signed zeros included
+        assert got == [want_f[n].hex() for n in floats.names], f"sample {k}"
+    assert floats.events[OUTPUT] == plain_f.saturations > 0
+
+
+@pytest.mark.parametrize("rounding", list(Rounding))
+def test_rounding_constants_are_shift_round(rounding: Rounding) -> None:
+    """The stepper's (acc + half + (odd & (acc >> s))) >> s is shift_round, ties included."""
+    values = [*range(-600, 601), *(v << 60 for v in range(-9, 10)), (1 << 70) + (1 << 39)]
+    for shift in range(1, 9):
+        half, odd = _rounding_constants(shift, rounding)
+        got = [(v + half + (odd & (v >> shift))) >> shift for v in values]
+        assert got == [shift_round(v, shift, rounding) for v in values], shift
+    with pytest.raises(ValueError, match="unknown rounding"):
+        _rounding_constants(3, "nearest")  # type: ignore[arg-type]
