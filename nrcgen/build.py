@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from nrcgen import __version__, closedloop, plots, vectors
+from nrcgen import __version__, closedloop, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.engine import simulate_bittrue, simulate_float
@@ -138,6 +138,8 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files["vectors/expected.txt"] = vectors.format_expected(expected)
     say("closed-loop simulation (Table I, measured bandwidths)")
     loop_section, tracking = closed_loop_section(fixed)
+    say("limit cycles and the truncation offset")
+    cycles = limitcycles.limit_cycles(fixed)
     trace = plots.error_trace(fixed)
     trace["float"] = simulate_float(fixed, reference, measured).command
     context = build_context(fixed)
@@ -145,6 +147,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     report = analysis.to_dict()
     report["fixed"]["measured_error"] = measured_error(trace, fixed)
     report["closed_loop"] = loop_section
+    report["limit_cycles"] = cycles
     report["build"] = {
         "version": __version__,
         "design_hash": digest,

@@ -14,10 +14,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from nrcgen import __version__
+from nrcgen import __version__, fastengine
 from nrcgen.analysis import Analysis
 from nrcgen.config import load_design
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.engine import simulate_float
 from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
@@ -286,8 +286,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise NrcgenError("simulate: --engine continuous needs --closed-loop")
     reference, measured = read_stimulus(Path(args.stimulus), fixed)
     if args.engine == "bittrue":
-        result = simulate_bittrue(fixed, reference, measured)
-        text = "".join(f"{code}\n" for code in result.command)
+        result = fastengine.simulate(fixed, reference, measured, events=True)
+        text = "".join(f"{code}\n" for code in map(int, result.command))
     else:
         result = simulate_float(fixed, reference, measured)
         text = "".join(f"{value!r}\n" for value in map(float, result.command))

@@ -64,8 +64,8 @@ _by_object: dict[int, tuple[weakref.ref[FixedDesign], str, str]] = {}
 class EngineResult(SimulationResult):
     """A :class:`~nrcgen.engine.SimulationResult` that names the engine that computed it.
 
-    ``engine == "fast"``: ``command`` is a numpy int32 array and ``overflows`` is empty
-    because the fast kernel does not count events (not because there were none).
+    ``engine == "fast"``: ``command`` is a numpy int32 array; ``overflows`` is empty unless
+    events were asked for (the plain batch kernel does not count them).
     """
 
     engine: str = "reference"
@@ -243,17 +243,28 @@ def simulate(
     """Bit-true command codes from the engine ``engine`` chooses.
 
     ``"reference"``: :func:`nrcgen.engine.simulate_bittrue` (the oracle: events per node,
-    optional traces). ``"fast"``: :func:`simulate_fast` (no events, no traces; asking for
-    them is an error). ``"auto"``: fast when :func:`fast_possible` and neither ``trace``
-    nor ``events`` is requested, else the reference.
+    optional traces). ``"fast"``: :func:`simulate_fast`, or with ``trace`` or ``events``
+    the observed kernel :func:`loop_bittrue` (events per node and traces, as the
+    reference). ``"auto"``: fast where it applies (:func:`fast_possible`, and
+    :func:`loop_possible` for events or traces), else the reference.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
-    if engine == "fast" and (trace or events):
-        raise ValueError("the fast engine counts no events and records no traces")
+    observed = trace or events
+    if engine == "fast" and observed and not loop_possible(fixed, len(reference)):
+        raise ValueError("the fast engine cannot count events or record traces here")
     use_fast = engine == "fast" or (
-        engine == "auto" and not trace and not events and fast_possible(fixed)
+        engine == "auto"
+        and (loop_possible(fixed, len(reference)) if observed else fast_possible(fixed))
     )
+    if use_fast and observed:
+        run = loop_bittrue(fixed, reference, measured, trace=trace)
+        overflows = {name: count for name, count in run.events.items() if count}
+        traces = None
+        if run.trace is not None:
+            names = [*INPUTS, *(q.name for q in fixed.nodes)]
+            traces = {name: run.trace[:, i].tolist() for i, name in enumerate(names)}
+        return EngineResult(run.command, overflows, traces, "fast")
     if use_fast:
         return EngineResult(simulate_fast(fixed, reference, measured), {}, None, "fast")
     ref = np.asarray(reference).tolist() if isinstance(reference, np.ndarray) else reference

@@ -96,13 +96,14 @@ def test_auto_equals_reference_and_falls_back_for_events() -> None:
     assert auto.engine == "fast"
     _assert_same(auto.command, want.command)
     with_events = fastengine.simulate(fixed, reference, measured, events=True)
-    assert with_events.engine == "reference"
+    assert with_events.engine == "fast"  # the observed loop kernel counts them
     assert with_events.overflows == want.overflows
     traced = fastengine.simulate(fixed, np.array(reference), np.array(measured), trace=True)
-    assert traced.engine == "reference" and traced.traces is not None
+    want_traced = simulate_bittrue(fixed, reference, measured, trace=True)
+    assert traced.engine == "fast" and traced.traces == want_traced.traces
     _assert_same(traced.command, want.command)
-    with pytest.raises(ValueError, match="no events"):
-        fastengine.simulate(fixed, reference, measured, engine="fast", events=True)
+    oracle = fastengine.simulate(fixed, reference, measured, engine="reference", events=True)
+    assert oracle.engine == "reference" and oracle.overflows == want.overflows
 
 
 @pytest.mark.gcc
