@@ -11,6 +11,15 @@
  */
 #include "p621_nrc.h"
 
+/* NRCGEN_OBSERVE(node, exact, rounded, value) runs after every node: node is its index in
+ * the order below (0 = error), exact the accumulator (after the anti-windup clamp),
+ * rounded that value at the node's LSB, value the node after its overflow mode (an overflow
+ * or saturation happened when value != rounded). It does nothing unless it is defined before
+ * this file is compiled: define it to count saturations or log nodes on the target. */
+#ifndef NRCGEN_OBSERVE
+#define NRCGEN_OBSERVE(node, exact, rounded, value) ((void)0)
+#endif
+
 /* floor(x / 2^s) without shifting a negative value (C99 leaves that implementation-defined). */
 static int64_t nrcgen_floor_shift(int64_t x, int s)
 {
@@ -55,6 +64,7 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
     const int64_t reference = reference_code;  /* <±20,4> */
     const int64_t measured = measured_code;    /* <±20,4> */
     int64_t acc;
+    int64_t rounded;
     int64_t error;
     int64_t pi_integrator;
     int64_t pi;
@@ -71,18 +81,21 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
     acc = INT64_C(1) * reference
         + -INT64_C(1) * measured;
     error = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(0, acc, acc, error);
 
     /* pi_integrator (pi) <±52,5>: exact, |x| <= 8, accumulator 54 bits */
     acc = INT64_C(1) * s->pi_integrator_z1
         + INT64_C(12758855) * s->error_z1;
     acc = nrcgen_saturate(acc, -INT64_C(1125899906842624), INT64_C(1125899906842624));  /* anti-windup clamp */
     pi_integrator = nrcgen_saturate(acc, -INT64_C(2251799813685248), INT64_C(2251799813685247));
+    NRCGEN_OBSERVE(1, acc, acc, pi_integrator);
 
     /* pi (pi) <±21,6>: rounded, |x| <= 26.0587, accumulator 55 bits */
     acc = INT64_C(2423801856) * error
         + INT64_C(1) * pi_integrator;
-    acc = nrcgen_round(acc, 32);
-    pi = nrcgen_saturate(acc, -INT64_C(1048576), INT64_C(1048575));
+    rounded = nrcgen_round(acc, 32);
+    pi = nrcgen_saturate(rounded, -INT64_C(1048576), INT64_C(1048575));
+    NRCGEN_OBSERVE(2, acc, rounded, pi);
 
     /* notch0 (notch0) <±27,6>: rounded, |x| <= 28.7496, accumulator 55 bits */
     acc = INT64_C(1065402112) * pi
@@ -90,8 +103,9 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
         + INT64_C(898607744) * s->pi_z2
         + INT64_C(30147278) * s->notch0_z1
         + -INT64_C(13910437) * s->notch0_z2;
-    acc = nrcgen_round(acc, 24);
-    notch0 = nrcgen_saturate(acc, -INT64_C(67108864), INT64_C(67108863));
+    rounded = nrcgen_round(acc, 24);
+    notch0 = nrcgen_saturate(rounded, -INT64_C(67108864), INT64_C(67108863));
+    NRCGEN_OBSERVE(3, acc, rounded, notch0);
 
     /* notch1 (notch1) <±28,7>: rounded, |x| <= 32.0893, accumulator 56 bits */
     acc = INT64_C(16714038) * notch0
@@ -99,42 +113,49 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
         + INT64_C(16082262) * s->notch0_z2
         + INT64_C(29080788) * s->notch1_z1
         + -INT64_C(16019085) * s->notch1_z2;
-    acc = nrcgen_round(acc, 24);
-    notch1 = nrcgen_saturate(acc, -INT64_C(134217728), INT64_C(134217727));
+    rounded = nrcgen_round(acc, 24);
+    notch1 = nrcgen_saturate(rounded, -INT64_C(134217728), INT64_C(134217727));
+    NRCGEN_OBSERVE(4, acc, rounded, notch1);
 
     /* lowpass_diff (lowpass) <±29,8>: exact, |x| <= 74.6974, accumulator 31 bits */
     acc = INT64_C(1) * notch1
         + INT64_C(1) * s->notch1_z1
         + -INT64_C(64) * s->lowpass_z1;
     lowpass_diff = nrcgen_saturate(acc, -INT64_C(268435456), INT64_C(268435455));
+    NRCGEN_OBSERVE(5, acc, acc, lowpass_diff);
 
     /* lowpass (lowpass) <±22,6>: rounded, |x| <= 29.2514, accumulator 55 bits */
     acc = INT64_C(10747509) * lowpass_diff
         + INT64_C(1073741824) * s->lowpass_z1;
-    acc = nrcgen_round(acc, 30);
-    lowpass = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    rounded = nrcgen_round(acc, 30);
+    lowpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(6, acc, rounded, lowpass);
 
     /* nrc_sum (nrc) <±23,6>: exact, |x| <= 20.5498, accumulator 24 bits */
     acc = INT64_C(2) * measured
         + INT64_C(1) * s->nrc_allpass_z1;
     nrc_sum = nrcgen_saturate(acc, -INT64_C(4194304), INT64_C(4194303));
+    NRCGEN_OBSERVE(7, acc, acc, nrc_sum);
 
     /* nrc_allpass (nrc) <±22,5>: rounded, |x| <= 12.5498, accumulator 49 bits */
     acc = INT64_C(9541619) * nrc_sum
         + -INT64_C(67108864) * s->measured_z1;
-    acc = nrcgen_round(acc, 25);
-    nrc_allpass = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    rounded = nrcgen_round(acc, 25);
+    nrc_allpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(8, acc, rounded, nrc_allpass);
 
     /* nrc (nrc) <±21,6>: rounded, |x| <= 23.9639, accumulator 47 bits */
     acc = INT64_C(16018046) * nrc_allpass;
-    acc = nrcgen_round(acc, 25);
-    nrc = nrcgen_saturate(acc, -INT64_C(1048576), INT64_C(1048575));
+    rounded = nrcgen_round(acc, 25);
+    nrc = nrcgen_saturate(rounded, -INT64_C(1048576), INT64_C(1048575));
+    NRCGEN_OBSERVE(9, acc, rounded, nrc);
 
     /* command (command) <±16,4>: rounded, |x| <= 41.8613, accumulator 25 bits */
     acc = INT64_C(1) * lowpass
         + -INT64_C(2) * nrc;
-    acc = nrcgen_round(acc, 4);
-    command = nrcgen_saturate(acc, -INT64_C(32768), INT64_C(32767));
+    rounded = nrcgen_round(acc, 4);
+    command = nrcgen_saturate(rounded, -INT64_C(32768), INT64_C(32767));
+    NRCGEN_OBSERVE(10, acc, rounded, command);
 
     /* previous samples, oldest first */
     s->notch0_z2 = s->notch0_z1;

@@ -11,6 +11,15 @@
  */
 #include "textbook_nrc.h"
 
+/* NRCGEN_OBSERVE(node, exact, rounded, value) runs after every node: node is its index in
+ * the order below (0 = error), exact the accumulator (after the anti-windup clamp),
+ * rounded that value at the node's LSB, value the node after its overflow mode (an overflow
+ * or saturation happened when value != rounded). It does nothing unless it is defined before
+ * this file is compiled: define it to count saturations or log nodes on the target. */
+#ifndef NRCGEN_OBSERVE
+#define NRCGEN_OBSERVE(node, exact, rounded, value) ((void)0)
+#endif
+
 /* floor(x / 2^s) without shifting a negative value (C99 leaves that implementation-defined). */
 static int64_t nrcgen_floor_shift(int64_t x, int s)
 {
@@ -48,6 +57,7 @@ int32_t textbook_nrc_step(textbook_nrc_state_t *s, int32_t reference_code, int32
     const int64_t reference = reference_code;  /* <±20,4> */
     const int64_t measured = measured_code;    /* <±20,4> */
     int64_t acc;
+    int64_t rounded;
     int64_t error;
     int64_t pi_integrator;
     int64_t pi;
@@ -60,40 +70,47 @@ int32_t textbook_nrc_step(textbook_nrc_state_t *s, int32_t reference_code, int32
     acc = INT64_C(1) * reference
         + -INT64_C(1) * measured;
     error = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(0, acc, acc, error);
 
     /* pi_integrator (pi) <±53,5>: exact, |x| <= 8, accumulator 55 bits */
     acc = INT64_C(1) * s->pi_integrator_z1
         + INT64_C(15867812) * s->error_z1;
     acc = nrcgen_saturate(acc, -INT64_C(2251799813685248), INT64_C(2251799813685248));  /* anti-windup clamp */
     pi_integrator = nrcgen_saturate(acc, -INT64_C(4503599627370496), INT64_C(4503599627370495));
+    NRCGEN_OBSERVE(1, acc, acc, pi_integrator);
 
     /* pi (pi) <±20,6>: rounded, |x| <= 19.2296, accumulator 56 bits */
     acc = INT64_C(3014411008) * error
         + INT64_C(1) * pi_integrator;
-    acc = nrcgen_round(acc, 34);
-    pi = nrcgen_saturate(acc, -INT64_C(524288), INT64_C(524287));
+    rounded = nrcgen_round(acc, 34);
+    pi = nrcgen_saturate(rounded, -INT64_C(524288), INT64_C(524287));
+    NRCGEN_OBSERVE(2, acc, rounded, pi);
 
     /* nrc_sum (nrc) <±22,6>: exact, |x| <= 26.4693, accumulator 24 bits */
     acc = INT64_C(1) * measured
         + INT64_C(1) * s->nrc_allpass_z1;
     nrc_sum = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(3, acc, acc, nrc_sum);
 
     /* nrc_allpass (nrc) <±22,6>: rounded, |x| <= 18.4693, accumulator 47 bits */
     acc = INT64_C(10977866) * nrc_sum
         + -INT64_C(16777216) * s->measured_z1;
-    acc = nrcgen_round(acc, 24);
-    nrc_allpass = nrcgen_saturate(acc, -INT64_C(2097152), INT64_C(2097151));
+    rounded = nrcgen_round(acc, 24);
+    nrc_allpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
+    NRCGEN_OBSERVE(4, acc, rounded, nrc_allpass);
 
     /* nrc (nrc) <±20,6>: rounded, |x| <= 18.4694, accumulator 46 bits */
     acc = INT64_C(8388607) * nrc_allpass;
-    acc = nrcgen_round(acc, 25);
-    nrc = nrcgen_saturate(acc, -INT64_C(524288), INT64_C(524287));
+    rounded = nrcgen_round(acc, 25);
+    nrc = nrcgen_saturate(rounded, -INT64_C(524288), INT64_C(524287));
+    NRCGEN_OBSERVE(5, acc, rounded, nrc);
 
     /* command (command) <±16,4>: rounded, |x| <= 37.6991, accumulator 23 bits */
     acc = INT64_C(1) * pi
         + -INT64_C(1) * nrc;
-    acc = nrcgen_round(acc, 2);
-    command = nrcgen_saturate(acc, -INT64_C(32768), INT64_C(32767));
+    rounded = nrcgen_round(acc, 2);
+    command = nrcgen_saturate(rounded, -INT64_C(32768), INT64_C(32767));
+    NRCGEN_OBSERVE(6, acc, rounded, command);
 
     /* previous samples, oldest first */
     s->error_z1 = error;
