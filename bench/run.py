@@ -290,16 +290,28 @@ def build_verify_closed_loop(work: Path) -> list[tuple[str, float, float, str]]:
         "f.design.sample_time_s)\n"
         "t0 = time.perf_counter(); simulate_closed_loop(f, r, 'bittrue')\n"
         "print(f'loop {time.perf_counter() - t0:.6f}')\n"
+        "t0 = time.perf_counter()\n"
+        "simulate_closed_loop(f, r, 'bittrue', implementation='reference')\n"
+        "print(f'reference {time.perf_counter() - t0:.6f}')\n"
     )
     wall, rss, code, text = run_child([sys.executable, "-c", script], ROOT)
-    match = re.search(r"loop ([\d.]+)", text)
-    loop = float(match.group(1)) if match else float("nan")
+    found = {key: re.search(rf"{key} ([\d.]+)", text) for key in ("loop", "reference")}
+    seconds = {key: float(m.group(1)) if m else float("nan") for key, m in found.items()}
     rows.append(
         (
-            "closed loop 1 s, bit-true (in loop)",
-            loop,
+            "closed loop 1 s, bit-true (default)",
+            seconds["loop"],
             rss,
-            f"{CLOSED_LOOP_SAMPLES} samples; child wall {wall:.2f} s incl. imports",
+            f"{CLOSED_LOOP_SAMPLES} samples, C loop kernel (incl. loading it); "
+            f"child wall {wall:.2f} s incl. imports and the next row",
+        )
+    )
+    rows.append(
+        (
+            "closed loop 1 s, bit-true (reference)",
+            seconds["reference"],
+            rss,
+            "the same loop in Python (BitTrueStepper + ZohPlant), identical results",
         )
     )
     return rows
