@@ -28,10 +28,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from nrcgen import vectors
+from nrcgen import closedloop, fastengine, vectors
 from nrcgen.codegen import render
 from nrcgen.engine import simulate_bittrue, simulate_float
-from nrcgen.errors import QuantizationError
+from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import TargetResult, verify_c, verify_vhdl
 from tests.conftest import design_from, require_tool
@@ -74,6 +74,64 @@ class ModelRun:
     internal_overflows: dict[str, int]
     worst_case_complete: bool  # every worst-case window fits in the stream
     finer_nodes: tuple[str, ...]  # rounded nodes whose LSB is finer than their accumulator's
+    kernel_problem: str | None = None  # the C loop kernels against the Python reference
+
+
+#: Closed-loop samples compared between the C loop kernels and the Python loop per design.
+LOOP_SAMPLES = 1500
+
+
+def _first_difference(name: str, got: Any, want: Any) -> str | None:
+    got, want = np.asarray(got), np.asarray(want)
+    if got.shape != want.shape:
+        return f"{name}: shape {got.shape} != {want.shape}"
+    differ = np.flatnonzero(got.ravel() != want.ravel())
+    if differ.size:
+        i = int(differ[0])
+        return (
+            f"{name}: first mismatch at {i}: kernel {got.ravel()[i]!r}, Python {want.ravel()[i]!r}"
+        )
+    return None
+
+
+def kernel_problem(
+    fixed: FixedDesign, reference: list[int], measured: list[int], bittrue: Any
+) -> str | None:
+    """The observed C kernel (commands, events, every node) on the stream, and the closed
+    loop (bit-true and float: positions, ADC codes, commands, events) on a sine, against
+    the Python engines; None when all agree (or no compiler, or the kernel does not apply)."""
+    if not fastengine.loop_possible(fixed, len(reference)):
+        return None
+    run = fastengine.loop_bittrue(fixed, reference, measured, trace=True)
+    problem = _first_difference("kernel command", run.command, bittrue.command)
+    if problem:
+        return problem
+    events = {k: v for k, v in run.events.items() if v}
+    if events != bittrue.overflows:
+        return f"kernel events {events} != reference {bittrue.overflows}"
+    assert run.trace is not None
+    for column, name in enumerate(bittrue.traces):
+        problem = _first_difference(f"kernel {name}", run.trace[:, column], bittrue.traces[name])
+        if problem:
+            return problem
+    t = fixed.design.sample_time_s
+    amplitude = 0.5 * float(fixed.input_formats["reference"].max_value)
+    sine = closedloop.reference_signal(f"sine:{0.02 / t:g}:{amplitude!r}", LOOP_SAMPLES * t, t)
+    for engine in ("bittrue", "float"):
+        try:
+            slow = closedloop.simulate_closed_loop(fixed, sine, engine, implementation="reference")
+        except (OverflowError, ValueError, NrcgenError):
+            continue  # the loop diverges (a design need not be stable in closed loop)
+        fast = closedloop.simulate_closed_loop(fixed, sine, engine, implementation="fast")
+        for name in ("position", "measured_codes", "command"):
+            problem = _first_difference(
+                f"closed loop {engine} {name}", getattr(fast, name), getattr(slow, name)
+            )
+            if problem:
+                return problem
+        if fast.events != slow.events:
+            return f"closed loop {engine} events {fast.events} != {slow.events}"
+    return None
 
 
 def cut_indices(built: vectors.Stimulus, samples: int = SAMPLES) -> list[int]:
@@ -146,6 +204,7 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
         finer_nodes=tuple(
             n.name for n in fixed.nodes if n.rounded and n.accumulator_frac < n.fmt.frac
         ),
+        kernel_problem=kernel_problem(fixed, reference, measured, bittrue),
     )
 
 
@@ -186,6 +245,8 @@ def model_problems(run: ModelRun) -> list[str]:
             problems.append(f"node {node}: peak = {ratio:.6g} x its proven range")
     if run.internal_overflows:
         problems.append(f"internal overflow/saturation events {run.internal_overflows}")
+    if run.kernel_problem:
+        problems.append(run.kernel_problem)
     return problems
 
 
@@ -211,6 +272,7 @@ class Tally:
     range_node: str = ""
     worst_case_complete: int = 0
     known_issue: set[str] = field(default_factory=set)  # designs skipped: KNOWN_ISSUE
+    kernels: int = 0  # designs whose C loop kernels were compared with the Python loops
 
     def summary(self, target: str) -> str:
         refused = Counter(self.refusals.values())
@@ -225,7 +287,9 @@ class Tally:
             text += (
                 f"; max error/bound {self.error_ratio:.4f}, max range ratio "
                 f"{self.range_ratio:.9f} ({self.range_node}); all worst-case windows in "
-                f"{self.worst_case_complete}/{len(self.designs)} streams"
+                f"{self.worst_case_complete}/{len(self.designs)} streams; C loop kernels "
+                f"== Python loops (open loop every node, closed loop {LOOP_SAMPLES} samples) "
+                f"on {self.kernels}"
             )
         return text
 
@@ -290,6 +354,7 @@ def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None
             if ratio > tally.range_ratio:
                 tally.range_ratio, tally.range_node = ratio, node
             tally.worst_case_complete += run.worst_case_complete
+            tally.kernels += fastengine.loop_possible(run.fixed, len(run.reference))
         else:
             if run.finer_nodes:  # the case the regression test below pins: counted
                 tally.known_issue.add(key)
