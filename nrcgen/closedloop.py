@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from nrcgen import analysis, fastengine
+from nrcgen import analysis, fastengine, memo
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
 from nrcgen.engine import BitTrueStepper, FloatStepper
@@ -550,7 +550,13 @@ def t_yr_response(fixed: FixedDesign, engine: str = "bittrue") -> Callable[[Arra
     if engine == "continuous":
         design = fixed.design
         return lambda w: analysis.loop_responses(design, np.atleast_1d(w))["T_yr"]
-    loops = sampled_loop_responses(fixed.design, fixed_controller(fixed))
+    # float and bittrue: the same sampled loop (the quantized coefficients), built once
+    loops = memo.per_object(
+        "sampled loop responses",
+        fixed,
+        None,
+        lambda: sampled_loop_responses(fixed.design, fixed_controller(fixed)),
+    )
     return lambda w: loops(w)["T_yr"]
 
 

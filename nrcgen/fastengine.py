@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__
+from nrcgen import __version__, memo
 from nrcgen.codegen import _environment, build_context
 from nrcgen.engine import SimulationResult, float_plan, simulate_bittrue
 from nrcgen.errors import NrcgenError
@@ -224,11 +224,15 @@ def fast_possible(fixed: FixedDesign) -> bool:
     """A compiler exists and the design fits the generated C."""
     if not available():
         return False
-    try:
-        build_context(fixed)
-    except NrcgenError:
-        return False
-    return True
+
+    def fits() -> bool:
+        try:
+            build_context(fixed)
+        except NrcgenError:
+            return False
+        return True
+
+    return memo.per_object("fits the generated C", fixed, None, fits)
 
 
 def simulate(

@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from nrcgen import memo
 from nrcgen.engine import simulate_bittrue
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
@@ -85,6 +86,13 @@ def stimulus_segments(fixed: FixedDesign, samples: int | None = None) -> list[Se
 
 
 def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
+    """The test stream (:func:`_build_stimulus`), computed once per design object and
+    length; each call returns its own lists."""
+    built = memo.per_object("stimulus", fixed, samples, lambda: _build_stimulus(fixed, samples))
+    return Stimulus(list(built.reference), list(built.measured), list(built.segments))
+
+
+def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     """The test stream: codes within the input formats, the same on every run.
 
     Segments, in order: ``zeros``, ``steps``, ``chirp``, ``full_scale``, one
