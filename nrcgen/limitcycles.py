@@ -388,7 +388,9 @@ def limit_cycles(
     ``levels``: constant inputs as fractions of the reference full scale. Open loop: r = y =
     level (zero error), and a pulse of 1/8 full scale on both inputs then zero (the state
     left behind). Closed loop: constant reference, and a 1/8 full-scale step held then
-    released to zero. ``offset``: add :func:`truncation_offset`.
+    released to zero. Each case names its input codes (``reference_code``,
+    ``measured_code``, or ``pulse_code`` for ``pulse_samples`` samples).
+    ``offset``: add :func:`truncation_offset`.
     """
     ref = fixed.input_formats["reference"]
     names = [*INPUTS, *(n.name for n in fixed.nodes)]
@@ -396,34 +398,39 @@ def limit_cycles(
     lsb = float(fixed.command_format.lsb)
     cases_open = []
 
-    def open_case(label: str, r: list[int], y: list[int]) -> dict[str, Any]:
+    pulse_codes = {"pulse_code": pulse[0] if pulse else 0, "pulse_samples": samples // 10}
+
+    def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
         if implementation != "reference" and fastengine.available():
             floating = float(fastengine.loop_float(fixed, r, y).command[-1]) / lsb
         else:
             floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
         found = classify(states, command, window, max_period, names)
-        return {"input": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
+        deviation = {"float_deviation_lsb": found["command_last"] - floating}
+        return {"input": label} | codes | found | deviation
 
-    def closed_case(label: str, r: list[int]) -> dict[str, Any]:
+    def closed_case(label: str, r: list[int], codes: dict[str, int]) -> dict[str, Any]:
         loop = run_closed_loop(fixed, r, implementation=implementation)
         values = np.asarray(r, dtype=float) * float(ref.lsb)
         run = simulate_closed_loop(fixed, values, "float", implementation=implementation)
         floating = float(run.command[-1]) / lsb
         found = classify(loop.states, loop.command, window, max_period, names)
-        return (
-            {"reference": label} | found | {"float_deviation_lsb": found["command_last"] - floating}
-        )
+        deviation = {"float_deviation_lsb": found["command_last"] - floating}
+        return {"reference": label} | codes | found | deviation
 
     for level in levels:
         code = round(level * ref.raw_max)
-        cases_open.append(open_case(f"r = y = {code}", [code] * samples, [code] * samples))
-    cases_open.append(open_case("pulse then zero", pulse, pulse))
+        constant = {"reference_code": code, "measured_code": code}
+        cases_open.append(
+            open_case(f"r = y = {code}", [code] * samples, [code] * samples, constant)
+        )
+    cases_open.append(open_case("pulse then zero", pulse, pulse, pulse_codes))
     cases_closed = []
     for level in levels:
         code = round(level * ref.raw_max)
-        cases_closed.append(closed_case(f"{code}", [code] * samples))
-    cases_closed.append(closed_case("step then zero", pulse))
+        cases_closed.append(closed_case(f"{code}", [code] * samples, {"reference_code": code}))
+    cases_closed.append(closed_case("step then zero", pulse, pulse_codes))
     out: dict[str, Any] = {
         "rounding": fixed.rounding.value,
         "samples": samples,
