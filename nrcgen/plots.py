@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import base64
 import cmath
-import io
 import math
 import re
 import struct
+import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -27,9 +27,13 @@ from typing import Any
 import matplotlib.style
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.axis import Axis, Tick
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullLocator
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
+from matplotlib.ticker import Formatter, LogFormatterMathtext, NullLocator
+from matplotlib.transforms import Bbox
 
 from nrcgen import vectors
 from nrcgen.analysis import loop_responses
@@ -54,6 +58,8 @@ Array = np.ndarray
 
 #: Resolution of every PNG (pixels per inch); sizes are in inches (so 100 px per inch).
 DPI = 100
+#: zlib level of the PNGs: 3 takes half the time of the default 6 for some 10 % more bytes.
+PNG_COMPRESS_LEVEL = 3
 #: The lowest frequency of the loop plots (Hz): low enough to show the slow pole of a
 #: gamma ~ 1 inner loop; the section Bode plots start at SECTION_F_MIN_HZ.
 LOOP_F_MIN_HZ = 1e-2
@@ -69,6 +75,7 @@ SEGMENT_LABEL_FRACTION = 0.02
 STYLE: dict[str, object] = {
     "font.size": 9,
     "axes.titlesize": 10,
+    "axes.titley": 1.0,  # titles at a fixed place (nothing above the axes to avoid)
     "axes.grid": True,
     "axes.grid.which": "both",
     "grid.alpha": 0.25,
@@ -76,6 +83,9 @@ STYLE: dict[str, object] = {
     "legend.fontsize": 8,
     "legend.framealpha": 0.85,
     "lines.linewidth": 1.3,
+    # matplotlib (3.11) renders text glyph by glyph and sets the font size for each glyph;
+    # unhinted, that does not rerun the font's TrueType programs: ~30 % less time per glyph
+    "text.hinting": "no_hinting",
 }
 CONTINUOUS = {"color": "black", "linestyle": "-", "label": "continuous design"}
 FLOAT = {"color": "tab:blue", "linestyle": "--", "label": "sampled, float controller"}
@@ -88,19 +98,275 @@ WHOLE_CONTROLLER = {"C_t": "tracker", "C_d": "damping"}
 
 
 @contextmanager
-def _figure(width_in: float, height_in: float) -> Iterator[Figure]:
-    """A constrained-layout figure under the report style (drawn inside the context)."""
+def _figure(
+    width_in: float,
+    height_in: float,
+    grid: tuple[int, int] = (1, 1),
+    *,
+    left: float = 0.85,
+    right: float = 0.2,
+    top: float = 0.45,
+    bottom: float = 0.55,
+    hgap: float = 0.15,
+    wgap: float = 0.8,
+) -> Iterator[Figure]:
+    """A figure under the report style (drawn inside the context) with a fixed layout.
+
+    The margins (inches from the figure's edges) and the gaps between the ``grid`` =
+    (rows, columns) of axes are set by hand: the figure sizes are fixed, so a layout
+    engine (constrained layout measures every artist, twice per figure) would only
+    recompute the same numbers at several times the cost of drawing.
+    """
+    rows, cols = grid
     with matplotlib.style.context(["default", STYLE]):
-        figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
+        figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout=None)
         FigureCanvasAgg(figure)
+        cell_w = (width_in - left - right - (cols - 1) * wgap) / cols
+        cell_h = (height_in - top - bottom - (rows - 1) * hgap) / rows
+        figure.subplots_adjust(
+            left=left / width_in,
+            right=1.0 - right / width_in,
+            bottom=bottom / height_in,
+            top=1.0 - top / height_in,
+            wspace=wgap / cell_w,
+            hspace=hgap / cell_h,
+        )
         yield figure
 
 
+#: Digits and minus as superscripts (log tick labels as plain text: 10\u207b\u00b3).
+_SUPERSCRIPT = str.maketrans(
+    "0123456789-", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b"
+)
+#: What LogFormatterSciNotation writes: [-][coeff\times]base^{exponent}, or a plain number.
+_MATH_POWER = re.compile(
+    r"^\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$$"
+)
+_MATH_NUMBER = re.compile(r"^\$\\mathdefault\{(-?)([0-9.e+]+)\}\$$")
+
+
+def _plain_power(label: str) -> str:
+    """A log-axis tick label as plain text ("10\u207b\u00b3" for 10^{-3}): the same
+    characters, without mathtext (parsed anew in every figure, the slowest part of
+    drawing a tick label). Anything else is returned as it is."""
+    minus = "\u2212" if matplotlib.rcParams["axes.unicode_minus"] else "-"
+    if match := _MATH_POWER.match(label):
+        sign, coeff, base, exponent = match.groups()
+        times = f"{coeff}\u00d7" if coeff else ""
+        return f"{minus if sign else ''}{times}{base}{exponent.translate(_SUPERSCRIPT)}"
+    if match := _MATH_NUMBER.match(label):
+        return f"{minus if match.group(1) else ''}{match.group(2)}"
+    return label
+
+
+class _PlainLogFormatter(Formatter):
+    """A log formatter (LogFormatterSciNotation: which ticks get a label) whose labels are
+    plain text (:func:`_plain_power`)."""
+
+    def __init__(self, inner: Formatter) -> None:
+        self.inner = inner
+
+    def set_axis(self, axis: Any) -> None:
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def set_locs(self, locs: Any) -> None:
+        self.inner.set_locs(locs)
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return _plain_power(self.inner(x, pos))
+
+    def format_ticks(self, values: Any) -> list[str]:
+        return [_plain_power(label) for label in self.inner.format_ticks(values)]
+
+    def get_offset(self) -> str:
+        return self.inner.get_offset()
+
+
+def _tick_groups(axis: Axis) -> list[tuple[Tick, Array, list[str]]] | None:
+    """(a tick to copy the style of, positions in the view, labels) of the major and the
+    minor ticks of ``axis``; None if matplotlib should draw them (an offset or scale text
+    such as "1e-5", which matplotlib places below the tick labels)."""
+    groups = []
+    for major in (True, False):
+        locator = axis.get_major_locator() if major else axis.get_minor_locator()
+        if isinstance(locator, NullLocator):
+            continue
+        locs = np.asarray(axis.get_majorticklocs() if major else axis.get_minorticklocs(), float)
+        formatter = axis.get_major_formatter() if major else axis.get_minor_formatter()
+        labels = formatter.format_ticks(locs)  # all of them, as matplotlib does
+        if major and formatter.get_offset():
+            return None
+        tick = (axis.get_major_ticks(1) if major else axis.get_minor_ticks(1))[0]
+        # the ticks matplotlib draws: those in the view interval (with its tolerance)
+        transform = axis.get_transform()
+        low, high = transform.transform(sorted(axis.get_view_interval()))
+        at = transform.transform(locs) if locs.size else locs
+        tolerance = 1e-10 * abs(high - low)
+        shown = (at >= low - tolerance) & (at <= high + tolerance)
+        groups.append(
+            (tick, locs[shown], [label for label, s in zip(labels, shown, strict=True) if s])
+        )
+    return groups
+
+
+def _draw_ticks(ax: Axes, axis: Axis, tick: Tick, locs: Array, labels: list[str]) -> list[Text]:
+    """Ticks of ``axis`` at ``locs`` as one line per part (marks on each side, grid lines)
+    and one text per label, styled and placed like ``tick``'s: what matplotlib draws as one
+    Tick (five artists, made one by one) per position. Returns the label texts."""
+    x_axis = axis is ax.xaxis
+    transform = ax.get_xaxis_transform if x_axis else ax.get_yaxis_transform
+    zorder = axis.get_zorder()
+    for mark, side in ((tick.tick1line, 0.0), (tick.tick2line, 1.0)):
+        if mark.get_visible() and locs.size:
+            across = np.full(locs.size, side)
+            ax.add_artist(
+                Line2D(
+                    *((locs, across) if x_axis else (across, locs)),
+                    transform=transform("tick1" if side == 0.0 else "tick2"),
+                    linestyle="None",
+                    marker=mark.get_marker(),
+                    markersize=mark.get_markersize(),
+                    markeredgewidth=mark.get_markeredgewidth(),
+                    color=mark.get_color(),
+                    zorder=zorder,
+                    clip_on=False,
+                )
+            )
+    grid = tick.gridline
+    if grid.get_visible() and locs.size:
+        along = np.repeat(locs, 3)
+        across = np.tile([0.0, 1.0, np.nan], locs.size)
+        ax.add_artist(
+            Line2D(
+                *((along, across) if x_axis else (across, along)),
+                transform=transform("grid"),
+                color=grid.get_color(),
+                linestyle=grid.get_linestyle(),
+                linewidth=grid.get_linewidth(),
+                alpha=grid.get_alpha(),
+                zorder=zorder,
+            )
+        )
+    texts = []
+    for style, side in ((tick.label1, 0.0), (tick.label2, 1.0)):
+        if not style.get_visible():
+            continue
+        for loc, label in zip(locs, labels, strict=True):
+            if label:
+                text = Text(*((loc, side) if x_axis else (side, loc)), label)
+                text.update_from(style)  # font, colour, alignment and the tick's transform
+                ax.add_artist(text)
+                text.set_clip_on(False)
+                text.set_zorder(zorder)
+                texts.append(text)
+    return texts
+
+
+def _reach(axis: Axis, ticks: list[Tick]) -> float:
+    """How far (pixels) the visible tick marks on the label's side reach out of the axes."""
+    first = axis.get_label_position() in ("bottom", "left")  # the tick1 side
+    return max(
+        (
+            t.get_tick_padding() * axis.axes.figure.dpi / 72
+            for t in ticks
+            if (t.tick1line if first else t.tick2line).get_visible()
+        ),
+        default=0.0,
+    )
+
+
+def _place_label(axis: Axis, boxes: list[Bbox], reach: float) -> None:
+    """Fix the axis label where matplotlib puts it: ``labelpad`` beyond the tick labels
+    (``boxes``, display pixels) and the spine with the tick marks (``reach``: _reach)."""
+    ax = axis.axes
+    dpi = ax.figure.dpi
+    position = axis.get_label_position()
+    spine = ax.spines.get(position, ax).get_window_extent().frozen()
+    box = Bbox.union([*boxes, spine])
+    pad = axis.labelpad * dpi / 72
+    x, y = axis.label.get_position()
+    if position == "bottom":
+        y = min(box.y0, spine.y0 - reach) - pad
+    elif position == "top":
+        y = max(box.y1, spine.y1 + reach) + pad
+    elif position == "left":
+        x = min(box.x0, spine.x0 - reach) - pad
+    else:
+        x = max(box.x1, spine.x1 + reach) + pad
+    axis.set_label_coords(x, y, transform=axis.label.get_transform())
+
+
+def _prepare(figure: Figure) -> None:
+    """Before drawing: log tick labels as plain text; the ticks as a few lines and one
+    text per label, and each axis label placed from those texts by matplotlib's rule.
+
+    The same picture at a fraction of the cost: matplotlib makes every tick a Tick of
+    five artists, one by one (the minor ticks of a log axis: some fifty per axis here),
+    and parses every power-of-ten label as mathtext anew in each figure. An axis with an
+    offset text ("1e-5") keeps matplotlib's ticks, which that text is placed from."""
+    for ax in figure.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if isinstance(axis.get_major_formatter(), LogFormatterMathtext):
+                axis.set_major_formatter(_PlainLogFormatter(axis.get_major_formatter()))
+            if isinstance(axis.get_minor_formatter(), LogFormatterMathtext):
+                axis.set_minor_formatter(_PlainLogFormatter(axis.get_minor_formatter()))
+    renderer = figure.canvas.get_renderer()
+    for ax in figure.axes:
+        ax.apply_aspect()  # the final box of an equal-aspect axes: the labels' place
+        for axis in (ax.xaxis, ax.yaxis):
+            groups = _tick_groups(axis)
+            if groups is None:
+                continue
+            texts = [text for group in groups for text in _draw_ticks(ax, axis, *group)]
+            reach = _reach(axis, [tick for tick, _, _ in groups])
+            # this axis's own tick parameters (shared axes share only locators, formatters)
+            offset_visible = axis.offsetText.get_visible()
+            axis.set_tick_params(
+                which="both",
+                tick1On=False,
+                tick2On=False,
+                label1On=False,
+                label2On=False,
+                gridOn=False,
+            )
+            axis.offsetText.set_visible(offset_visible)
+            boxes = [text.get_window_extent(renderer) for text in texts]
+            _place_label(axis, boxes, reach)
+
+
 def _png(figure: Figure) -> bytes:
-    """The figure as PNG bytes: fixed dpi, no metadata that changes between runs."""
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
-    return buffer.getvalue()
+    """The figure as PNG bytes (:func:`_encode_png`): the same bytes on every run."""
+    _prepare(figure)
+    canvas = figure.canvas
+    canvas.draw()
+    return _encode_png(np.asarray(canvas.buffer_rgba())[..., :3])
+
+
+def _chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+
+def _encode_png(rgb: Array) -> bytes:
+    """8-bit RGB pixels (rows top down) as a PNG: the "up" filter on every row (plots are
+    mostly flat colour), zlib level PNG_COMPRESS_LEVEL, DPI in pHYs, no text chunks (no
+    software name or date). Faster than Pillow's encoder, which tries five filters a row."""
+    height, width, _ = rgb.shape
+    rows = rgb.reshape(height, width * 3)
+    filtered = np.empty((height, width * 3 + 1), dtype=np.uint8)
+    filtered[:, 0] = 2  # filter type "up": each byte minus the one above it (mod 256)
+    filtered[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])
+    per_metre = round(DPI / 0.0254)
+    return b"".join(
+        (
+            b"\x89PNG\r\n\x1a\n",
+            _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)),
+            _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+            _chunk(b"IDAT", zlib.compress(filtered.tobytes(), PNG_COMPRESS_LEVEL)),
+            _chunk(b"IEND", b""),
+        )
+    )
 
 
 def png_size(png: bytes) -> tuple[int, int]:
@@ -225,7 +491,7 @@ def section_bode_plot(analysis: DesignAnalysis, name: str) -> bytes:
     title = {"C_t": "tracking controller C_t", "C_d": "damping controller C_d (NRC)"}.get(
         name, f"section {name}"
     )
-    with _figure(8.0, 7.5) as fig:
+    with _figure(8.0, 7.5, (3, 1), left=0.85, hgap=0.15) as fig:
         mag, phase, dev = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 2])
         cont_phase = _phase_deg(data.continuous)
         for values, style in ((data.continuous, CONTINUOUS), (data.discrete, FLOAT)):
@@ -297,12 +563,15 @@ def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[st
     }
 
 
-def inner_loop_magnitude_plot(analysis: DesignAnalysis) -> bytes:
-    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed."""
+def inner_loop_magnitude_plot(
+    analysis: DesignAnalysis, data: dict[str, Any] | None = None
+) -> bytes:
+    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed.
+    ``data``: :func:`loop_data` of the analysis when the caller has it already."""
     design = analysis.fixed.design
-    data = loop_data(analysis)
+    data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
-    with _figure(8.0, 6.5) as fig:
+    with _figure(8.0, 6.5, (2, 1), top=0.65, hgap=0.15) as fig:
         top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1.4])
         top.semilogx(f, _db(data["continuous"]["G"]), color="0.55", label="|G| continuous")
         top.semilogx(
@@ -399,7 +668,7 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> bytes:
         "float": _zeros_z(design, discrete_controller(design)),
         "fixed": _zeros_z(design, fixed_controller(analysis.fixed)),
     }
-    with _figure(11.0, 7.0) as fig:
+    with _figure(11.0, 7.0, (2, 2), left=0.75, top=0.95, bottom=0.55, hgap=0.8, wgap=0.8) as fig:
         axes = fig.subplot_mosaic([["full", "resonant"], ["full", "slow"]], width_ratios=[1.25, 1])
         full = axes["full"]
         theta = np.linspace(0.0, 2.0 * math.pi, 721)
@@ -499,13 +768,13 @@ DUAL_LOOP_PANELS = (
 )
 
 
-def dual_loop_plot(analysis: DesignAnalysis) -> bytes:
+def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> bytes:
     """|T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| (paper Figs. 16-18) and |L|: continuous,
-    sampled float and sampled fixed point."""
+    sampled float and sampled fixed point. ``data``: as for inner_loop_magnitude_plot."""
     design = analysis.fixed.design
-    data = loop_data(analysis)
+    data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
-    with _figure(10.0, 10.0) as fig:
+    with _figure(10.0, 10.0, (3, 2), top=0.6, hgap=0.38, wgap=0.8) as fig:
         axes = fig.subplots(3, 2, sharex=True).ravel()
         for ax, (key, title) in zip(axes, DUAL_LOOP_PANELS, strict=True):
             ax.semilogx(f, _db(data["continuous"][key]), **CONTINUOUS)
@@ -603,7 +872,7 @@ def gamma_plot(analysis: DesignAnalysis) -> bytes:
         },
     }
     spread: dict[str, list[float]] = {"middle": [], "bottom": []}
-    with _figure(8.0, 9.0) as fig:
+    with _figure(8.0, 9.0, (3, 1), left=0.95, top=0.6, hgap=0.38) as fig:
         top, middle, bottom = fig.subplots(3, 1, sharex=True)
         for key, style in series.items():
             g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
@@ -704,7 +973,7 @@ def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> by
     bound = fixed.error_bound_command / lsb
     time_s = np.asarray(trace["time_s"], dtype=float)
     error = np.asarray(trace["error"], dtype=float) / lsb
-    with _figure(10.0, 7.5) as fig:
+    with _figure(10.0, 7.5, (2, 2), top=0.6, hgap=0.8, wgap=0.85) as fig:
         axes = fig.subplot_mosaic([["time", "time"], ["hist", "spectrum"]])
         ax = axes["time"]
         ax.plot(time_s * 1e3, error, color="tab:blue", linewidth=0.5)
@@ -738,7 +1007,12 @@ def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> by
             fontsize=9,
         )
         hist = axes["hist"]
-        hist.hist(error, bins=np.linspace(-1.05 * bound, 1.05 * bound, 85), color="tab:blue")
+        hist.hist(
+            error,
+            bins=np.linspace(-1.05 * bound, 1.05 * bound, 85),
+            color="tab:blue",
+            histtype="stepfilled",  # one polygon, not 84 bars: the same area
+        )
         for level in (-bound, bound):
             hist.axvline(level, color="tab:red", linestyle="--", linewidth=1.0)
         hist.set_yscale("log")
@@ -783,7 +1057,7 @@ def tracking_plot(tracking: Mapping[str, Any]) -> bytes:
     """Reference and output vs time, one panel per frequency (paper Fig. 20 style)."""
     frequencies = list(tracking["frequencies_hz"])
     rows = max(len(frequencies), 1)
-    with _figure(9.0, 1.0 + 2.2 * rows) as fig:
+    with _figure(9.0, 1.0 + 2.2 * rows, (rows, 1), left=0.75, top=0.6, hgap=0.55) as fig:
         axes = np.atleast_1d(fig.subplots(rows, 1, squeeze=False)[:, 0])
         for ax, frequency in zip(axes, frequencies, strict=False):
             trace = _trace_for(tracking, frequency)
@@ -836,7 +1110,7 @@ def tracking_error_plot(tracking: Mapping[str, Any]) -> bytes:
     columns = tracking_error_columns(table)
     others = iter(("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "0.5"))
     colors: dict[str, str] = {}
-    with _figure(8.0, 4.5) as fig:
+    with _figure(8.0, 4.5, top=0.45) as fig:
         ax = fig.subplots()
         values_all = []
         for index, (key, stat, engine) in enumerate(columns):
@@ -878,9 +1152,10 @@ def all_plots(
     tracking: dict[str, Any] | None = None,
 ) -> dict[str, bytes]:
     """Every plot (name -> PNG) in report order; those whose data is None are skipped."""
+    loops = loop_data(analysis)  # both loop plots draw it
     plots = {
-        "dual_loop": dual_loop_plot(analysis),
-        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis),
+        "dual_loop": dual_loop_plot(analysis, loops),
+        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis, loops),
         "inner_loop_poles": inner_loop_poles_plot(analysis),
         "gamma_matching": gamma_plot(analysis),
     }

@@ -10,6 +10,9 @@ from typing import Any
 import matplotlib.image
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
+from matplotlib.text import Text
+from matplotlib.transforms import Bbox
 
 from nrcgen import models, plots, vectors
 from nrcgen.pipeline import DesignAnalysis, analyze_design
@@ -269,3 +272,82 @@ def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
 def test_png_size_rejects_other_data() -> None:
     with pytest.raises(ValueError, match="not a PNG"):
         plots.png_size(b"GIF89a" + bytes(30))
+
+
+def _drawn_figures(
+    monkeypatch: pytest.MonkeyPatch, analysis: DesignAnalysis, trace: Any, tracking: Any
+) -> list[Figure]:
+    """Every figure of all_plots, as drawn."""
+    figures = []
+    real = plots._png
+
+    def keep(figure: Figure) -> bytes:
+        figures.append(figure)
+        return real(figure)
+
+    monkeypatch.setattr(plots, "_png", keep)
+    plots.all_plots(analysis, trace, tracking)
+    return figures
+
+
+def _drawn_texts(figure: Figure) -> list[Text]:
+    """The texts a drawn figure shows (not those of matplotlib's ticks outside the view)."""
+    texts: list[Text] = [*figure.texts]  # the suptitle
+    for ax in figure.axes:
+        texts += [ax.title, ax._left_title, ax._right_title, *ax.texts]
+        for axis in (ax.xaxis, ax.yaxis):
+            texts += [axis.label, axis.offsetText]
+            low, high = sorted(axis.get_view_interval())
+            margin = 1e-9 * (high - low)
+            for locs, ticks in (
+                (axis.get_majorticklocs(), axis.get_major_ticks),
+                (axis.get_minorticklocs(), axis.get_minor_ticks),
+            ):
+                for loc, tick in zip(locs, ticks(len(locs)), strict=True):
+                    if low - margin <= loc <= high + margin:
+                        texts += [tick.label1, tick.label2]
+    return [t for t in texts if t.get_visible() and t.get_text()]
+
+
+@pytest.mark.parametrize("example", ["p621_nrc", "textbook_nrc"])
+def test_text_outside_the_axes_is_in_the_figure_and_does_not_overlap(
+    example: str, tracking: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The layout is set by hand (no layout engine): tick labels, axis labels, titles and
+    offset texts lie inside the image and clear of each other."""
+    analysis = analyze_design(design_from(example_dict(example)))
+    trace = plots.error_trace(analysis.fixed)
+    for figure in _drawn_figures(monkeypatch, analysis, trace, tracking):
+        renderer = figure.canvas.get_renderer()
+        title = figure.get_suptitle()
+        axes_boxes = [ax.get_window_extent(renderer) for ax in figure.axes]
+        boxes = []
+        for text in _drawn_texts(figure):
+            box = text.get_window_extent(renderer)
+            if any(box.overlaps(inner.padded(-1.0)) for inner in axes_boxes):
+                continue  # legends and annotations: inside an axes
+            name = f"{title}: {text.get_text()!r}"
+            assert box.x0 >= -0.5 and box.y0 >= -0.5, name
+            assert box.x1 <= figure.bbox.x1 + 0.5 and box.y1 <= figure.bbox.y1 + 0.5, name
+            for other_name, other in boxes:
+                overlap = Bbox.intersection(box, other)
+                area = 0.0 if overlap is None else overlap.width * overlap.height
+                assert area <= 1.0, f"{name} overlaps {other_name}"
+            boxes.append((name, box))
+
+
+def test_log_tick_labels_are_plain_text() -> None:
+    assert plots._plain_power(r"$\mathdefault{10^{-3}}$") == "10\u207b\u00b3"
+    assert plots._plain_power(r"$\mathdefault{-10^{12}}$") == "\u221210\u00b9\u00b2"
+    assert plots._plain_power(r"$\mathdefault{2\times10^{1}}$") == "2\u00d710\u00b9"
+    assert plots._plain_power(r"$\mathdefault{0}$") == "0"
+    assert plots._plain_power("") == ""
+    assert plots._plain_power(r"$\alpha$") == r"$\alpha$"  # anything else: as it is
+
+
+def test_png_encoder_round_trips_the_pixels() -> None:
+    rgb = np.random.default_rng(1).integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
+    png = plots._encode_png(rgb)
+    assert plots.png_size(png) == (53, 37)
+    decoded = np.round(matplotlib.image.imread(io.BytesIO(png), format="png") * 255.0)
+    np.testing.assert_array_equal(decoded, rgb)

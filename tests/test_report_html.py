@@ -140,9 +140,10 @@ def page(full_report: dict[str, Any], every_plot: dict[str, bytes]) -> str:
 
 
 def _ink(png: bytes) -> int:
-    """Pixels with a red byte below 128 (what the check script counts)."""
+    """Pixels with a red byte below 128 (what the check script counts; RGB is opaque)."""
     pixels = np.round(matplotlib.image.imread(io.BytesIO(png), format="png") * 255.0)
-    return int(np.count_nonzero((pixels[..., 0] < 128) & (pixels[..., 3] > 0)))
+    opaque = pixels[..., 3] > 0 if pixels.shape[-1] == 4 else True
+    return int(np.count_nonzero((pixels[..., 0] < 128) & opaque))
 
 
 def _numbers(value: object) -> set[str]:
