@@ -28,7 +28,8 @@ from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
-from nrcgen.pipeline import analyze_design
+from nrcgen.parallel import ForkedCall
+from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
 
@@ -129,6 +130,29 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze_design(design)
+    # Half of the plots need the analysis only: a child draws them meanwhile.
+    makers = plots.plot_makers(analysis)
+    early = [name for name in makers if _drawn_early(name)]
+    child = ForkedCall(lambda: {name: makers[name]() for name in early})
+    try:
+        return _build_files(design, analysis, child, early, say)
+    finally:
+        child.cancel()
+
+
+def _drawn_early(plot: str) -> bool:
+    """The plots a build draws in a child process while it simulates (about half the
+    drawing time: the per-section Bode plots, the gamma sweep, the pole-zero map)."""
+    return plot.startswith("bode_") or plot in ("gamma_matching", "inner_loop_poles")
+
+
+def _build_files(
+    design: Design,
+    analysis: DesignAnalysis,
+    child: ForkedCall[dict[str, bytes]],
+    early: list[str],
+    say: Progress,
+) -> dict[str, str]:
     fixed = analysis.fixed
     say("code generation")
     files = render(fixed)
@@ -161,7 +185,10 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files["report/report.json"] = to_json(report)
     files["report/report.md"] = render_markdown(report)
     say("plots and report.html")
-    images = plots.all_plots(analysis, trace, tracking)
+    makers = plots.plot_makers(analysis, trace, tracking)
+    drawn = {name: make() for name, make in makers.items() if name not in early}
+    drawn.update(child.result())
+    images = {name: drawn[name] for name in makers}  # report order
     files["report/report.html"] = plots.render_html(json.loads(files["report/report.json"]), images)
     files["design.yaml"] = canonical_design(design)
     files[MARKER] = f"nrcgen {__version__} build of {design.name} ({digest})\n"

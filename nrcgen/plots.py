@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import base64
 import cmath
+import functools
 import math
 import re
 import struct
 import zlib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -1146,29 +1147,45 @@ def tracking_error_plot(tracking: Mapping[str, Any]) -> bytes:
 # All plots
 
 
+def plot_makers(
+    analysis: DesignAnalysis,
+    error_trace: dict[str, Any] | None = None,
+    tracking: dict[str, Any] | None = None,
+) -> dict[str, Callable[[], bytes]]:
+    """Every plot as name -> a function drawing it (PNG), in report order; plots whose data
+    is None are left out. Nothing is drawn until a function is called."""
+    loops: list[Any] = []
+
+    def shared_loops() -> Any:  # both loop plots draw it: computed once
+        if not loops:
+            loops.append(loop_data(analysis))
+        return loops[0]
+
+    makers: dict[str, Callable[[], bytes]] = {
+        "dual_loop": lambda: dual_loop_plot(analysis, shared_loops()),
+        "inner_loop_magnitude": lambda: inner_loop_magnitude_plot(analysis, shared_loops()),
+        "inner_loop_poles": lambda: inner_loop_poles_plot(analysis),
+        "gamma_matching": lambda: gamma_plot(analysis),
+    }
+    for name in section_names(analysis):
+        makers[f"bode_{name}"] = functools.partial(section_bode_plot, analysis, name)
+    if error_trace is not None:
+        makers["command_error"] = functools.partial(command_error_plot, analysis, error_trace)
+    if tracking is not None:
+        if tracking.get("traces") and tracking.get("frequencies_hz"):
+            makers["tracking"] = functools.partial(tracking_plot, tracking)
+        if tracking.get("table") and tracking_error_columns(tracking["table"]):
+            makers["tracking_error"] = functools.partial(tracking_error_plot, tracking)
+    return makers
+
+
 def all_plots(
     analysis: DesignAnalysis,
     error_trace: dict[str, Any] | None = None,
     tracking: dict[str, Any] | None = None,
 ) -> dict[str, bytes]:
     """Every plot (name -> PNG) in report order; those whose data is None are skipped."""
-    loops = loop_data(analysis)  # both loop plots draw it
-    plots = {
-        "dual_loop": dual_loop_plot(analysis, loops),
-        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis, loops),
-        "inner_loop_poles": inner_loop_poles_plot(analysis),
-        "gamma_matching": gamma_plot(analysis),
-    }
-    for name in section_names(analysis):
-        plots[f"bode_{name}"] = section_bode_plot(analysis, name)
-    if error_trace is not None:
-        plots["command_error"] = command_error_plot(analysis, error_trace)
-    if tracking is not None:
-        if tracking.get("traces") and tracking.get("frequencies_hz"):
-            plots["tracking"] = tracking_plot(tracking)
-        if tracking.get("table") and tracking_error_columns(tracking["table"]):
-            plots["tracking_error"] = tracking_error_plot(tracking)
-    return plots
+    return {name: make() for name, make in plot_makers(analysis, error_trace, tracking).items()}
 
 
 CAPTIONS = {
@@ -1315,6 +1332,58 @@ def _bandwidths(data: Any) -> list[list[str]] | None:
     ]
 
 
+def _limit_cycles(data: Any) -> dict[str, Any] | None:
+    """The limit-cycle runs (alone and in the loop) and the truncation-offset rows."""
+    if not isinstance(data, Mapping):
+        return None
+    columns = ("kind", "period", "amplitude_lsb", "command_last", "float_deviation_lsb", "moving")
+    runs = [
+        ["controller alone", show(case.get("input"))] + [_cell(case.get(c)) for c in columns]
+        for case in data.get("open_loop", [])
+    ] + [
+        ["closed loop", f"r = {show(case.get('reference'))}"]
+        + [_cell(case.get(c)) for c in columns]
+        for case in data.get("closed_loop", [])
+    ]
+    offset = data.get("truncation_offset")
+    rows = []
+    if isinstance(offset, Mapping):
+        keys = (
+            "gamma_effective",
+            "amplification",
+            "command_bias_lsb",
+            "command_dc_asymptote_lsb",
+            "measured_mean_lsb",
+            "predicted_mean_lsb",
+            "predicted_from_measured_bias_lsb",
+        )
+        for mode in ("truncate", "round-half-even"):
+            if isinstance(offset.get(mode), Mapping):
+                rows.append([mode] + [show(offset[mode].get(k)) for k in keys])
+        rows.append(
+            ["truncate - half-even", "", "", "", ""]
+            + [
+                show(offset.get(k))
+                for k in (
+                    "measured_difference_lsb",
+                    "predicted_difference_lsb",
+                    "predicted_from_measured_bias_difference_lsb",
+                )
+            ]
+        )
+    return {
+        "rounding": show(data.get("rounding")),
+        "samples": show(data.get("samples")),
+        "window": show(data.get("window")),
+        "max_period": show(data.get("max_period")),
+        "runs": runs,
+        "offset": rows,
+        "dither_lsb": show(offset.get("dither_lsb")) if isinstance(offset, Mapping) else "-",
+        "offset_window": show(offset.get("window")) if isinstance(offset, Mapping) else "-",
+        "offset_samples": show(offset.get("samples")) if isinstance(offset, Mapping) else "-",
+    }
+
+
 def _tracking(data: Any) -> dict[str, Any] | None:
     """The tracking table of report["tracking"] (a dict with "table", or the rows)."""
     table = data.get("table") if isinstance(data, Mapping) else data
@@ -1441,6 +1510,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[
         ),
         "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
         "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
+        "limit_cycles": _limit_cycles(r.get("limit_cycles")),
         "figures": figures,
     }
 

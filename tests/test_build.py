@@ -36,9 +36,14 @@ def _without_images(html: str) -> str:
     return re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "data:image/png;base64,...", html)
 
 
-def test_build_is_deterministic() -> None:
+def test_build_is_deterministic(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Twice the same bytes, and the same with the plots drawn in one process
+    (NRCGEN_JOBS=1) as with half of them drawn in a forked child."""
     design = design_from(example_dict("textbook_nrc"))
-    assert build_files(design) == build_files(design)
+    first = build_files(design)
+    assert first == build_files(design)
+    monkeypatch.setenv("NRCGEN_JOBS", "1")
+    assert build_files(design) == first
 
 
 def test_build_replaces_its_own_output_atomically(tmp_path: Path) -> None:

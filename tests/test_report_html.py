@@ -81,6 +81,8 @@ TABLES = (
     "table-build",
     "table-measured-error",
     "table-bandwidths",
+    "table-limit-cycles",
+    "table-truncation-offset",
 )
 VERIFICATION = {
     "passed": False,
