@@ -70,9 +70,8 @@ def soak(minutes: float, seed: int, vhdl: bool) -> dict[str, Any]:
         node, ratio = max(free.items(), key=lambda kv: kv[1])
         if ratio > stats["max_range_ratio"]:
             stats["max_range_ratio"], stats["max_range_node"] = ratio, node
-        if run.finer_nodes:
+        if run.finer_nodes:  # the case of the fixed shift bug: counted, and verified
             stats["known_issue_skips"] += 1
-            continue
         for target in targets:
             result = run_target(run, target)
             if result.passed:
@@ -105,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     for reason, count in sorted(stats["refusals"].items()):
         print(f"  refused: {reason}: {count}")
     if stats["known_issue_skips"]:
-        print(f"  not run on the targets: {stats['known_issue_skips']} ({KNOWN_ISSUE})")
+        print(f"  with a {KNOWN_ISSUE}: {stats['known_issue_skips']} (verified like the rest)")
     print("samples: " + ", ".join(f"{k} {v}" for k, v in stats["samples"].items()))
     print(f"mismatches: {len(stats['mismatches'])}")
     print(f"property failures: {len(stats['property_failures'])}")
