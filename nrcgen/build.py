@@ -130,10 +130,14 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze_design(design)
-    # Half of the plots need the analysis only: a child draws them meanwhile.
+    # Half of the work after the analysis needs nothing else: a child does it meanwhile.
     makers = plots.plot_makers(analysis)
     early = [name for name in makers if _drawn_early(name)]
-    child = ForkedCall(lambda: {name: makers[name]() for name in early})
+
+    def in_child() -> tuple[dict[str, bytes], dict[str, Any]]:
+        return {name: makers[name]() for name in early}, limitcycles.limit_cycles(analysis.fixed)
+
+    child = ForkedCall(in_child)
     try:
         return _build_files(design, analysis, child, early, say)
     finally:
@@ -149,7 +153,7 @@ def _drawn_early(plot: str) -> bool:
 def _build_files(
     design: Design,
     analysis: DesignAnalysis,
-    child: ForkedCall[dict[str, bytes]],
+    child: ForkedCall[tuple[dict[str, bytes], dict[str, Any]]],
     early: list[str],
     say: Progress,
 ) -> dict[str, str]:
@@ -162,10 +166,13 @@ def _build_files(
     files["vectors/expected.txt"] = vectors.format_expected(expected)
     say("closed-loop simulation (Table I, measured bandwidths)")
     loop_section, tracking = closed_loop_section(fixed)
-    say("limit cycles and the truncation offset")
-    cycles = limitcycles.limit_cycles(fixed)
     trace = plots.error_trace(fixed)
     trace["float"] = simulate_float(fixed, reference, measured).command
+    say("plots, limit cycles and the truncation offset")
+    makers = plots.plot_makers(analysis, trace, tracking)
+    late = {name: make() for name, make in makers.items() if name not in early}
+    early_images, cycles = child.result()
+    images = {name: early_images[name] if name in early else late[name] for name in makers}
     context = build_context(fixed)
     digest = design_hash(fixed)
     report = analysis.to_dict()
@@ -184,11 +191,7 @@ def _build_files(
     }
     files["report/report.json"] = to_json(report)
     files["report/report.md"] = render_markdown(report)
-    say("plots and report.html")
-    makers = plots.plot_makers(analysis, trace, tracking)
-    drawn = {name: make() for name, make in makers.items() if name not in early}
-    drawn.update(child.result())
-    images = {name: drawn[name] for name in makers}  # report order
+    say("report.html")
     files["report/report.html"] = plots.render_html(json.loads(files["report/report.json"]), images)
     files["design.yaml"] = canonical_design(design)
     files[MARKER] = f"nrcgen {__version__} build of {design.name} ({digest})\n"
