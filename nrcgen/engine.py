@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -342,20 +342,30 @@ def _columns(names: list[str], rows: list[list[T]]) -> dict[str, list[T]]:
     return {name: list(column) for name, column in zip(names, zip(*rows, strict=True), strict=True)}
 
 
+def _run(
+    stepper: BitTrueStepper | FloatStepper,
+    reference: Sequence[int],
+    measured: Sequence[int],
+    trace: bool,
+) -> tuple[list[Any], dict[str, list[Any]] | None]:
+    """Every sample through ``stepper`` (inputs already checked): outputs and traces."""
+    step = stepper.step
+    out: list[Any] = []
+    rows: list[list[Any]] = []
+    for r_code, y_code in zip(reference, measured, strict=True):
+        out.append(step(r_code, y_code, False))
+        if trace:
+            rows.append(stepper.values)  # a new list every sample
+    return out, (_columns(stepper.names, rows) if trace else None)
+
+
 def simulate_bittrue(
     fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int], trace: bool = False
 ) -> SimulationResult:
     """Raw command codes for raw input codes, exactly as the generated code computes them."""
     _check_inputs(fixed, reference, measured)
     stepper = BitTrueStepper(fixed)
-    step = stepper.step
-    out: list[int] = []
-    rows: list[list[int]] = []
-    for r_code, y_code in zip(reference, measured, strict=True):
-        out.append(step(r_code, y_code, False))  # checked above
-        if trace:
-            rows.append(stepper.values)  # a new list every sample
-    traces = _columns(stepper.names, rows) if trace else None
+    out, traces = _run(stepper, reference, measured, trace)
     return SimulationResult(out, {k: v for k, v in stepper.events.items() if v}, traces)
 
 
@@ -365,14 +375,7 @@ def simulate_float(
     """Command values (float64) of the same structure and coefficients, without rounding."""
     _check_inputs(fixed, reference, measured)
     stepper = FloatStepper(fixed)
-    step = stepper.step
-    out: list[float] = []
-    rows: list[list[float]] = []
-    for r_code, y_code in zip(reference, measured, strict=True):
-        out.append(step(r_code, y_code, False))  # checked above
-        if trace:
-            rows.append(stepper.values)  # a new list every sample
-    traces = _columns(stepper.names, rows) if trace else None
+    out, traces = _run(stepper, reference, measured, trace)
     saturations = stepper.events[OUTPUT]
     return SimulationResult(
         np.array(out, dtype=np.float64), {OUTPUT: saturations} if saturations else {}, traces
