@@ -139,7 +139,9 @@ def _use_fast(fixed: FixedDesign, engine: str, samples: int, implementation: str
     if implementation == "reference" or engine == "continuous":
         return False
     possible = (
-        fastengine.loop_possible(fixed, samples) if engine == "bittrue" else fastengine.available()
+        fastengine.loop_possible(fixed, samples)
+        if engine == "bittrue"
+        else fastengine.fast_possible(fixed)
     )
     if implementation == "fast" and not possible:
         raise NrcgenError(f"the fast loop kernel does not apply here ({engine}, {samples} samples)")

@@ -574,8 +574,8 @@ def loop_float(
     saturates (the float engine) or not; ``bias``: a constant added to a node's
     accumulator before its terms (value units; :func:`nrcgen.limitcycles.predicted_offset`).
     """
-    if not available():
-        raise NrcgenError(f"{compiler()}: no C compiler for the float loop kernel")
+    if not fast_possible(fixed):  # a compiler, and ports that fit the int32 arrays
+        raise NrcgenError("the float loop kernel does not apply to this design")
     n = samples if reference is None else len(reference)
     if n is None:
         raise ValueError("give reference or samples")

@@ -285,7 +285,7 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    if implementation != "reference" and fastengine.available():
+    if implementation != "reference" and fastengine.fast_possible(fixed):
         run = fastengine.loop_float(
             fixed,
             None,
@@ -402,7 +402,7 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        if implementation != "reference" and fastengine.available():
+        if implementation != "reference" and fastengine.fast_possible(fixed):
             floating = float(fastengine.loop_float(fixed, r, y).command[-1]) / lsb
         else:
             floating = float(simulate_float(fixed, r, y).command[-1]) / lsb

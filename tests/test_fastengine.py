@@ -11,6 +11,7 @@ import pytest
 
 from nrcgen import closedloop, fastengine, limitcycles, vectors
 from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.errors import NrcgenError
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
 
@@ -282,3 +283,23 @@ def test_loop_kernel_refuses_what_it_cannot_sum_exactly() -> None:
     widest = max(fastengine._node_shifts(fixed))
     assert fastengine.loop_possible(fixed, 2 ** (62 - widest) - 1)
     assert not fastengine.loop_possible(fixed, 2 ** (62 - widest))
+
+
+def test_a_design_beyond_the_generated_c_falls_back_to_the_python_loop() -> None:
+    """Accumulators over 64 bits (36-bit coefficients on p621): no kernel applies; ``auto``
+    runs the Python loops, ``fast`` is refused with a clear error."""
+    data = example_dict()
+    data["fixed_point"]["coefficients"]["word"] = 36
+    fixed = quantize(design_from(data))
+    assert not fastengine.fast_possible(fixed)
+    assert not fastengine.loop_possible(fixed, 100)
+    t = fixed.design.sample_time_s
+    reference = closedloop.reference_signal("sine:200:2", 300 * t, t)
+    for engine in ("bittrue", "float"):
+        auto = closedloop.simulate_closed_loop(fixed, reference, engine)
+        slow = closedloop.simulate_closed_loop(fixed, reference, engine, implementation="reference")
+        _assert_arrays_equal(f"{engine} command", auto.command, slow.command)
+        with pytest.raises(NrcgenError, match="does not apply"):
+            closedloop.simulate_closed_loop(fixed, reference, engine, implementation="fast")
+    with pytest.raises(NrcgenError, match="does not apply"):
+        fastengine.loop_float(fixed, [0] * 10)
