@@ -338,8 +338,9 @@ def resonant_pair(
     w1 = plant.modes[0].omega_rad_s
     zeta1 = plant.modes[0].zeta
     target = complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2))
+    plant_model = models.plant_ss(plant, pade_order)  # the same at every kappa: built once
     return track_pair(
-        lambda kappa: inner_loop_ss(design, pade_order, plant, k=kappa).poles(),
+        lambda kappa: plant_model.feedback(models.nrc_ss(design, kappa)).poles(),
         design.k,
         target,
         0.0,
