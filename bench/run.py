@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from nrcgen import fastengine, vectors  # noqa: E402
+from nrcgen.build import build_files  # noqa: E402
 from nrcgen.closedloop import default_amplitude, simulate_closed_loop  # noqa: E402
 from nrcgen.codegen import build_context, render  # noqa: E402
 from nrcgen.config import load_design, parse_design  # noqa: E402
@@ -342,8 +343,10 @@ def notch_design(count: int) -> dict[str, Any]:
     return data
 
 
-def section_scaling(counts: list[int]) -> list[tuple[int, int, float, float, str]]:
-    """(notches, nodes, analyze s, render s, note) for designs with ``count`` notches."""
+def section_scaling(counts: list[int]) -> list[tuple[int, int, float, float, float, str]]:
+    """(notches, nodes, analyze s, render s, build s, note) for designs with ``count``
+    notches; build s is ``build.build_files`` in this process (everything but imports and
+    the write: vectors, closed loop, limit cycles, plots, reports)."""
     rows = []
     for count in counts:
         data = notch_design(count)
@@ -356,9 +359,13 @@ def section_scaling(counts: list[int]) -> list[tuple[int, int, float, float, str
             render(analysis.fixed)
             t2 = time.perf_counter()
             nodes = len(build_context(analysis.fixed)["nodes"])
-            rows.append((count, nodes, t1 - t0, t2 - t1, note))
+            t3 = time.perf_counter()
+            build_files(design)
+            t4 = time.perf_counter()
+            rows.append((count, nodes, t1 - t0, t2 - t1, t4 - t3, note))
         except Exception as exc:  # a refused design is a measurement too
-            rows.append((count, 0, float("nan"), float("nan"), f"refused: {exc}"[:70]))
+            nan = float("nan")
+            rows.append((count, 0, nan, nan, nan, f"refused: {exc}"[:70]))
     return rows
 
 
@@ -454,12 +461,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"   {n:>10,} {slow_text:>12} {fmt_rate(fast_n):>14} {ratio:>9}")
 
     counts = [1, 2, 4, 8] if args.quick else [1, 2, 4, 6, 8, 12, 16]
-    print("\n3b. Analysis + code generation time versus notches in the tracking section")
-    print("    (pipeline.analyze_design + codegen.render in process; not the full build:")
-    print("    no vectors, closed loop, plots or report)")
-    print(f"   {'notches':>8} {'nodes':>6} {'analyze s':>10} {'render s':>9}  note")
-    for count, nodes, t_an, t_render, note in section_scaling(counts):
-        print(f"   {count:>8} {nodes:>6} {t_an:>10.2f} {t_render:>9.3f}  {note}")
+    print("\n3b. Analysis, code generation and build time versus notches in the tracking section")
+    print("    (in process: pipeline.analyze_design, codegen.render, and build.build_files:")
+    print("    the whole build but imports and the write; one Bode plot more per notch)")
+    print(f"   {'notches':>8} {'nodes':>6} {'analyze s':>10} {'render s':>9} {'build s':>8}  note")
+    for count, nodes, t_an, t_render, t_build, note in section_scaling(counts):
+        print(f"   {count:>8} {nodes:>6} {t_an:>10.2f} {t_render:>9.3f} {t_build:>8.2f}  {note}")
 
     if args.profile:
         print("\n4. cProfile of the reference engine (20,000 samples)")
