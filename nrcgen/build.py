@@ -228,13 +228,14 @@ _DISCARDED = ".nrcgen-discarded"
 
 
 @contextlib.contextmanager
-def _out_dir_lock(out_dir: Path) -> Iterator[bool]:
+def _out_dir_lock(out_dir: Path, waiting: Progress | None = None) -> Iterator[bool]:
     """Hold an exclusive ``flock`` on the directory out_dir itself (no lock file) while
     the block runs; yields whether the lock is held. The kernel drops the lock when its
     process dies, even by SIGKILL, so while it is held no live build writes into out_dir.
     Without ``fcntl`` (Windows) or where flock fails on a directory (some network file
     systems) nothing is locked: builds still replace atomically but concurrent builds of
-    one design may fail, and leftovers of a killed build are left alone."""
+    one design may fail, and leftovers of a killed build are left alone. ``waiting`` is
+    told once when another build holds the lock (the wait is not silent)."""
     if fcntl is None:
         yield False
         return
@@ -245,7 +246,12 @@ def _out_dir_lock(out_dir: Path) -> Iterator[bool]:
         return
     try:
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX)  # waits for a concurrent build to finish
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if waiting is not None:
+                    waiting(f"waiting for another nrcgen build into {out_dir}")
+                fcntl.flock(fd, fcntl.LOCK_EX)  # waits for the concurrent build to finish
             locked = True
         except OSError:
             locked = False
@@ -351,7 +357,9 @@ def _recover(out_dir: Path) -> None:
             continue
 
 
-def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
+def write_build(
+    files: dict[str, str], out_dir: Path, name: str, waiting: Progress | None = None
+) -> Path:
     """Write ``files`` as out_dir/name atomically; returns the build directory.
 
     The files go into a staging directory ``out_dir/.NAME.XXXXXXXX`` (the marker first);
@@ -361,7 +369,7 @@ def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
     (:func:`_out_dir_lock`): concurrent builds into one directory take turns, and under
     the lock the leftovers of a killed build (SIGKILL) are stale, so :func:`_recover` puts
     a stranded previous build back and removes them first. Without a lock (Windows) there
-    is no such recovery."""
+    is no such recovery. ``waiting``: told when the lock is held by another build."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NrcgenError(f"{out_dir}: cannot build there: it is a file, not a directory")
@@ -369,7 +377,7 @@ def write_build(files: dict[str, str], out_dir: Path, name: str) -> Path:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
-    with _out_dir_lock(out_dir) as locked:
+    with _out_dir_lock(out_dir, waiting) as locked:
         if locked:
             _recover(out_dir)
         return _write_locked(files, out_dir, name)

@@ -307,12 +307,17 @@ def _progress() -> Any:
     return lambda message: print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
 
 
+def _say_waiting(message: str) -> None:
+    """A build waiting for another one into the same directory says so (one line)."""
+    print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from nrcgen.build import build_files, write_build
 
     design = load_design(args.design)
     files = build_files(design, _progress())
-    target = write_build(files, Path(args.output), design.name)
+    target = write_build(files, Path(args.output), design.name, _say_waiting)
     print(f"{target}: {len(files)} files", file=sys.stderr)
     return 0
 

@@ -550,3 +550,37 @@ def test_lookalikes_of_leftovers_are_never_touched(tmp_path: Path) -> None:
     after = _snapshot(tmp_path)
     assert {path: after.get(path) for path in user} == user
     assert not (out / NAME).exists()
+
+
+def test_a_build_that_waits_for_the_lock_says_so(tmp_path: Path) -> None:
+    """The wait is not silent: ``waiting`` is told once, then the build finishes when the
+    other holder lets go (flock conflicts between two open() of OUT, even in one process)."""
+    import threading
+
+    fcntl = pytest.importorskip("fcntl")
+    out = tmp_path / "out"
+    out.mkdir()
+    messages: list[str] = []
+    told = threading.Event()
+
+    def waiting(message: str) -> None:
+        messages.append(message)
+        told.set()
+
+    fd = os.open(out, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    results: list[Path] = []
+    writer = threading.Thread(
+        target=lambda: results.append(write_build(_files("v1"), out, NAME, waiting))
+    )
+    writer.start()
+    try:
+        assert told.wait(30), "the waiting build said nothing"
+        assert _names(out) == []  # nothing written while it waits
+    finally:
+        os.close(fd)
+    writer.join(60)
+    assert results == [out / NAME] and _tree(out / NAME) == _files("v1")
+    assert messages == [f"waiting for another nrcgen build into {out}"]
+    write_build(_files("v2"), out, NAME, waiting)  # uncontended: nothing said
+    assert len(messages) == 1
