@@ -7,7 +7,9 @@ random and small codes):
 * ``model``: |u_fixed - u_float| <= ``error_bound_command`` on every sample, no node ever
   exceeds its proven range (``trace=True``), no internal node overflows or saturates;
 * ``c``: the generated C (gcc, strict flags) == the bit-true Python engine, every sample;
-* ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample.
+* ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample;
+* and with ``model``: the C loop kernels of :mod:`nrcgen.fastengine` == the Python loops
+  (every node of the stream; positions, ADC codes, commands and events in closed loop).
 
 The three targets draw the same designs (derandomized, one inner test function), and
 share one model run per design (cached). Designs refused by quantize/render (budget,
@@ -37,7 +39,8 @@ from nrcgen.verify import TargetResult, verify_c, verify_vhdl
 from tests.conftest import design_from, require_tool
 from tests.strategies import classify_refusal, designs
 
-DESIGNS = int(os.environ.get("NRCGEN_RANDOM_DESIGNS", "20"))
+#: Distinct accepted designs per target (40: about 90 s for the three targets here).
+DESIGNS = int(os.environ.get("NRCGEN_RANDOM_DESIGNS", "40"))
 #: Samples per design for GHDL (about 2 ms per sample on a 2-core machine): a cut of the
 #: full stream with its steps, the end of the worst-case windows, random and small codes.
 SAMPLES = int(os.environ.get("NRCGEN_RANDOM_SAMPLES", "3000"))
