@@ -160,6 +160,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "c_max": _c_int(fmt.raw_max),
                 "clamp": qnode.clamp_raw,
                 "c_clamp": None if qnode.clamp_raw is None else _c_int(qnode.clamp_raw),
+                "c_neg_clamp": None if qnode.clamp_raw is None else "-" + _c_int(qnode.clamp_raw),
                 "clamp_value": None
                 if qnode.clamp_raw is None
                 else repr(float(qnode.clamp_raw * fmt.lsb)),

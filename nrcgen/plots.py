@@ -45,7 +45,7 @@ from nrcgen.gamma_matching import width_sweep
 from nrcgen.models import StateSpace
 from nrcgen.pipeline import DesignAnalysis
 from nrcgen.quantize import FixedDesign, fixed_controller
-from nrcgen.report import round_floats
+from nrcgen.report import round_floats, show
 from nrcgen.sampled import (
     DiscreteController,
     DiscreteSystem,
@@ -1249,15 +1249,6 @@ def plot_caption(name: str) -> tuple[str, str]:
 
 # ---------------------------------------------------------------------------------------
 # HTML report
-
-
-def show(value: Any) -> str:
-    """A report value as text: the rule of report.md (None '-', bools yes/no, else str)."""
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    return str(value)
 
 
 def _rows(items: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[list[str]]:

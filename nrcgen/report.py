@@ -35,7 +35,9 @@ def to_json(data: object) -> str:
     return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
 
 
-def _show(value: Any) -> str:
+def show(value: Any) -> str:
+    """A report value as text, in report.md and report.html alike: None '-', bools
+    yes/no, else str."""
     if value is None:
         return "-"
     if isinstance(value, bool):
@@ -47,5 +49,5 @@ def render_markdown(report: dict[str, Any]) -> str:
     """report.md: the tables of report.json for a person (values as report.json has them)."""
     data: Any = round_floats(report)
     env = _environment()
-    env.filters["show"] = _show
+    env.filters["show"] = show
     return env.get_template("report/report.md.j2").render(r=data)
