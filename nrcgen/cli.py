@@ -7,9 +7,7 @@ bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,11 +17,13 @@ from nrcgen.analysis import Analysis
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_float
 from nrcgen.errors import NrcgenError, QuantizationError
+from nrcgen.files import write_atomically
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.report import to_json
 from nrcgen.stimulus import read_stimulus
+from nrcgen.vectors import format_expected
 
 
 def _fmt(value: object, unit: str = "", digits: int = 4) -> str:
@@ -224,20 +224,6 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write a file through a temporary in the same directory: never half-written."""
-    directory = path.parent
-    if not directory.is_dir():
-        raise NrcgenError(f"{path}: cannot write: {directory} is not a directory")
-    try:
-        handle, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        Path(tmp).replace(path)
-    except OSError as exc:
-        raise NrcgenError(f"{path}: cannot write: {exc.strerror or exc}") from None
-
-
 def _closed_loop_text(result: Any, engine: str) -> str:
     """Columns: time_s reference measured position command (physical units)."""
     rows = ["# time_s reference measured position command  (" + engine + ")\n"]
@@ -287,7 +273,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     reference, measured = read_stimulus(Path(args.stimulus), fixed)
     if args.engine == "bittrue":
         result = fastengine.simulate(fixed, reference, measured, events=True)
-        text = "".join(f"{code}\n" for code in map(int, result.command))
+        text = format_expected(result.command)
     else:
         result = simulate_float(fixed, reference, measured)
         text = "".join(f"{value!r}\n" for value in map(float, result.command))

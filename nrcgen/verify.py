@@ -21,9 +21,11 @@ from pathlib import Path
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_bittrue
 from nrcgen.errors import VerificationError
+from nrcgen.files import write_atomically
 from nrcgen.quantize import quantize
 from nrcgen.report import to_json
 from nrcgen.stimulus import read_stimulus
+from nrcgen.vectors import format_expected, format_vectors
 
 C_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2")
 GHDL_STD = "--std=08"
@@ -212,13 +214,17 @@ def run_verification(build_dir: Path, stimulus: Path | None = None) -> Verificat
         raise VerificationError(f"{build_dir}: not an nrcgen build (no design.yaml)")
     design = load_design(design_file)
     fixed = quantize(design)
-    vectors = stimulus or build_dir / "vectors" / "stimulus.txt"
-    reference, measured = read_stimulus(vectors, fixed)
+    stimulus_file = stimulus or build_dir / "vectors" / "stimulus.txt"
+    reference, measured = read_stimulus(stimulus_file, fixed)
     expected = simulate_bittrue(fixed, reference, measured).command
     results = []
     with tempfile.TemporaryDirectory(prefix="nrcgen-verify-") as tmp:
         expected_file = Path(tmp) / "expected.txt"
-        expected_file.write_text("".join(f"{code}\n" for code in expected), encoding="utf-8")
+        expected_file.write_text(format_expected(expected), encoding="utf-8")
+        # the parsed vectors, one 'reference measured' pair per line, for both targets:
+        # the testbench reads integers only (no comments or blank lines)
+        vectors = Path(tmp) / "stimulus.txt"
+        vectors.write_text(format_vectors(reference, measured), encoding="utf-8")
         if stimulus is None:
             shipped = build_dir / "vectors" / "expected.txt"
             try:
@@ -239,7 +245,5 @@ def run_verification(build_dir: Path, stimulus: Path | None = None) -> Verificat
         report["verification"] = result.to_dict() | {
             "stimulus": str(stimulus) if stimulus else "vectors/stimulus.txt"
         }
-        tmp_report = report_file.with_suffix(".json.tmp")
-        tmp_report.write_text(to_json(report), encoding="utf-8")
-        tmp_report.replace(report_file)
+        write_atomically(report_file, to_json(report))
     return result

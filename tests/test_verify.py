@@ -304,11 +304,11 @@ def test_verify_on_another_stimulus(tmp_path: Path) -> None:
     design = design_from(example_dict("textbook_nrc"))
     target = write_build(example_build("textbook_nrc"), tmp_path, design.name)
     stimulus = tmp_path / "mine.txt"
-    stimulus.write_text(
-        "".join(
-            f"{(k * 7919) % 40000 - 20000} {(k * 104729) % 30000 - 15000}\n" for k in range(400)
-        )
-    )
+    lines = [f"{(k * 7919) % 40000 - 20000} {(k * 104729) % 30000 - 15000}\n" for k in range(400)]
+    # comments and blank lines are allowed in a stimulus file: both targets must skip them
+    lines[:0] = ["# my vectors\n", "\n"]
+    lines[200:200] = ["   \n", "# half way\n"]
+    stimulus.write_text("".join(lines))
     result = run_verification(target, stimulus)
     assert [r.target for r in result.results] == ["c", "vhdl"]
     for r in result.results:
