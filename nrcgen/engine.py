@@ -66,6 +66,13 @@ def _compile(fixed: FixedDesign) -> tuple[list[str], list[_Step]]:
     return names, steps
 
 
+def rounding_shifts(fixed: FixedDesign) -> dict[str, int]:
+    """Bits each rounded node discards (its accumulator fraction minus its own), for the
+    nodes that round (shift > 0), in schedule order: where the rounding errors arise."""
+    names, steps = _compile(fixed)
+    return {names[step.index]: step.shift for step in steps if step.shift > 0}
+
+
 def _check_inputs(fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]) -> None:
     if len(reference) != len(measured):
         raise ValueError("reference and measured must have the same length")

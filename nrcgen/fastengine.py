@@ -38,7 +38,7 @@ import numpy as np
 
 from nrcgen import __version__, memo
 from nrcgen.codegen import _environment, build_context
-from nrcgen.engine import SimulationResult, float_plan, simulate_bittrue
+from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
 from nrcgen.errors import NrcgenError
 from nrcgen.plant import PlantRows, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
@@ -433,15 +433,11 @@ class LoopRun:
     trace: np.ndarray | None = None
 
 
-def _node_shifts(fixed: FixedDesign) -> list[int]:
-    return [max(q.accumulator_frac, q.fmt.frac) - q.fmt.frac for q in fixed.nodes]
-
-
 def loop_possible(fixed: FixedDesign, samples: int) -> bool:
     """The bit-true loop kernel applies: :func:`fast_possible`, and the residue sums of
     ``samples`` samples fit 63 bits (each residue is below 2^shift)."""
-    shifts = _node_shifts(fixed)
-    return fast_possible(fixed) and max(shifts, default=0) + max(samples, 1).bit_length() <= 62
+    widest = max(rounding_shifts(fixed).values(), default=0)
+    return fast_possible(fixed) and widest + max(samples, 1).bit_length() <= 62
 
 
 def loop_bittrue(
@@ -518,8 +514,7 @@ def loop_bittrue(
     if failed:
         raise NrcgenError("closed loop: the plant output is not finite")
     names = [q.name for q in fixed.nodes]
-    shifts = _node_shifts(fixed)
-    rounded = [i for i, s in enumerate(shifts) if s > 0]
+    rounded = [names.index(name) for name in rounding_shifts(fixed)]
     return LoopRun(
         position=position,
         measured=measured_out,

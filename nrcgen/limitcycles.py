@@ -33,7 +33,13 @@ import numpy as np
 
 from nrcgen import fastengine
 from nrcgen.closedloop import IMPLEMENTATIONS, simulate_closed_loop
-from nrcgen.engine import BitTrueStepper, _compile, float_plan, simulate_bittrue, simulate_float
+from nrcgen.engine import (
+    BitTrueStepper,
+    float_plan,
+    rounding_shifts,
+    simulate_bittrue,
+    simulate_float,
+)
 from nrcgen.fixedpoint import Rounding
 from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
@@ -196,9 +202,7 @@ def run_closed_loop(
             trace_last=keep_states,
         )
         count = max(len(reference), 1)
-        shifts = dict(
-            zip((q.name for q in fixed.nodes), fastengine._node_shifts(fixed), strict=True)
-        )
+        shifts = rounding_shifts(fixed)
         observed = bool(reference)  # the reference engine observes nothing in 0 samples
         means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
         active = {k: v for k, v in run.active.items() if observed}
@@ -225,7 +229,7 @@ def run_closed_loop(
         commands.append(out)
         plant.advance(out * lsb_u)
     n = max(len(commands), 1)
-    shifts = {stepper.names[st.index]: st.shift for st in stepper._steps}
+    shifts = rounding_shifts(fixed)
     means = {k: v / 2.0 ** shifts[k] / n for k, v in stepper.residue_sum.items()}
     width = len(stepper.names)
     if keep_states is not None:
@@ -256,16 +260,14 @@ def uniform_bias_lsb(fixed: FixedDesign, active: dict[str, int] | None = None) -
     Truncation -(1 - 2^-s)/2 for s discarded bits, round-half-up +2^-s/2, half-even 0.
     ``active``: nodes never active in a run (always zero) get 0.
     """
-    names, steps = _compile(fixed)
     out = {}
-    for step in steps:
-        name = names[step.index]
-        if step.shift <= 0 or (active is not None and not active.get(name)):
+    for name, shift in rounding_shifts(fixed).items():
+        if active is not None and not active.get(name):
             continue
         if fixed.rounding is Rounding.TRUNCATE:
-            out[name] = -0.5 * (1.0 - 2.0**-step.shift)
+            out[name] = -0.5 * (1.0 - 2.0**-shift)
         elif fixed.rounding is Rounding.ROUND_HALF_UP:
-            out[name] = 0.5 * 2.0**-step.shift
+            out[name] = 0.5 * 2.0**-shift
         else:
             out[name] = 0.0
     return out

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from nrcgen import closedloop, fastengine, limitcycles, vectors
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.engine import rounding_shifts, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
@@ -280,7 +280,7 @@ def test_loop_kernel_refuses_what_it_cannot_sum_exactly() -> None:
     """Residue sums are exact int64: a record long enough to overflow them is refused."""
     require_tool("cc")
     fixed = quantize(design_from(example_dict()))
-    widest = max(fastengine._node_shifts(fixed))
+    widest = max(rounding_shifts(fixed).values())
     assert fastengine.loop_possible(fixed, 2 ** (62 - widest) - 1)
     assert not fastengine.loop_possible(fixed, 2 ** (62 - widest))
 
