@@ -127,25 +127,20 @@ def _check_engine(engine: str) -> None:
         raise NrcgenError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
 
 
-IMPLEMENTATIONS = ("auto", "fast", "reference")
-
-
 def _use_fast(fixed: FixedDesign, engine: str, samples: int, implementation: str) -> bool:
-    """Whether the C loop kernel runs this (``auto``: where it applies)."""
-    if implementation not in IMPLEMENTATIONS:
-        raise NrcgenError(
-            f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}"
-        )
-    if implementation == "reference" or engine == "continuous":
+    """Whether the C loop kernel runs this (:func:`nrcgen.fastengine.use_fast`)."""
+    if engine == "continuous":  # no kernel: the lifted analog loop is numpy already
+        fastengine.check_implementation(implementation)
         return False
-    possible = (
-        fastengine.loop_possible(fixed, samples)
-        if engine == "bittrue"
-        else fastengine.fast_possible(fixed)
+    return fastengine.use_fast(
+        implementation,
+        lambda: (
+            fastengine.loop_possible(fixed, samples)
+            if engine == "bittrue"
+            else fastengine.fast_possible(fixed)
+        ),
+        f"{engine}, {samples} samples",
     )
-    if implementation == "fast" and not possible:
-        raise NrcgenError(f"the fast loop kernel does not apply here ({engine}, {samples} samples)")
-    return possible
 
 
 def simulate_closed_loop(

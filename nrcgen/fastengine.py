@@ -29,7 +29,7 @@ import shutil
 import subprocess
 import tempfile
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,8 @@ from nrcgen.quantize import FixedDesign
 
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC")
 LIBS = ("-lm",)
-ENGINES = ("auto", "fast", "reference")
+#: How a caller picks between the C kernels and the Python reference (same results).
+IMPLEMENTATIONS = ("auto", "fast", "reference")
 _TEMPLATES = {"{name}.h": "c/controller.h.j2", "{name}.c": "c/controller.c.j2"}
 _BATCH_TEMPLATE = "c/batch.c.j2"
 _LOOP_TEMPLATE = "c/loop.c.j2"
@@ -220,6 +221,27 @@ def simulate_fast(
     return command
 
 
+def check_implementation(implementation: str) -> None:
+    """Refuse a name that is not one of :data:`IMPLEMENTATIONS`."""
+    if implementation not in IMPLEMENTATIONS:
+        raise NrcgenError(
+            f"implementation must be one of {', '.join(IMPLEMENTATIONS)}, not {implementation!r}"
+        )
+
+
+def use_fast(implementation: str, possible: Callable[[], bool], what: str) -> bool:
+    """The one choice between the C kernels and the Python reference: ``reference`` never,
+    ``auto`` where ``possible()``, ``fast`` always (an error where it is not possible)."""
+    check_implementation(implementation)
+    if implementation == "reference":
+        return False
+    if possible():
+        return True
+    if implementation == "fast":
+        raise NrcgenError(f"the fast loop kernel does not apply here ({what})")
+    return False
+
+
 def fast_possible(fixed: FixedDesign) -> bool:
     """A compiler exists and the design fits the generated C."""
     if not available():
@@ -252,16 +274,13 @@ def simulate(
     reference). ``"auto"``: fast where it applies (:func:`fast_possible`, and
     :func:`loop_possible` for events or traces), else the reference.
     """
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
     observed = trace or events
-    if engine == "fast" and observed and not loop_possible(fixed, len(reference)):
-        raise ValueError("the fast engine cannot count events or record traces here")
-    use_fast = engine == "fast" or (
-        engine == "auto"
-        and (loop_possible(fixed, len(reference)) if observed else fast_possible(fixed))
+    fast = use_fast(
+        engine,
+        lambda: loop_possible(fixed, len(reference)) if observed else fast_possible(fixed),
+        "events or traces" if observed else "this design",
     )
-    if use_fast and observed:
+    if fast and observed:
         run = loop_bittrue(fixed, reference, measured, trace=trace)
         overflows = {name: count for name, count in run.events.items() if count}
         traces = None
@@ -269,7 +288,7 @@ def simulate(
             names = [*INPUTS, *(q.name for q in fixed.nodes)]
             traces = {name: run.trace[:, i].tolist() for i, name in enumerate(names)}
         return EngineResult(run.command, overflows, traces, "fast")
-    if use_fast:
+    if fast:
         return EngineResult(simulate_fast(fixed, reference, measured), {}, None, "fast")
     ref = np.asarray(reference).tolist() if isinstance(reference, np.ndarray) else reference
     meas = np.asarray(measured).tolist() if isinstance(measured, np.ndarray) else measured

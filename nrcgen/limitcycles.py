@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from nrcgen import fastengine
-from nrcgen.closedloop import IMPLEMENTATIONS, simulate_closed_loop
+from nrcgen.closedloop import simulate_closed_loop
 from nrcgen.engine import (
     BitTrueStepper,
     float_plan,
@@ -105,12 +105,17 @@ def classify(
 
 
 def _fast(fixed: FixedDesign, samples: int, implementation: str) -> bool:
-    """Whether to run the C loop kernels (``auto``: where they apply; same results)."""
-    if implementation not in IMPLEMENTATIONS:
-        raise ValueError(f"implementation must be one of {IMPLEMENTATIONS}, not {implementation!r}")
-    if implementation == "reference":
-        return False
-    return implementation == "fast" or fastengine.loop_possible(fixed, samples)
+    """Whether the bit-true runs go through the C loop kernel (same results)."""
+    return fastengine.use_fast(
+        implementation, lambda: fastengine.loop_possible(fixed, samples), "this design"
+    )
+
+
+def _fast_float(fixed: FixedDesign, implementation: str) -> bool:
+    """Whether the float runs go through the C float kernel (same results)."""
+    return fastengine.use_fast(
+        implementation, lambda: fastengine.fast_possible(fixed), "this design"
+    )
 
 
 def run_open_loop(
@@ -287,7 +292,7 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    if implementation != "reference" and fastengine.fast_possible(fixed):
+    if _fast_float(fixed, implementation):
         run = fastengine.loop_float(
             fixed,
             None,
@@ -404,7 +409,7 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        if implementation != "reference" and fastengine.fast_possible(fixed):
+        if _fast_float(fixed, implementation):
             floating = float(fastengine.loop_float(fixed, r, y).command[-1]) / lsb
         else:
             floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
