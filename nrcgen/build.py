@@ -26,7 +26,6 @@ import yaml
 from nrcgen import __version__, closedloop, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
-from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.parallel import ForkedCall
 from nrcgen.pipeline import DesignAnalysis, analyze_design
@@ -103,13 +102,15 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
 
 def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, Any]]:
     """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces."""
-    table = closedloop.tracking_table(fixed)
-    bandwidths = closedloop.measured_bandwidths(fixed, ("float", "bittrue"), np.array(FRF_GRID_HZ))
+    settle = closedloop.settle_samples(fixed)  # the same transient for every run
+    table = closedloop.tracking_table(fixed, skip=settle)
+    bandwidths = closedloop.measured_bandwidths(
+        fixed, ("float", "bittrue"), np.array(FRF_GRID_HZ), skip=settle
+    )
     t = fixed.design.sample_time_s
     traces = {}
     amplitude = closedloop.default_amplitude(fixed)
     for frequency in TRACE_FREQUENCIES_HZ:
-        settle = closedloop.settle_samples(fixed)
         window = max(int(round(3.0 / (frequency * t))), 10)
         spec = f"sine:{frequency:g}:{amplitude!r}"
         reference = closedloop.reference_signal(spec, (settle + window) * t, t)
@@ -161,13 +162,11 @@ def _build_files(
     say("code generation")
     files = render(fixed)
     reference, measured = vectors.stimulus(fixed)
-    expected = simulate_bittrue(fixed, reference, measured).command
+    trace = plots.error_trace(fixed)  # bit-true and float runs on these vectors
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
-    files["vectors/expected.txt"] = vectors.format_expected(expected)
+    files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")
     loop_section, tracking = closed_loop_section(fixed)
-    trace = plots.error_trace(fixed)
-    trace["float"] = simulate_float(fixed, reference, measured).command
     say("plots, limit cycles and the truncation offset")
     makers = plots.plot_makers(analysis, trace, tracking)
     late = {name: make() for name, make in makers.items() if name not in early}

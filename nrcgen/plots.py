@@ -946,7 +946,9 @@ def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any
     """u_fixed - u_float (command units) on :func:`nrcgen.vectors.stimulus`.
 
     Keys: ``time_s`` and ``error`` (arrays), ``bound`` (the proven bound, command units),
-    ``lsb`` (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts).
+    ``lsb`` (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts),
+    and the two runs it compares: ``codes`` (bit-true command codes, what
+    ``vectors/expected.txt`` holds) and ``float`` (float-engine command values).
     """
     built = vectors.build_stimulus(fixed, samples)
     bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
@@ -962,6 +964,8 @@ def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any
         "segments": [
             {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
         ],
+        "codes": bittrue,
+        "float": floating,
     }
 
 
