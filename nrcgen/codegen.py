@@ -87,10 +87,16 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
     if problem is not None:  # the design file was validated; a hand-built design may not be
         raise QuantizationError(f"name: {problem}")
     for name in (*INPUTS, OUTPUT):
-        if fixed.fmt(name).word > C_PORT_MAX_WORD:
+        fmt = fixed.fmt(name)
+        if fmt.word > C_PORT_MAX_WORD:
             raise QuantizationError(
                 f"fixed_point.{name}.word: the generated ports are at most {C_PORT_MAX_WORD} "
-                f"bits, not {fixed.fmt(name).word}"
+                f"bits, not {fmt.word}"
+            )
+        if not fmt.signed and fmt.word == C_PORT_MAX_WORD:  # int32_t ports hold < 2^31
+            raise QuantizationError(
+                f"fixed_point.{name}: an unsigned port is at most {C_PORT_MAX_WORD - 1} bits "
+                f"(the generated ports are int32_t), not {fmt.word}"
             )
     history = _history(fixed)
     nodes = []

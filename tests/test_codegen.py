@@ -6,6 +6,7 @@ import re
 
 import pytest
 
+from nrcgen import fastengine
 from nrcgen.codegen import build_context, comment_text, design_hash, render
 from nrcgen.errors import QuantizationError
 from nrcgen.quantize import quantize
@@ -110,3 +111,14 @@ def test_wide_ports_are_refused() -> None:
         r"ports are at most 32 bits, not 40",
     ):
         render(quantize(design_from(data)))
+
+
+def test_an_unsigned_32_bit_port_is_refused() -> None:
+    """int32_t ports hold codes below 2^31: an unsigned <+32,4> reference would wrap
+    silently in the C (and in the fast engine), so it is refused like a wide port."""
+    data = example_dict()
+    data["fixed_point"]["reference"] = {"signed": False, "word": 32, "integer": 4}
+    fixed = quantize(design_from(data))
+    with pytest.raises(QuantizationError, match=r"^fixed_point\.reference: an unsigned port"):
+        render(fixed)
+    assert not fastengine.fast_possible(fixed)  # so the fast engine falls back, not wraps
