@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -88,3 +89,18 @@ def test_refused_design_writes_nothing(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert result.stderr.startswith(f"nrcgen: error: {bad}: fixed_point.error_budget_lsb: 0.4 LSB")
     assert not out.exists()
+
+
+def test_a_slowly_sampled_design_builds() -> None:
+    """T = 1 ms (Nyquist 500 Hz): the fixed Table I, FRF and trace frequencies above the
+    design's band are left out instead of crashing (500 Hz is the Nyquist frequency)."""
+    data = example_dict("textbook_nrc")
+    data["sample_time_s"] = 1e-3
+    data["plant"]["modes"] = [{"freq_hz": 40.0, "zeta": 0.01}]
+    data["tracking"] = {"kp": 0.7, "wi_hz": 2.0}
+    files = build_files(design_from(data))
+    report = json.loads(files["report/report.json"])
+    measured = [row["frequency_hz"] for row in report["closed_loop"]["tracking_table"]]
+    grid = report["closed_loop"]["bandwidths"]["bittrue"]["frequencies_hz"]
+    assert max(measured) < 450.0 and max(grid) < 450.0
+    assert report["closed_loop"]["bandwidths"]["bittrue"]["bandwidth_3db_hz"] is not None
