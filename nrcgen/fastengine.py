@@ -344,6 +344,7 @@ _LOOP_ARGTYPES = [
     _I32,  # measured_in
     _I32,  # dither
     ctypes.c_int32,  # inner_only
+    ctypes.c_int32,  # r_shift
     ctypes.POINTER(_Plant),
     ctypes.c_double,  # y_scale
     ctypes.c_int64,  # y_low
@@ -476,7 +477,8 @@ def loop_bittrue(
     with ``plant`` (default: the design's ZOH plant) exactly as
     :func:`nrcgen.closedloop.simulate_closed_loop` steps it: the ADC code nearest
     y * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the reference code
-    ``reference[k]``, or with ``inner_only`` the ADC code saturated to the reference format.
+    ``reference[k]``, or with ``inner_only`` the ADC code as a reference code of the same
+    value (:func:`nrcgen.limitcycles.as_reference_code`), saturated.
     ``trace``: record every node of every sample, or with ``trace_last`` of the last
     ``trace_last`` samples only (memory for what is kept, not for the run).
     """
@@ -513,6 +515,7 @@ def loop_bittrue(
         _pointer(meas, _I32),
         _pointer(noise, _I32),
         int(inner_only),
+        meas_fmt.frac - ref_fmt.frac,
         ctypes.byref(plant_struct),
         float(2.0**meas_fmt.frac),
         meas_fmt.raw_min,

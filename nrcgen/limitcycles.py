@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import fastengine
+from nrcgen import closedloop, fastengine
 from nrcgen.closedloop import simulate_closed_loop
 from nrcgen.engine import (
     BitTrueStepper,
@@ -40,7 +40,7 @@ from nrcgen.engine import (
     simulate_bittrue,
     simulate_float,
 )
-from nrcgen.fixedpoint import Rounding
+from nrcgen.fixedpoint import FxFormat, Rounding, shift_round
 from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
@@ -173,6 +173,13 @@ class LoopRun:
     active: dict[str, int]
 
 
+def as_reference_code(code: int, measured: FxFormat, reference: FxFormat) -> int:
+    """The reference code of a measured code's value (nearest, ties to even, when the
+    reference LSB is coarser), saturated to the reference format: r = y in value."""
+    rescaled = shift_round(code, measured.frac - reference.frac, Rounding.ROUND_HALF_EVEN)
+    return min(max(rescaled, reference.raw_min), reference.raw_max)
+
+
 def dither_codes(samples: int, dither_lsb: int, seed: int = DITHER_SEED) -> np.ndarray:
     """Uniform integer ADC dither in [-dither_lsb, dither_lsb], one per sample (seeded)."""
     rng = np.random.default_rng(seed)
@@ -228,7 +235,7 @@ def run_closed_loop(
         if noise_list is not None:
             code += noise_list[k]
         code = min(max(code, meas.raw_min), meas.raw_max)
-        r = min(max(code, ref.raw_min), ref.raw_max) if inner_only else int(r_code)
+        r = as_reference_code(code, meas, ref) if inner_only else int(r_code)
         out = stepper.step(r, code)
         states.append(list(stepper.values))
         commands.append(out)
@@ -426,13 +433,20 @@ def limit_cycles(
         deviation = {"float_deviation_lsb": found["command_last"] - floating}
         return {"reference": label} | codes | found | deviation
 
+    meas = fixed.input_formats["measured"]
+
+    def measured_codes(codes: list[int]) -> list[int]:  # the same values, measured format
+        values = np.asarray(codes, dtype=float) * float(ref.lsb)
+        return closedloop.to_codes(values, meas)[0].tolist()
+
     for level in levels:
         code = round(level * ref.raw_max)
-        constant = {"reference_code": code, "measured_code": code}
+        (y_code,) = measured_codes([code])
+        constant = {"reference_code": code, "measured_code": y_code}
         cases_open.append(
-            open_case(f"r = y = {code}", [code] * samples, [code] * samples, constant)
+            open_case(f"r = y = {code}", [code] * samples, [y_code] * samples, constant)
         )
-    cases_open.append(open_case("pulse then zero", pulse, pulse, pulse_codes))
+    cases_open.append(open_case("pulse then zero", pulse, measured_codes(pulse), pulse_codes))
     cases_closed = []
     for level in levels:
         code = round(level * ref.raw_max)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import random
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from nrcgen.limitcycles import (
     truncation_offset,
 )
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import design_from, example_dict
+from tests.conftest import design_from, example_dict, require_tool
 
 EXAMPLES = ("p621_nrc", "textbook_nrc")
 
@@ -146,3 +147,25 @@ def test_truncation_offset_against_the_prediction(name: str) -> None:
     assert abs(even["measured_mean_lsb"]) <= 0.05 * abs(trunc["measured_mean_lsb"])
     for node, bias in trunc["measured_bias_lsb"].items():
         assert -1.0 <= bias <= 0.0, node  # floor: every error in (-1, 0]
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize(
+    "measured",
+    [{"signed": True, "word": 16, "integer": 4}, {"signed": True, "word": 24, "integer": 4}],
+)
+def test_inputs_of_other_formats_mean_the_same_values(measured: dict[str, Any]) -> None:
+    """A measured format other than the reference's (finer or coarser LSB): the constant
+    inputs and r = y are the same values in both formats, and both implementations agree
+    (the C kernel rescales the ADC code as limitcycles.as_reference_code does)."""
+    require_tool("cc")
+    data = example_dict()
+    data["fixed_point"]["measured"] = measured
+    fixed = quantize(design_from(data))
+    ref, meas = fixed.input_formats["reference"], fixed.input_formats["measured"]
+    assert ref.frac != meas.frac
+    kwargs = {"samples": 3000, "window": 400, "max_period": 50}
+    fast = limit_cycles(fixed, **kwargs, implementation="fast")
+    assert fast == limit_cycles(fixed, **kwargs, implementation="reference")
+    for case in fast["open_loop"][:2]:
+        assert case["reference_code"] * ref.lsb == case["measured_code"] * meas.lsb
