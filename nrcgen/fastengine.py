@@ -28,7 +28,6 @@ import os
 import shutil
 import subprocess
 import tempfile
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,8 +56,8 @@ _FLOAT_KERNEL = "nrcgen_float_loop"
 #: How many shared libraries this process compiled (a cache hit does not count).
 compile_count = 0
 _loaded: dict[str, ctypes.CDLL] = {}
+_private_fallback: Path | None = None
 _compiler_ids: dict[str, str] = {}
-_by_object: dict[int, tuple[weakref.ref[FixedDesign], str, str]] = {}
 
 
 @dataclass
@@ -152,29 +151,46 @@ def _compile(files: dict[str, str], library: Path, cc: str) -> None:
     compile_count += 1
 
 
-def _key(fixed: FixedDesign, cc: str) -> tuple[str, dict[str, str] | None]:
-    """The cache key of a design; rendering is skipped for a design object seen before."""
-    seen = _by_object.get(id(fixed))
-    if seen is not None and seen[0]() is fixed and seen[1] == cc:
-        return seen[2], None
-    files = sources(fixed)
+def _library_dir() -> Path:
+    """:func:`cache_dir`, or, if that directory is not private to this user (another user
+    made it, it is a symbolic link, or others may write in it), a fresh private directory
+    for this process: a shared library found there is loaded and run."""
+    global _private_fallback
+    directory = cache_dir()
+    directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+    if not hasattr(os, "getuid"):
+        return directory
+    info = directory.lstat()
+    if directory.is_symlink() or info.st_uid != os.getuid() or info.st_mode & 0o022:
+        if _private_fallback is None:
+            _private_fallback = Path(tempfile.mkdtemp(prefix="nrcgen-fast-"))
+        return _private_fallback
+    return directory
+
+
+def _load(
+    files: dict[str, str], stem: str, cc: str, configure: Callable[[ctypes.CDLL], None]
+) -> ctypes.CDLL:
+    """The shared library of ``files`` (compiled into the cache if it is not there yet),
+    loaded once per process; ``configure`` sets its functions' types when it loads."""
     key = _cache_key(files, cc)
-    _by_object[id(fixed)] = (weakref.ref(fixed), cc, key)
-    weakref.finalize(fixed, _by_object.pop, id(fixed), None)
-    return key, files
-
-
-def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
-    """The loaded shared library of a design and its design name (compiled if needed)."""
-    cc = compiler()
-    key, files = _key(fixed, cc)
-    name = fixed.design.name
     if key not in _loaded:
-        files = files if files is not None else sources(fixed)
-        library = cache_dir() / f"{name}-{key[:24]}.so"
+        library = _library_dir() / f"{stem}-{key[:24]}.so"
         if not library.is_file():
             _compile(files, library, cc)
         lib = ctypes.CDLL(str(library))
+        configure(lib)
+        _loaded[key] = lib
+    return _loaded[key]
+
+
+def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
+    """The loaded shared library of a design and its design name (compiled if needed).
+    The sources of a design object are rendered once (:mod:`nrcgen.memo`)."""
+    cc = compiler()
+    name = fixed.design.name
+
+    def configure(lib: ctypes.CDLL) -> None:
         run = getattr(lib, f"{name}_run")
         pointer = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
         run.argtypes = [ctypes.c_int64, pointer, pointer, pointer]
@@ -182,8 +198,9 @@ def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
         loop = getattr(lib, f"{name}_loop")
         loop.argtypes = _LOOP_ARGTYPES
         loop.restype = ctypes.c_int
-        _loaded[key] = lib
-    return _loaded[key], name
+
+    files = memo.per_object("kernel sources", fixed, None, lambda: sources(fixed))
+    return _load(files, name, cc, configure), name
 
 
 def _codes(fixed: FixedDesign, name: str, codes: Sequence[int] | np.ndarray) -> np.ndarray:
@@ -551,23 +568,14 @@ def loop_bittrue(
 
 def float_kernel() -> ctypes.CDLL:
     """The design-independent float loop kernel (compiled once per compiler)."""
-    cc = compiler()
-    files = {
-        f"{_FLOAT_KERNEL}.c": _environment()
-        .get_template(_FLOAT_TEMPLATE)
-        .render(version=__version__)
-    }
-    key = _cache_key(files, cc)
-    if key not in _loaded:
-        library = cache_dir() / f"{_FLOAT_KERNEL}-{key[:24]}.so"
-        if not library.is_file():
-            _compile(files, library, cc)
-        lib = ctypes.CDLL(str(library))
+
+    def configure(lib: ctypes.CDLL) -> None:
         function = getattr(lib, _FLOAT_KERNEL)
         function.argtypes = _FLOAT_ARGTYPES
         function.restype = ctypes.c_int
-        _loaded[key] = lib
-    return _loaded[key]
+
+    text = _environment().get_template(_FLOAT_TEMPLATE).render(version=__version__)
+    return _load({f"{_FLOAT_KERNEL}.c": text}, _FLOAT_KERNEL, compiler(), configure)
 
 
 def loop_float(

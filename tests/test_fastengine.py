@@ -303,3 +303,27 @@ def test_a_design_beyond_the_generated_c_falls_back_to_the_python_loop() -> None
             closedloop.simulate_closed_loop(fixed, reference, engine, implementation="fast")
     with pytest.raises(NrcgenError, match="does not apply"):
         fastengine.loop_float(fixed, [0] * 10)
+
+
+@pytest.mark.gcc
+def test_a_cache_others_may_write_is_not_used(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A shared library in the cache is loaded and run, so a cache directory that others
+    may write (or another user owns) is passed over for a private one of this process."""
+    require_tool("cc")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(fastengine, "_loaded", {})
+    monkeypatch.setattr(fastengine, "_private_fallback", None)
+    shared = tmp_path / "nrcgen-fast"
+    shared.mkdir()
+    shared.chmod(0o777)
+    data = example_dict("textbook_nrc")
+    data["name"] = "shared_probe"
+    fixed = quantize(design_from(data))
+    want = simulate_bittrue(fixed, [1, 2, 3], [0, 0, 0]).command
+    _assert_same(fastengine.simulate_fast(fixed, [1, 2, 3], [0, 0, 0]), want)
+    assert not list(shared.glob("*.so"))  # nothing compiled into, or loaded from, there
+    private = fastengine._private_fallback
+    assert private is not None and list(private.glob("shared_probe-*.so"))
+    assert private.stat().st_mode & 0o077 == 0
