@@ -73,26 +73,32 @@ def rounding_shifts(fixed: FixedDesign) -> dict[str, int]:
     return {names[step.index]: step.shift for step in steps if step.shift > 0}
 
 
+def _input_limits(fixed: FixedDesign) -> list[tuple[str, int, int, str]]:
+    """(input, lowest code, highest code, format label) of the two inputs."""
+    return [
+        (name, fmt.raw_min, fmt.raw_max, fmt.label)
+        for name, fmt in ((n, fixed.input_formats[n]) for n in INPUTS)
+    ]
+
+
+def _check_codes(limits: list[tuple[str, int, int, str]], codes: Sequence[Sequence[int]]) -> None:
+    for (name, low, high, label), values in zip(limits, codes, strict=True):
+        for code in values:
+            if not low <= int(code) <= high:
+                raise ValueError(f"{name} code {code} is outside {label}")
+
+
 def _check_inputs(fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]) -> None:
     if len(reference) != len(measured):
         raise ValueError("reference and measured must have the same length")
-    for name, codes in zip(INPUTS, (reference, measured), strict=True):
-        fmt = fixed.input_formats[name]
-        low, high = fmt.raw_min, fmt.raw_max
-        for code in codes:
-            if not low <= int(code) <= high:
-                raise ValueError(f"{name} code {code} is outside {fmt.label}")
+    _check_codes(_input_limits(fixed), (reference, measured))
 
 
 class _InputCheck:
-    _limits: list[tuple[int, int]]
-    _labels: list[str]
+    _limits: list[tuple[str, int, int, str]]
 
     def _check(self, reference: int, measured: int) -> None:
-        for i, code in enumerate((reference, measured)):
-            low, high = self._limits[i]
-            if not low <= int(code) <= high:
-                raise ValueError(f"{INPUTS[i]} code {code} is outside {self._labels[i]}")
+        _check_codes(self._limits, ((reference,), (measured,)))
 
 
 #: a BitTrueStepper node: (index, name, terms as (state slot, pre-shifted gain), clamped,
@@ -148,7 +154,7 @@ class BitTrueStepper(_InputCheck):
         self._steps = steps
         size = len(names)
         self._size = size
-        rounding = Rounding(fixed.rounding)
+        rounding = fixed.rounding
         wrap = Overflow(fixed.overflow) is Overflow.WRAP
         self._plan: list[_BitTrueNode] = []
         for step in steps:
@@ -177,11 +183,7 @@ class BitTrueStepper(_InputCheck):
                 )
             )
         self._out_index = names.index(OUTPUT)
-        self._limits = [
-            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
-            for name in INPUTS
-        ]
-        self._labels = [fixed.input_formats[name].label for name in INPUTS]
+        self._limits = _input_limits(fixed)
         #: called as (node, exact accumulator, rounded value, shift) at every rounding, so
         #: an analysis can watch the rounding errors without a second copy of this loop
         self.observe_rounding: Callable[[str, int, int, int], None] | None = None
@@ -284,27 +286,21 @@ class FloatStepper(_InputCheck):
     """
 
     def __init__(self, fixed: FixedDesign) -> None:
-        names, _steps = _compile(fixed)
+        names = [*INPUTS, *(n.name for n in fixed.program.nodes)]  # as _compile numbers them
         self.names = names
         size = len(names)
         self._size = size
-        formats = [fixed.fmt(name) for name in names]
-        index = {name: i for i, name in enumerate(names)}
         plan: list[tuple[int, tuple[tuple[int, float], ...], bool, float, float]] = []
         for signal, terms, clamp_value in float_plan(fixed):
             flat = tuple((_flat_index(s, delay, size), gain) for s, delay, gain in terms)
             clamp = 0.0 if clamp_value is None else clamp_value
             plan.append((signal, flat, clamp_value is not None, clamp, -clamp))
         self._plan = plan
-        cmd = formats[index[OUTPUT]]
+        cmd = fixed.command_format
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
-        self._scale = [float(formats[0].lsb), float(formats[1].lsb)]
-        self._limits = [
-            (fixed.input_formats[name].raw_min, fixed.input_formats[name].raw_max)
-            for name in INPUTS
-        ]
-        self._labels = [fixed.input_formats[name].label for name in INPUTS]
-        self._out_index = index[OUTPUT]
+        self._scale = [float(fixed.input_formats[name].lsb) for name in INPUTS]
+        self._limits = _input_limits(fixed)
+        self._out_index = names.index(OUTPUT)
         self.reset()
 
     def reset(self) -> None:
