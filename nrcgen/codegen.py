@@ -17,7 +17,6 @@ import hashlib
 import json
 import math
 import re
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -64,12 +63,6 @@ def _bits(value: int, width: int) -> str:
     if not -(1 << (width - 1)) <= value < (1 << (width - 1)):
         raise ValueError(f"{value} does not fit {width} signed bits")
     return format(value & ((1 << width) - 1), f"0{width}b")
-
-
-@dataclass(frozen=True)
-class _Names:
-    current: dict[str, str]
-    delayed: dict[tuple[str, int], str]
 
 
 def _history(fixed: FixedDesign) -> list[tuple[str, int]]:

@@ -64,7 +64,6 @@ class ZohPlant:
 
     def __init__(self, plant: SampledPlant | PlantRows) -> None:
         rows = plant if isinstance(plant, PlantRows) else PlantRows.of(plant)
-        self.rows = rows
         starts = rows.row_start
         self._rows = [
             (

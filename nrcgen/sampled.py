@@ -461,14 +461,17 @@ def sampled_loop_responses(
     :func:`nrcgen.analysis.loop_responses`, with the sampled plant).
 
     The analyses ask for several responses on the same grid one after the other: the last
-    few grids' results are remembered (returned as copies, so callers cannot alter them)."""
+    few grids' results are remembered (returned as copies, so callers cannot alter them);
+    single-frequency probes are not."""
     t = design.sample_time_s
     plant_fn = DiscreteSystem.from_plant(sampled_plant(design), t).response_fn()
     memo: dict[bytes, dict[str, Array]] = {}
 
     def evaluate(omega_rad_s: Array) -> dict[str, Array]:
         w = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
-        key = w.shape.__repr__().encode() + w.tobytes()
+        if w.size == 1:  # a root finder's probe: cheap, and it would push the grids out
+            return _responses(w)
+        key = repr(w.shape).encode() + w.tobytes()
         if key not in memo:
             if len(memo) >= 8:
                 memo.pop(next(iter(memo)))
