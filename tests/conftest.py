@@ -7,6 +7,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -77,3 +78,21 @@ def require_tool(name: str) -> str:
             pytest.fail(f"{name} is required in CI (.ci/run installs it)")
         pytest.skip(f"{name} not installed")
     return path
+
+
+def first_difference(
+    name: str, got: Any, want: Any, labels: tuple[str, str] = ("got", "want")
+) -> str | None:
+    """Where two arrays first differ (flat index and both values), or None when equal:
+    the message a bit-exactness test fails with."""
+    got, want = np.asarray(got), np.asarray(want)
+    if got.shape != want.shape:
+        return f"{name}: shape {got.shape} != {want.shape}"
+    differ = np.flatnonzero(got.ravel() != want.ravel())
+    if differ.size:
+        i = int(differ[0])
+        return (
+            f"{name}: first mismatch at {i}: {labels[0]} {got.ravel()[i]!r}, "
+            f"{labels[1]} {want.ravel()[i]!r}"
+        )
+    return None

@@ -13,7 +13,7 @@ from nrcgen import closedloop, fastengine, limitcycles, vectors
 from nrcgen.engine import rounding_shifts, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import EXAMPLES, design_from, example_dict, require_tool
+from tests.conftest import EXAMPLES, design_from, example_dict, first_difference, require_tool
 
 GRID_SAMPLES = 1500
 
@@ -153,14 +153,9 @@ def _narrow_wrap_design() -> FixedDesign:
 
 
 def _assert_arrays_equal(name: str, got: np.ndarray, want: np.ndarray) -> None:
-    got, want = np.asarray(got), np.asarray(want)
-    assert got.shape == want.shape, f"{name}: shape {got.shape} != {want.shape}"
-    differ = np.flatnonzero(got.ravel() != want.ravel())
-    if differ.size:
-        i = int(differ[0])
-        pytest.fail(
-            f"{name}: first mismatch at {i}: fast {got.ravel()[i]!r}, reference {want.ravel()[i]!r}"
-        )
+    problem = first_difference(name, got, want, ("fast", "reference"))
+    if problem:
+        pytest.fail(problem)
 
 
 LOOP_REFERENCES = ("sine:800:2", "step:7.9", "chirp:10:1500:6")

@@ -36,7 +36,7 @@ from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import TargetResult, verify_c, verify_vhdl
-from tests.conftest import design_from, require_tool
+from tests.conftest import design_from, first_difference, require_tool
 from tests.strategies import classify_refusal, designs
 
 #: Distinct accepted designs per target (40: about 90 s for the three targets here).
@@ -85,16 +85,7 @@ LOOP_SAMPLES = 1500
 
 
 def _first_difference(name: str, got: Any, want: Any) -> str | None:
-    got, want = np.asarray(got), np.asarray(want)
-    if got.shape != want.shape:
-        return f"{name}: shape {got.shape} != {want.shape}"
-    differ = np.flatnonzero(got.ravel() != want.ravel())
-    if differ.size:
-        i = int(differ[0])
-        return (
-            f"{name}: first mismatch at {i}: kernel {got.ravel()[i]!r}, Python {want.ravel()[i]!r}"
-        )
-    return None
+    return first_difference(name, got, want, ("kernel", "Python"))
 
 
 def kernel_problem(
