@@ -19,10 +19,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.optimize
-from scipy.optimize import linear_sum_assignment
 
-from nrcgen import models, tuning
+from nrcgen import models, roots, tuning
 from nrcgen.config import Design, Plant
 from nrcgen.models import StateSpace, hz
 
@@ -162,7 +160,7 @@ def margins(response: Response, omega_rad_s: Array) -> dict[str, object]:
 
     def refine(fn: Callable[[float], float], i: int) -> float:
         lo, hi = math.log(omega_rad_s[i]), math.log(omega_rad_s[i + 1])
-        return math.exp(scipy.optimize.brentq(lambda x: fn(math.exp(x)), lo, hi, xtol=1e-14))
+        return math.exp(roots.brentq(lambda x: fn(math.exp(x)), lo, hi, xtol=1e-14))
 
     def log_gain(w: float) -> float:
         return float(np.log(np.abs(response(np.array([w]))[0])))
@@ -216,7 +214,7 @@ def band_exit_hz(
     if first == 0:
         return 0.0
     lo, hi = math.log(omega_rad_s[first - 1]), math.log(omega_rad_s[first])
-    root = scipy.optimize.brentq(
+    root = roots.brentq(
         lambda x: float(np.abs(magnitude_db(np.array([math.exp(x)]))[0]) - band_db),
         lo,
         hi,
@@ -233,14 +231,11 @@ def peak_db(magnitude_db: Callable[[Array], Array], omega_rad_s: Array) -> tuple
     hi = math.log(omega_rad_s[min(i + 1, len(omega_rad_s) - 1)])
     if hi <= lo:
         return float(values[i]), hz(float(omega_rad_s[i]))
-    best = scipy.optimize.minimize_scalar(
-        lambda x: -float(magnitude_db(np.array([math.exp(x)]))[0]),
-        bounds=(lo, hi),
-        method="bounded",
-        options={"xatol": 1e-12},
+    x, value = roots.minimize_bounded(
+        lambda x: -float(magnitude_db(np.array([math.exp(x)]))[0]), lo, hi, xatol=1e-12
     )
-    if -best.fun >= values[i]:
-        return float(-best.fun), hz(math.exp(best.x))
+    if -value >= values[i]:
+        return float(-value), hz(math.exp(x))
     return float(values[i]), hz(float(omega_rad_s[i]))
 
 
@@ -281,6 +276,16 @@ def inner_loop_ss(
     return models.plant_ss(plant or design.plant, pade_order).feedback(models.nrc_ss(design, k))
 
 
+def _match_pair(cost: Array) -> list[int]:
+    """The columns (two different poles) of the two rows (the pair) that minimize the
+    summed cost: the assignment problem for two rows; the first optimum in row-major
+    order wins a tie."""
+    total = cost[0][:, None] + cost[1][None, :]
+    np.fill_diagonal(total, np.inf)  # one pole cannot be both of the pair
+    first, second = np.unravel_index(int(np.argmin(total)), total.shape)
+    return [int(first), int(second)]
+
+
 def track_pair(
     poles_at: Callable[[float], Array],
     end: float,
@@ -307,7 +312,7 @@ def track_pair(
         trial = min(kappa + step, end)
         new = poles_at(trial)
         cost = np.abs(np.array(pair)[:, None] - new[None, :])
-        _, cols = linear_sum_assignment(cost)
+        cols = _match_pair(cost)
         picks = [new[c] for c in cols]
         ambiguous = False
         for row, col in enumerate(cols):
