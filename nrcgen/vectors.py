@@ -435,18 +435,29 @@ def _clamped_window(
     value = np.full(states, -np.inf)
     value[0] = 0.0
     back = np.zeros((length, states), dtype=np.int64)  # choice index * states + previous state
+    # Per choice, the states a move takes every state to: monotone in the state, so the
+    # states landing on one target (several only at the clamped ends) are contiguous runs.
+    landings = []
+    for move in moves:
+        target = np.clip(np.arange(states) - move, 0, deficit_max)
+        starts = np.flatnonzero(np.r_[True, target[1:] != target[:-1]])
+        landings.append((target[starts], starts, np.diff(np.r_[starts, states])))
+    position = np.arange(states)
     for n in range(length - 1):
         lag_next = length - 2 - n
         best = np.full(states, -np.inf)
         arg = np.zeros(states, dtype=np.int64)
-        for index, (move, reward) in enumerate(zip(moves, rewards, strict=True)):
-            target = np.clip(np.arange(states) - move, 0, deficit_max)
+        for index, ((targets, starts, runs), reward) in enumerate(
+            zip(landings, rewards, strict=True)
+        ):
             candidate = value + reward[length - 1 - n]
-            for d in range(states):  # scatter: several states may land on the clamp
-                t = int(target[d])
-                if candidate[d] > best[t]:
-                    best[t] = candidate[d]
-                    arg[t] = index * states + d
+            run_best = np.maximum.reduceat(candidate, starts)
+            # the first state of a run at its best (as a scan with a strict > keeps it)
+            at_best = np.where(candidate == np.repeat(run_best, runs), position, states)
+            first = np.minimum.reduceat(at_best, starts)
+            better = run_best > best[targets]  # strict: an earlier choice keeps a tie
+            best[targets[better]] = run_best[better]
+            arg[targets[better]] = index * states + first[better]
         value = best - clamp[lag_next] * depth
         back[n + 1] = arg
     last = max(range(len(_CHOICES)), key=lambda i: rewards[i][0])
@@ -488,9 +499,10 @@ def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
                 fixed, responses, responses[integrator.name], integrator
             )
         else:  # no integrator, or (not built by nrcgen today) several: the plain pattern
+            tolerance = {s: _rounding_level(responses[s]) for s in INPUTS}
             signs = []
             for k in range(length - 1, -1, -1):
-                signs.append(tuple(_sign(responses[s][k], responses[s]) for s in INPUTS))
+                signs.append(tuple(_sign(responses[s][k], tolerance[s]) for s in INPUTS))
         codes = [
             [_code(polarity * pair[position], limits[s]) for pair in signs]
             for position, s in enumerate(INPUTS)
@@ -499,10 +511,14 @@ def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
     return parts
 
 
-def _sign(value: float, response: Sequence[float]) -> int:
-    """The sign of one impulse-response sample; rounding-level values count as zero."""
-    tol = 1e-12 * max(abs(v) for v in response)
-    return (value > tol) - (value < -tol)
+def _rounding_level(response: Sequence[float]) -> float:
+    """Impulse-response samples this small (relative to its peak) are rounding noise."""
+    return 1e-12 * max(abs(v) for v in response)
+
+
+def _sign(value: float, tolerance: float) -> int:
+    """The sign of one impulse-response sample; values within ``tolerance`` count as zero."""
+    return (value > tolerance) - (value < -tolerance)
 
 
 # ---------------------------------------------------------------------------------------

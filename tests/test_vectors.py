@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 import nrcgen
+from nrcgen import vectors
 from nrcgen.cli import read_stimulus
 from nrcgen.engine import simulate_bittrue
+from nrcgen.program import INPUTS
 from nrcgen.quantize import FixedDesign, linear_model, quantize
 from nrcgen.vectors import (
     DEFAULT_SAMPLES,
@@ -230,3 +234,43 @@ def test_formats_round_trip_through_read_stimulus(fixed, tmp_path: Path) -> None
     assert format_vectors([], []) == "" and format_expected([]) == ""
     with pytest.raises(ValueError, match="same length"):
         format_vectors([0], [])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_clamped_window_is_the_best_sign_sequence(seed: int) -> None:
+    """The integrator-aware window (dynamic programming over the integrator's deficit below
+    its clamp) against all 4^6 sign sequences of the same model: direct responses plus the
+    clamp response times the deficit, which a move of whole increments changes."""
+    rng = np.random.default_rng(seed)
+    length = 6
+    bounds = {"reference": 1.0 + rng.uniform(), "measured": 1.0 + rng.uniform()}
+    responses = {s: list(rng.normal(size=length)) for s in INPUTS}
+    clamp = list(rng.normal(size=length))
+    # rates such that every choice moves the integrator by whole full-scale increments
+    rates = (1.0 / bounds["reference"], 2.0 / bounds["measured"])
+    step = sum(abs(r) * bounds[s] for r, s in zip(rates, INPUTS, strict=True))
+    integrator = vectors._Integrator("pi_integrator", limit=1.5 * step, rates=rates, step=step)
+    fixed = SimpleNamespace(input_bounds=bounds)
+    choices = vectors._CHOICES
+    deficit_max = int(2 * integrator.limit / step)
+
+    def objective(sequence: list[int] | tuple[int, ...]) -> float:
+        direct = sum(
+            responses[s][length - 1 - n] * bounds[s] * choices[i][p]
+            for n, i in enumerate(sequence)
+            for p, s in enumerate(INPUTS)
+        )
+        deficit, lost = 0, 0.0
+        for n, i in enumerate(sequence[:-1]):
+            move = round(
+                sum(r * bounds[s] * c for r, s, c in zip(rates, INPUTS, choices[i], strict=True))
+                / step
+            )
+            deficit = min(max(deficit - move, 0), deficit_max)
+            lost += clamp[length - 2 - n] * deficit * step
+        return direct - lost
+
+    best = max(objective(seq) for seq in itertools.product(range(4), repeat=length))
+    window = vectors._clamped_window(fixed, responses, clamp, integrator)  # type: ignore[arg-type]
+    assert len(window) == length
+    assert objective([choices.index(signs) for signs in window]) == pytest.approx(best, abs=1e-12)
