@@ -291,8 +291,9 @@ def _fast_closed_loop(
 def catmull_rom_weights(t: float) -> tuple[float, float, float, float]:
     """Weights of r[k-1], r[k], r[k+1], r[k+2] at t_k + t T, 0 <= t < 1 (Keys, a = -1/2).
 
-    Cubic convolution interpolation: exact for cubics, its gain on a sampled sine is
-    1 - O((w T)^4) (-6e-5 dB at 800 Hz for T = 30 us; linear interpolation loses 0.016 dB).
+    Cubic convolution interpolation: exact for quadratics (not for cubics), its gain on a
+    sampled sine is 1 - O((w T)^4): at 800 Hz for T = 30 us at most 1.1e-4 dB over the
+    interpolation phase t, where linear interpolation loses up to 0.025 dB.
     """
     t2, t3 = t * t, t * t * t
     return (

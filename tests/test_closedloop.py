@@ -413,3 +413,27 @@ def test_bad_reference_durations() -> None:
         cl.reference_signal("step:1", None, TS)
     with pytest.raises(NrcgenError, match=r"shorter than one sample"):
         cl.reference_signal("step:1", 1e-6, TS)
+
+
+def test_cubic_convolution_is_exact_for_quadratics_and_loses_fourth_order_gain() -> None:
+    """catmull_rom_weights: the docstring's claims, computed."""
+    taps = np.arange(-1, 3)
+    for t in (0.0, 0.25, 0.37, 0.5, 0.99):
+        weights = np.array(cl.catmull_rom_weights(t))
+        for degree in range(3):
+            assert float(weights @ taps.astype(float) ** degree) == pytest.approx(
+                t**degree, abs=1e-15
+            )
+    cubic = np.array(cl.catmull_rom_weights(0.37)) @ taps.astype(float) ** 3
+    assert abs(cubic - 0.37**3) > 1e-3  # not exact for cubics
+
+    def worst_gain_db(frequency_hz: float, sample_time_s: float = 30e-6) -> float:
+        w_t = 2.0 * math.pi * frequency_hz * sample_time_s
+        gains = [
+            abs(np.array(cl.catmull_rom_weights(t)) @ np.exp(1j * w_t * (taps - t)))
+            for t in np.linspace(0.0, 1.0, 201)[:-1]
+        ]
+        return max(abs(20.0 * math.log10(g)) for g in gains)
+
+    assert worst_gain_db(800.0) < 1.1e-4
+    assert worst_gain_db(800.0) / worst_gain_db(400.0) == pytest.approx(16.0, rel=0.05)
