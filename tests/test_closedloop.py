@@ -15,8 +15,10 @@ from nrcgen import closedloop as cl
 from nrcgen import models
 from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
+from nrcgen.program import OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import ROOT, design_from, example_dict
+from tests.test_engine import _PlainBitTrue, _PlainFloat
 
 TS = 30e-6
 
@@ -110,28 +112,29 @@ def _open_loop_stimulus(fixed: FixedDesign, n: int = 2400) -> tuple[list[int], l
 @pytest.mark.parametrize(
     "variant", ["p621", "truncate_wrap", "zoh_split", "df1", "round_half_up", "textbook"]
 )
-def test_steppers_equal_the_batch_engines_bit_for_bit(variant: str) -> None:
+def test_steppers_equal_the_plain_interpreter_on_every_structure(variant: str) -> None:
+    """The precompiled steppers (which the batch engines run) against test_engine's plain
+    per-term interpreters, on the structures that one does not cover (ZOH split NRC, DF1,
+    truncate + wrap, round-half-up): every node's value, the events, floats bit for bit."""
     fixed = _variant(variant)
     reference, measured = _open_loop_stimulus(fixed)
-    batch = simulate_bittrue(fixed, reference, measured, trace=True)
-    stepper = cl.BitTrueStepper(fixed)
-    codes, traces = [], {name: [] for name in stepper.names}
-    for r, y in zip(reference, measured, strict=True):
-        codes.append(stepper.step(r, y))
-        for name, value in zip(stepper.names, stepper.values, strict=True):
-            traces[name].append(value)
-    assert codes == batch.command, _first_mismatch(codes, batch.command)
-    for name in stepper.names:
-        assert traces[name] == batch.traces[name], f"{name}: " + _first_mismatch(
-            traces[name], batch.traces[name]
-        )
-    assert {k: v for k, v in stepper.events.items() if v} == batch.overflows
-
-    batch_f = simulate_float(fixed, reference, measured)
-    floats = cl.FloatStepper(fixed)
-    values = [floats.step(r, y) for r, y in zip(reference, measured, strict=True)]
-    assert values == batch_f.command.tolist(), _first_mismatch(values, batch_f.command.tolist())
-    assert {k: v for k, v in floats.events.items() if v} == batch_f.overflows
+    stepper, plain = cl.BitTrueStepper(fixed), _PlainBitTrue(fixed)
+    floats, plain_f = cl.FloatStepper(fixed), _PlainFloat(fixed)
+    for k, (r, y) in enumerate(zip(reference, measured, strict=True)):
+        stepper.step(r, y)
+        now = plain.step(r, y)
+        want = [now[name] for name in stepper.names]
+        assert stepper.values == want, f"sample {k}: " + _first_mismatch(stepper.values, want)
+        floats.step(r, y)
+        now_f = plain_f.step(r, y)
+        want_f = [now_f[name].hex() for name in floats.names]
+        got_f = [v.hex() for v in floats.values]  # signed zeros included
+        assert got_f == want_f, f"sample {k}: " + _first_mismatch(got_f, want_f)
+    assert stepper.events == plain.events
+    assert floats.events[OUTPUT] == plain_f.saturations
+    assert sum(stepper.events.values()) > 0  # the full-range noise saturates the command
+    batch = simulate_bittrue(fixed, reference, measured)
+    assert batch.overflows == {k: v for k, v in stepper.events.items() if v}
 
 
 def test_steppers_reset_and_refuse_codes_outside_the_formats(fixed: FixedDesign) -> None:
