@@ -31,10 +31,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from nrcgen import analysis, fastengine, memo
+from nrcgen import analysis, fastengine, loops, memo
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
-from nrcgen.engine import BitTrueStepper, FloatStepper
 from nrcgen.errors import NrcgenError
 from nrcgen.fixedpoint import FxFormat
 from nrcgen.plant import ZohPlant, plant_rows
@@ -199,73 +198,17 @@ def simulate_closed_loop(
     meas_fmt = fixed.input_formats["measured"]
     cmd_fmt = fixed.command_format
     ref_codes, ref_saturated = to_codes(values, ref_fmt)
-    if _use_fast(fixed, engine, values.size, implementation):
-        return _fast_closed_loop(fixed, engine, time_s, ref_codes, ref_saturated)
-    stepper: BitTrueStepper | FloatStepper = (
-        BitTrueStepper(fixed) if engine == "bittrue" else FloatStepper(fixed)
-    )
-    plant = ZohPlant(plant_rows(design))
-    n = values.size
-    y_scale = 2.0**meas_fmt.frac
-    y_low, y_high = meas_fmt.raw_min, meas_fmt.raw_max
-    u_lsb = float(cmd_fmt.lsb)
-    positions = np.empty(n)
-    y_codes = np.empty(n, dtype=np.int64)
-    commands = np.empty(n)
-    u_codes = np.empty(n, dtype=np.int64) if engine == "bittrue" else None
-    adc_saturated = 0
-    step = stepper.step
-    r_list = ref_codes.tolist()
-    for k in range(n):
-        y = plant.position()
-        code = round(y * y_scale)
-        if code > y_high or code < y_low:
-            code = y_high if code > y_high else y_low
-            adc_saturated += 1
-        out = step(r_list[k], code)
-        if u_codes is not None:
-            u_codes[k] = out
-            u = out * u_lsb
-        else:
-            u = out
-        positions[k] = y
-        y_codes[k] = code
-        commands[k] = u
-        plant.advance(u)
-    events = {name: count for name, count in stepper.events.items() if count}
-    if adc_saturated:
-        events["adc"] = adc_saturated
-    if ref_saturated:
-        events["reference"] = ref_saturated
-    return ClosedLoopResult(
-        engine=engine,
-        sample_time_s=ts,
-        time_s=time_s,
-        reference=ref_codes * float(ref_fmt.lsb),
-        measured=y_codes * float(meas_fmt.lsb),
-        position=positions,
-        command=commands,
-        reference_codes=ref_codes,
-        measured_codes=y_codes,
-        command_codes=u_codes,
-        events=events,
-    )
-
-
-def _fast_closed_loop(
-    fixed: FixedDesign, engine: str, time_s: Array, ref_codes: Array, ref_saturated: int
-) -> ClosedLoopResult:
-    """:func:`simulate_closed_loop` through the C loop kernels (the same results)."""
-    ref_fmt = fixed.input_formats["reference"]
-    meas_fmt = fixed.input_formats["measured"]
+    fast = _use_fast(fixed, engine, values.size, implementation)
     if engine == "bittrue":
-        run = fastengine.loop_bittrue(fixed, ref_codes)
-        command = run.command.astype(np.int64)
-        values = command * float(fixed.command_format.lsb)
-        codes: Array | None = command
+        if fast:
+            run = fastengine.loop_bittrue(fixed, ref_codes)
+        else:
+            run = loops.loop_bittrue(fixed, ref_codes, observe=False)  # residues unused here
+        codes: Array | None = run.command.astype(np.int64)
+        command = codes * float(cmd_fmt.lsb)
     else:
-        run = fastengine.loop_float(fixed, ref_codes)
-        values, codes = run.command, None
+        run = (fastengine.loop_float if fast else loops.loop_float)(fixed, ref_codes)
+        command, codes = run.command, None
     events = {name: count for name, count in run.events.items() if count}
     if run.adc_saturated:
         events["adc"] = run.adc_saturated
@@ -275,12 +218,12 @@ def _fast_closed_loop(
     assert run.position is not None
     return ClosedLoopResult(
         engine=engine,
-        sample_time_s=fixed.design.sample_time_s,
+        sample_time_s=ts,
         time_s=time_s,
         reference=ref_codes * float(ref_fmt.lsb),
         measured=measured_codes * float(meas_fmt.lsb),
         position=run.position,
-        command=values,
+        command=command,
         reference_codes=ref_codes,
         measured_codes=measured_codes,
         command_codes=codes,

@@ -285,17 +285,25 @@ class FloatStepper(_InputCheck):
     schedule in term order (``acc = 0.0``, ``acc += gain * value``, clamp), nothing reordered.
     """
 
-    def __init__(self, fixed: FixedDesign) -> None:
+    def __init__(
+        self, fixed: FixedDesign, bias: dict[str, float] | None = None, saturate: bool = True
+    ) -> None:
+        """``bias``: a constant (value units) each named node's accumulator starts from
+        instead of 0.0 (the truncation-offset prediction); ``saturate``: the command
+        saturates to its format (the float engine) or not."""
         names = [*INPUTS, *(n.name for n in fixed.program.nodes)]  # as _compile numbers them
         self.names = names
         size = len(names)
         self._size = size
-        plan: list[tuple[int, tuple[tuple[int, float], ...], bool, float, float]] = []
+        start = bias or {}
+        plan: list[tuple[int, tuple[tuple[int, float], ...], float, bool, float, float]] = []
         for signal, terms, clamp_value in float_plan(fixed):
             flat = tuple((_flat_index(s, delay, size), gain) for s, delay, gain in terms)
             clamp = 0.0 if clamp_value is None else clamp_value
-            plan.append((signal, flat, clamp_value is not None, clamp, -clamp))
+            acc_start = float(start.get(names[signal], 0.0))
+            plan.append((signal, flat, acc_start, clamp_value is not None, clamp, -clamp))
         self._plan = plan
+        self._saturate = saturate
         cmd = fixed.command_format
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
         self._scale = [float(fixed.input_formats[name].lsb) for name in INPUTS]
@@ -314,10 +322,14 @@ class FloatStepper(_InputCheck):
         """The command value (saturated to the command format) for one sample's raw codes."""
         if check:
             self._check(reference, measured)
+        return self.step_values(int(reference) * self._scale[0], int(measured) * self._scale[1])
+
+    def step_values(self, reference: float, measured: float) -> float:
+        """The command for one sample's input values (not codes: no ADC, no range check)."""
         x = self._state
-        x[0], x[1] = int(reference) * self._scale[0], int(measured) * self._scale[1]
-        for node_index, terms, clamped, clamp_high, clamp_low in self._plan:
-            acc = 0.0
+        x[0], x[1] = reference, measured
+        for node_index, terms, acc_start, clamped, clamp_high, clamp_low in self._plan:
+            acc = acc_start
             for j, gain in terms:
                 acc += gain * x[j]
             if clamped:  # min(max(acc, -clamp), clamp), NaN and signed zeros included
@@ -327,7 +339,7 @@ class FloatStepper(_InputCheck):
                     acc = clamp_low
             x[node_index] = acc
         out = self._out_index
-        if not self._low <= x[out] <= self._high:
+        if self._saturate and not self._low <= x[out] <= self._high:
             self.events[OUTPUT] += 1
             x[out] = min(max(x[out], self._low), self._high)
         size = self._size

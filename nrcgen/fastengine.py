@@ -39,6 +39,7 @@ from nrcgen import __version__, memo
 from nrcgen.codegen import _environment, build_context
 from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
 from nrcgen.errors import NrcgenError
+from nrcgen.loops import LoopRun
 from nrcgen.plant import PlantRows, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
@@ -448,28 +449,6 @@ def _plant_struct(rows: PlantRows, keep: _Arrays) -> _Plant:
     )
 
 
-@dataclass(frozen=True)
-class LoopRun:
-    """One run of a loop kernel (or of its Python reference, for comparison).
-
-    ``position``: y(kT) before the ADC (None for the controller alone); ``measured``: the
-    ADC (or given) codes; ``command``: raw command codes (bit-true) or values (float);
-    ``events``: overflow/saturation counts per node (bit-true) or ``{"command": n}``
-    (float); ``residue_sum``: per rounded node the sum of (rounded * 2^shift - exact), in
-    2^-shift of the node's LSB; ``active``: per rounded node, samples with a nonzero
-    accumulator; ``trace``: None or (n, 2 + nodes) int64 rows (reference, measured, nodes).
-    """
-
-    position: np.ndarray | None
-    measured: np.ndarray
-    command: np.ndarray
-    events: dict[str, int]
-    residue_sum: dict[str, int]
-    active: dict[str, int]
-    adc_saturated: int
-    trace: np.ndarray | None = None
-
-
 def loop_possible(fixed: FixedDesign, samples: int) -> bool:
     """The bit-true loop kernel applies: :func:`fast_possible`, and the residue sums of
     ``samples`` samples fit 63 bits (each residue is below 2^shift)."""
@@ -495,7 +474,7 @@ def loop_bittrue(
     :func:`nrcgen.closedloop.simulate_closed_loop` steps it: the ADC code nearest
     y * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the reference code
     ``reference[k]``, or with ``inner_only`` the ADC code as a reference code of the same
-    value (:func:`nrcgen.limitcycles.as_reference_code`), saturated.
+    value (:func:`nrcgen.loops.as_reference_code`), saturated.
     ``trace``: record every node of every sample, or with ``trace_last`` of the last
     ``trace_last`` samples only (memory for what is kept, not for the run).
     """

@@ -31,17 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import closedloop, fastengine
+from nrcgen import closedloop, fastengine, loops
 from nrcgen.closedloop import simulate_closed_loop
 from nrcgen.engine import (
-    BitTrueStepper,
-    float_plan,
     rounding_shifts,
-    simulate_bittrue,
-    simulate_float,
 )
-from nrcgen.fixedpoint import FxFormat, Rounding, shift_round
-from nrcgen.plant import ZohPlant, plant_rows
+from nrcgen.fixedpoint import Rounding
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
 
@@ -104,18 +99,20 @@ def classify(
     }
 
 
-def _fast(fixed: FixedDesign, samples: int, implementation: str) -> bool:
-    """Whether the bit-true runs go through the C loop kernel (same results)."""
-    return fastengine.use_fast(
+def _bittrue_loop(fixed: FixedDesign, samples: int, implementation: str) -> Any:
+    """The bit-true loop to run: the C kernel or its Python reference (same results)."""
+    fast = fastengine.use_fast(
         implementation, lambda: fastengine.loop_possible(fixed, samples), "this design"
     )
+    return fastengine.loop_bittrue if fast else loops.loop_bittrue
 
 
-def _fast_float(fixed: FixedDesign, implementation: str) -> bool:
-    """Whether the float runs go through the C float kernel (same results)."""
-    return fastengine.use_fast(
+def _float_loop(fixed: FixedDesign, implementation: str) -> Any:
+    """The float loop to run: the C kernel or its Python reference (same results)."""
+    fast = fastengine.use_fast(
         implementation, lambda: fastengine.fast_possible(fixed), "this design"
     )
+    return fastengine.loop_float if fast else loops.loop_float
 
 
 def run_open_loop(
@@ -127,57 +124,20 @@ def run_open_loop(
 ) -> tuple[np.ndarray, list[int]]:
     """(state per sample, command codes) of the controller alone; ``keep_states``: only the
     last that many states."""
-    if _fast(fixed, len(reference), implementation):
-        run = fastengine.loop_bittrue(
-            fixed, reference, measured, trace=True, trace_last=keep_states
-        )
-        assert run.trace is not None
-        return run.trace, run.command.tolist()
-    result = simulate_bittrue(fixed, reference, measured, trace=True)
-    assert result.traces is not None
-    names = [n.name for n in fixed.nodes]
-    columns = [result.traces[n] for n in (*INPUTS, *names)]
-    states = np.array(columns, dtype=np.int64).T.reshape(len(reference), len(columns))
-    kept = states if keep_states is None else states[max(len(states) - keep_states, 0) :]
-    return kept, list(result.command)  # type: ignore[arg-type]
-
-
-class _ResidueStepper(BitTrueStepper):
-    """:class:`BitTrueStepper` that also sums every rounded node's rounding error.
-
-    ``residue_sum[name]``: sum of (rounded - exact) in the node's LSB; ``active[name]``:
-    samples with a nonzero accumulator (a node that is always zero has no rounding error).
-    """
-
-    def reset(self) -> None:
-        super().reset()
-        self.residue_sum: dict[str, int] = {}  # in 2^-shift of the node's LSB
-        self.active: dict[str, int] = {}
-
-    def __init__(self, fixed: FixedDesign) -> None:
-        super().__init__(fixed)
-        self.observe_rounding = self._record
-
-    def _record(self, name: str, acc: int, value: int, shift: int) -> None:
-        self.residue_sum[name] = self.residue_sum.get(name, 0) + (value << shift) - acc
-        self.active[name] = self.active.get(name, 0) + (acc != 0)
+    loop = _bittrue_loop(fixed, len(reference), implementation)
+    run = loop(fixed, reference, measured, trace=True, trace_last=keep_states)
+    assert run.trace is not None
+    return run.trace, run.command.tolist()
 
 
 @dataclass
-class LoopRun:
+class CycleRun:
     """A closed-loop run: controller state per sample, command codes, rounding statistics."""
 
     states: np.ndarray  # (samples, 2 + nodes) int64: reference, measured, node values
     command: list[int]
     mean_residue_lsb: dict[str, float]  # per rounded node: mean (rounded - exact), its LSB
     active: dict[str, int]
-
-
-def as_reference_code(code: int, measured: FxFormat, reference: FxFormat) -> int:
-    """The reference code of a measured code's value (nearest, ties to even, when the
-    reference LSB is coarser), saturated to the reference format: r = y in value."""
-    rescaled = shift_round(code, measured.frac - reference.frac, Rounding.ROUND_HALF_EVEN)
-    return min(max(rescaled, reference.raw_min), reference.raw_max)
 
 
 def dither_codes(samples: int, dither_lsb: int, seed: int = DITHER_SEED) -> np.ndarray:
@@ -194,7 +154,7 @@ def run_closed_loop(
     seed: int = DITHER_SEED,
     implementation: str = "auto",
     keep_states: int | None = None,
-) -> LoopRun:
+) -> CycleRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
     ``reference``: raw codes. ``inner_only``: the reference input gets the measured code
@@ -204,50 +164,23 @@ def run_closed_loop(
     ``keep_states``: keep only the last that many states (None: all).
     """
     noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
-    if _fast(fixed, len(reference), implementation):
-        run = fastengine.loop_bittrue(
-            fixed,
-            reference,
-            dither=noise,
-            inner_only=inner_only,
-            trace=keep_states != 0,
-            trace_last=keep_states,
-        )
-        count = max(len(reference), 1)
-        shifts = rounding_shifts(fixed)
-        observed = bool(reference)  # the reference engine observes nothing in 0 samples
-        means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
-        active = {k: v for k, v in run.active.items() if observed}
-        width = len(fixed.nodes) + len(INPUTS)
-        states = run.trace if run.trace is not None else np.zeros((0, width), dtype=np.int64)
-        return LoopRun(states, run.command.tolist(), means, active)
-    stepper = _ResidueStepper(fixed)
-    plant = ZohPlant(plant_rows(fixed.design))
-    meas = fixed.input_formats["measured"]
-    ref = fixed.input_formats["reference"]
-    scale = 2.0**meas.frac
-    lsb_u = float(fixed.command_format.lsb)
-    noise_list = noise.tolist() if noise is not None else None
-    states: list[list[int]] = []
-    commands: list[int] = []
-    for k, r_code in enumerate(reference):
-        code = round(plant.position() * scale)
-        if noise_list is not None:
-            code += noise_list[k]
-        code = min(max(code, meas.raw_min), meas.raw_max)
-        r = as_reference_code(code, meas, ref) if inner_only else int(r_code)
-        out = stepper.step(r, code)
-        states.append(list(stepper.values))
-        commands.append(out)
-        plant.advance(out * lsb_u)
-    n = max(len(commands), 1)
+    loop = _bittrue_loop(fixed, len(reference), implementation)
+    run = loop(
+        fixed,
+        reference,
+        dither=noise,
+        inner_only=inner_only,
+        trace=keep_states != 0,
+        trace_last=keep_states,
+    )
+    count = max(len(reference), 1)
     shifts = rounding_shifts(fixed)
-    means = {k: v / 2.0 ** shifts[k] / n for k, v in stepper.residue_sum.items()}
-    width = len(stepper.names)
-    if keep_states is not None:
-        states = states[max(len(states) - keep_states, 0) :]
-    rows = np.array(states, dtype=np.int64).reshape(len(states), width)
-    return LoopRun(rows, commands, means, dict(stepper.active))
+    observed = len(reference) > 0  # nothing is observed in 0 samples
+    means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
+    active = {k: v for k, v in run.active.items() if observed}
+    width = len(fixed.nodes) + len(INPUTS)
+    states = run.trace if run.trace is not None else np.zeros((0, width), dtype=np.int64)
+    return CycleRun(states, run.command.tolist(), means, active)
 
 
 def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
@@ -299,42 +232,11 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    if _fast_float(fixed, implementation):
-        run = fastengine.loop_float(
-            fixed,
-            None,
-            samples=samples,
-            direct=True,
-            inner_only=inner_only,
-            saturate=False,
-            bias=bias,
-        )
-        return run.command
-    names = [*INPUTS, *(n.name for n in fixed.nodes)]
-    plan = [
-        (signal, terms, clamp, bias.get(names[signal], 0.0))
-        for signal, terms, clamp in float_plan(fixed)
-    ]
-    index = {name: i for i, name in enumerate(names)}
-    plant = ZohPlant(plant_rows(fixed.design))
-    history = [[0.0] * len(names), [0.0] * len(names)]
-    out = np.empty(samples)
-    for k in range(samples):
-        cur = [0.0] * len(names)
-        y = plant.position()
-        cur[1] = y
-        cur[0] = y if inner_only else 0.0
-        for node_index, terms, clamp, b in plan:
-            acc = b
-            for signal, delay, gain in terms:
-                acc += gain * (cur[signal] if delay == 0 else history[delay - 1][signal])
-            if clamp is not None:
-                acc = min(max(acc, -clamp), clamp)
-            cur[node_index] = acc
-        history = [cur, history[0]]
-        out[k] = cur[index[OUTPUT]]
-        plant.advance(out[k])
-    return out
+    loop = _float_loop(fixed, implementation)
+    run = loop(
+        fixed, None, samples=samples, direct=True, inner_only=inner_only, saturate=False, bias=bias
+    )
+    return run.command
 
 
 def truncation_offset(
@@ -416,10 +318,7 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        if _fast_float(fixed, implementation):
-            floating = float(fastengine.loop_float(fixed, r, y).command[-1]) / lsb
-        else:
-            floating = float(simulate_float(fixed, r, y).command[-1]) / lsb
+        floating = float(_float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
         found = classify(states, command, window, max_period, names)
         deviation = {"float_deviation_lsb": found["command_last"] - floating}
         return {"input": label} | codes | found | deviation

@@ -13,7 +13,7 @@ import scipy.signal
 import nrcgen
 from nrcgen import closedloop as cl
 from nrcgen import models
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.program import OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
@@ -118,8 +118,8 @@ def test_steppers_equal_the_plain_interpreter_on_every_structure(variant: str) -
     truncate + wrap, round-half-up): every node's value, the events, floats bit for bit."""
     fixed = _variant(variant)
     reference, measured = _open_loop_stimulus(fixed)
-    stepper, plain = cl.BitTrueStepper(fixed), _PlainBitTrue(fixed)
-    floats, plain_f = cl.FloatStepper(fixed), _PlainFloat(fixed)
+    stepper, plain = BitTrueStepper(fixed), _PlainBitTrue(fixed)
+    floats, plain_f = FloatStepper(fixed), _PlainFloat(fixed)
     for k, (r, y) in enumerate(zip(reference, measured, strict=True)):
         stepper.step(r, y)
         now = plain.step(r, y)
@@ -138,14 +138,14 @@ def test_steppers_equal_the_plain_interpreter_on_every_structure(variant: str) -
 
 
 def test_steppers_reset_and_refuse_codes_outside_the_formats(fixed: FixedDesign) -> None:
-    stepper = cl.BitTrueStepper(fixed)
+    stepper = BitTrueStepper(fixed)
     first = [stepper.step(1000, -300) for _ in range(50)]
     stepper.reset()
     assert [stepper.step(1000, -300) for _ in range(50)] == first
     with pytest.raises(ValueError, match=r"^measured code 524288 is outside <±20,4>$"):
         stepper.step(0, 1 << 19)
     with pytest.raises(ValueError, match=r"^reference code -524289 is outside <±20,4>$"):
-        cl.FloatStepper(fixed).step(-(1 << 19) - 1, 0)
+        FloatStepper(fixed).step(-(1 << 19) - 1, 0)
 
 
 # ---------------------------------------------------------------------------------------

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nrcgen import closedloop, fastengine, limitcycles, vectors
+from nrcgen import closedloop, fastengine, limitcycles, loops, vectors
 from nrcgen.engine import rounding_shifts, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
+from nrcgen.plant import PlantRows
 from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import EXAMPLES, design_from, example_dict, first_difference, require_tool
 
@@ -222,11 +223,12 @@ def test_open_loop_kernel_observes_every_node_like_reference(case: str) -> None:
     assert want.traces is not None and run.trace is not None
     for column, name in enumerate([*want.traces]):
         _assert_arrays_equal(f"trace {name}", run.trace[:, column], np.array(want.traces[name]))
-    stepper = limitcycles._ResidueStepper(fixed)
-    for r_code, y_code in zip(reference, measured, strict=True):
-        stepper.step(r_code, y_code)
-    assert run.residue_sum == stepper.residue_sum
-    assert run.active == stepper.active
+    python = loops.loop_bittrue(fixed, reference, measured, trace=True)
+    assert run.residue_sum == python.residue_sum
+    assert run.active == python.active
+    assert sum(python.active.values()) > 0
+    assert python.trace is not None
+    _assert_arrays_equal("Python loop trace", run.trace, python.trace)
     floating = fastengine.loop_float(fixed, reference, measured)
     want_float = simulate_float(fixed, reference, measured)
     _assert_arrays_equal("float command", floating.command, want_float.command)
@@ -322,3 +324,21 @@ def test_a_cache_others_may_write_is_not_used(
     private = fastengine._private_fallback
     assert private is not None and list(private.glob("shared_probe-*.so"))
     assert private.stat().st_mode & 0o077 == 0
+
+
+@pytest.mark.gcc
+def test_a_diverging_plant_is_the_same_error_in_both_implementations() -> None:
+    """A plant whose output overflows to inf: the C kernels and their Python reference
+    both stop with the same NrcgenError (not an OverflowError from round(inf))."""
+    require_tool("cc")
+    fixed = quantize(design_from(example_dict()))
+    exploding = PlantRows(
+        states=1, row_start=(0, 1), column=(0,), phi=(1e200,), gamma=(1.0,), c_column=(0,), c=(1.0,)
+    )
+    reference = [1000] * 20
+    for loop in (fastengine.loop_bittrue, loops.loop_bittrue):
+        with pytest.raises(NrcgenError, match="^closed loop: the plant output is not finite$"):
+            loop(fixed, reference, plant=exploding)
+    for loop in (fastengine.loop_float, loops.loop_float):
+        with pytest.raises(NrcgenError, match="^closed loop: the plant output is not finite$"):
+            loop(fixed, reference, plant=exploding)
