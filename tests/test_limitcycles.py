@@ -157,7 +157,7 @@ def test_truncation_offset_against_the_prediction(name: str) -> None:
 def test_inputs_of_other_formats_mean_the_same_values(measured: dict[str, Any]) -> None:
     """A measured format other than the reference's (finer or coarser LSB): the constant
     inputs and r = y are the same values in both formats, and both implementations agree
-    (the C kernel rescales the ADC code as limitcycles.as_reference_code does)."""
+    (the C kernel rescales the ADC code as loops.as_reference_code does)."""
     require_tool("cc")
     data = example_dict()
     data["fixed_point"]["measured"] = measured
