@@ -9,14 +9,12 @@ that an earlier nrcgen build made (its ``.nrcgen-build`` marker says so).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -27,15 +25,11 @@ from nrcgen import __version__, closedloop, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.errors import NrcgenError
+from nrcgen.files import directory_lock
 from nrcgen.parallel import ForkedCall
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
-
-try:
-    import fcntl
-except ImportError:  # Windows: no lock (see _out_dir_lock)
-    fcntl = None  # type: ignore[assignment]
 
 MARKER = ".nrcgen-build"
 REPORT_FILES = ("report/report.json", "report/report.md", "report/report.html")
@@ -235,39 +229,6 @@ _LEFTOVER = re.compile(r"\.(?P<name>[^./]+)\.(?P<old>old\.)?[a-z0-9_]{8}")
 _DISCARDED = ".nrcgen-discarded"
 
 
-@contextlib.contextmanager
-def _out_dir_lock(out_dir: Path, waiting: Progress | None = None) -> Iterator[bool]:
-    """Hold an exclusive ``flock`` on the directory out_dir itself (no lock file) while
-    the block runs; yields whether the lock is held. The kernel drops the lock when its
-    process dies, even by SIGKILL, so while it is held no live build writes into out_dir.
-    Without ``fcntl`` (Windows) or where flock fails on a directory (some network file
-    systems) nothing is locked: builds still replace atomically but concurrent builds of
-    one design may fail, and leftovers of a killed build are left alone. ``waiting`` is
-    told once when another build holds the lock (the wait is not silent)."""
-    if fcntl is None:
-        yield False
-        return
-    try:
-        fd = os.open(out_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError:
-        yield False
-        return
-    try:
-        try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                if waiting is not None:
-                    waiting(f"waiting for another nrcgen build into {out_dir}")
-                fcntl.flock(fd, fcntl.LOCK_EX)  # waits for the concurrent build to finish
-            locked = True
-        except OSError:
-            locked = False
-        yield locked
-    finally:
-        os.close(fd)  # releases the lock
-
-
 def _is_ours(directory: Path) -> bool:
     """A real directory that is empty or holds the build marker (which :func:`write_build`
     writes first and :func:`_remove_ours` removes last)."""
@@ -374,8 +335,8 @@ def write_build(
     the previous build is renamed to ``.NAME.old.XXXXXXXX/NAME``, the staging directory to
     out_dir/NAME, and the previous build is removed. An exception undoes all of that. The
     whole sequence, with the checks before it, runs under an exclusive lock on out_dir
-    (:func:`_out_dir_lock`): concurrent builds into one directory take turns, and under
-    the lock the leftovers of a killed build (SIGKILL) are stale, so :func:`_recover` puts
+    (:func:`nrcgen.files.directory_lock`): concurrent builds into one directory take turns,
+    and under the lock the leftovers of a killed build (SIGKILL) are stale, so :func:`_recover` puts
     a stranded previous build back and removes them first. Without a lock (Windows) there
     is no such recovery. ``waiting``: told when the lock is held by another build."""
     out_dir = Path(out_dir)
@@ -385,7 +346,7 @@ def write_build(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
-    with _out_dir_lock(out_dir, waiting) as locked:
+    with directory_lock(out_dir, waiting) as locked:
         if locked:
             _recover(out_dir)
         return _write_locked(files, out_dir, name)

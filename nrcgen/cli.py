@@ -294,7 +294,7 @@ def _progress() -> Any:
 
 
 def _say_waiting(message: str) -> None:
-    """A build waiting for another one into the same directory says so (one line)."""
+    """A build, report or verify waiting for another one on its directory says so."""
     print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
 
 
@@ -314,7 +314,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     files = build_files(design, _progress())
     keep = {name: files[name] for name in (*REPORT_FILES, "design.yaml", MARKER)}
-    target = write_build(keep, Path(args.output), design.name)
+    target = write_build(keep, Path(args.output), design.name, _say_waiting)
     print(f"{target}/report: report.json, report.md, report.html", file=sys.stderr)
     return 0
 
@@ -322,7 +322,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_verify(args: argparse.Namespace) -> int:
     from nrcgen.verify import run_verification
 
-    result = run_verification(Path(args.build), Path(args.stimulus) if args.stimulus else None)
+    stimulus = Path(args.stimulus) if args.stimulus else None
+    result = run_verification(Path(args.build), stimulus, _say_waiting)
     for target in result.results:
         print(target.summary())
     return 0 if result.passed else 1

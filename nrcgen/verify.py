@@ -15,13 +15,14 @@ import re
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_bittrue
 from nrcgen.errors import VerificationError
-from nrcgen.files import write_atomically
+from nrcgen.files import directory_lock, write_atomically
 from nrcgen.quantize import quantize
 from nrcgen.report import to_json
 from nrcgen.stimulus import read_stimulus
@@ -200,15 +201,26 @@ def verify_vhdl(
     )
 
 
-def run_verification(build_dir: Path, stimulus: Path | None = None) -> VerificationResult:
+def run_verification(
+    build_dir: Path,
+    stimulus: Path | None = None,
+    waiting: Callable[[str], None] | None = None,
+) -> VerificationResult:
     """Verify a build directory (DIR/NAME) on its vectors or on ``stimulus``.
 
     The bit-true model is rebuilt from the build's design.yaml; the build's own
     vectors/expected.txt must be that model's output too. The result is recorded under
-    ``verification`` in report/report.json.
+    ``verification`` in report/report.json. All of it under a shared lock on DIR
+    (:func:`nrcgen.files.directory_lock`): a build into DIR waits until the verification
+    has read the build and written its result (``waiting``: told if this one waits).
     """
     build_dir = build_dir.resolve()
     stimulus = stimulus.resolve() if stimulus else None
+    with directory_lock(build_dir.parent, waiting, shared=True):
+        return _verify_locked(build_dir, stimulus)
+
+
+def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult:
     design_file = build_dir / "design.yaml"
     if not design_file.is_file():
         raise VerificationError(f"{build_dir}: not an nrcgen build (no design.yaml)")

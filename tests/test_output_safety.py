@@ -552,9 +552,11 @@ def test_lookalikes_of_leftovers_are_never_touched(tmp_path: Path) -> None:
     assert not (out / NAME).exists()
 
 
-def test_a_build_that_waits_for_the_lock_says_so(tmp_path: Path) -> None:
+@pytest.mark.parametrize("holder", ["build", "verify"])
+def test_a_build_that_waits_for_the_lock_says_so(tmp_path: Path, holder: str) -> None:
     """The wait is not silent: ``waiting`` is told once, then the build finishes when the
-    other holder lets go (flock conflicts between two open() of OUT, even in one process)."""
+    other holder (a build: exclusive; a verify: shared) lets go (flock conflicts between
+    two open() of OUT, even in one process)."""
     import threading
 
     fcntl = pytest.importorskip("fcntl")
@@ -568,7 +570,7 @@ def test_a_build_that_waits_for_the_lock_says_so(tmp_path: Path) -> None:
         told.set()
 
     fd = os.open(out, os.O_RDONLY)
-    fcntl.flock(fd, fcntl.LOCK_EX)
+    fcntl.flock(fd, fcntl.LOCK_EX if holder == "build" else fcntl.LOCK_SH)
     results: list[Path] = []
     writer = threading.Thread(
         target=lambda: results.append(write_build(_files("v1"), out, NAME, waiting))
@@ -581,6 +583,6 @@ def test_a_build_that_waits_for_the_lock_says_so(tmp_path: Path) -> None:
         os.close(fd)
     writer.join(60)
     assert results == [out / NAME] and _tree(out / NAME) == _files("v1")
-    assert messages == [f"waiting for another nrcgen build into {out}"]
+    assert messages == [f"waiting for another nrcgen build or verify in {out}"]
     write_build(_files("v2"), out, NAME, waiting)  # uncontended: nothing said
     assert len(messages) == 1

@@ -6,10 +6,13 @@ These tests run the real tools; in CI (CI=true) a missing tool is a failure, not
 from __future__ import annotations
 
 import itertools
+import os
 import re
 import shutil
 import subprocess
+import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -314,3 +317,52 @@ def test_verify_on_another_stimulus(tmp_path: Path) -> None:
     for r in result.results:
         _assert_pass(r)
         assert r.samples == 400
+
+
+@pytest.mark.gcc
+@pytest.mark.ghdl
+def test_verify_takes_turns_with_a_build_of_its_directory(tmp_path: Path) -> None:
+    """verify holds a shared lock on DIR while it reads DIR/NAME and records its result:
+    next to another verify (shared) it runs at once, while a build holds DIR it waits and
+    says so (flock conflicts between two open() of DIR, even in one process)."""
+    fcntl = pytest.importorskip("fcntl")
+    require_tool("cc")
+    require_tool("ghdl")
+    out = tmp_path / "out"
+    design = design_from(example_dict("textbook_nrc"))
+    target = write_build(example_build("textbook_nrc"), out, design.name)
+    stimulus = tmp_path / "short.txt"
+    stimulus.write_text("".join(f"{100 * k} {-50 * k}\n" for k in range(60)))
+    messages: list[str] = []
+    told = threading.Event()
+
+    def waiting(message: str) -> None:
+        messages.append(message)
+        told.set()
+
+    other_verify = os.open(out, os.O_RDONLY)
+    fcntl.flock(other_verify, fcntl.LOCK_SH)
+    try:
+        assert run_verification(target, stimulus, waiting).passed
+    finally:
+        os.close(other_verify)
+    assert messages == []
+    report = target / "report" / "report.json"
+    recorded = report.read_text()
+    report.write_text(recorded.replace('"verification"', '"verification_before"'))
+    build = os.open(out, os.O_RDONLY)
+    fcntl.flock(build, fcntl.LOCK_EX)
+    results: list[Any] = []
+    verifier = threading.Thread(
+        target=lambda: results.append(run_verification(target, stimulus, waiting))
+    )
+    verifier.start()
+    try:
+        assert told.wait(30), "the waiting verify said nothing"
+        assert '"verification"' not in report.read_text()  # nothing recorded while it waits
+    finally:
+        os.close(build)
+    verifier.join(120)
+    assert len(results) == 1 and results[0].passed
+    assert '"verification"' in report.read_text()
+    assert messages == [f"waiting for another nrcgen build or verify in {out}"]
