@@ -39,7 +39,7 @@ from nrcgen import __version__, memo
 from nrcgen.codegen import _environment, build_context
 from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
 from nrcgen.errors import NrcgenError
-from nrcgen.loops import LoopRun
+from nrcgen.loops import LoopRun, float_loop_samples
 from nrcgen.plant import PlantRows, plant_rows
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
@@ -580,15 +580,9 @@ def loop_float(
     """
     if not fast_possible(fixed):  # a compiler, and ports that fit the int32 arrays
         raise NrcgenError("the float loop kernel does not apply to this design")
-    n = samples if reference is None else len(reference)
-    if n is None:
-        raise ValueError("give reference or samples")
+    n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)
     ref = None if reference is None else _codes(fixed, "reference", reference)
     meas = None if measured is None else _codes(fixed, "measured", measured)
-    if meas is not None and (ref is None or meas.size != n):
-        raise ValueError("reference and measured must have the same length")
-    if meas is None and ref is None and not inner_only and not direct:
-        raise ValueError("a closed loop needs a reference")
     plan = float_plan(fixed)
     names = [*INPUTS, *(q.name for q in fixed.nodes)]
     keep = _Arrays()

@@ -157,6 +157,26 @@ def loop_bittrue(
     )
 
 
+def float_loop_samples(
+    reference: Codes | None,
+    measured: Codes | None,
+    samples: int | None,
+    *,
+    direct: bool,
+    inner_only: bool,
+) -> int:
+    """How many samples a float loop runs (both implementations check their arguments
+    here): ValueError where they do not make a run."""
+    n = samples if reference is None else len(reference)
+    if n is None:
+        raise ValueError("give reference or samples")
+    if measured is not None and (reference is None or len(measured) != n):
+        raise ValueError("reference and measured must have the same length")
+    if measured is None and reference is None and not inner_only and not direct:
+        raise ValueError("a closed loop needs a reference")
+    return n
+
+
 def loop_float(
     fixed: FixedDesign,
     reference: Codes | None,
@@ -173,13 +193,7 @@ def loop_float(
     :func:`nrcgen.fastengine.loop_float` (``direct``: the controller reads y itself, no
     ADC; ``inner_only``: the reference input is the measured one; ``saturate``: the
     command saturates; ``bias``: a constant added to a node's accumulator, value units)."""
-    n = samples if reference is None else len(reference)
-    if n is None:
-        raise ValueError("give reference or samples")
-    if measured is not None and (reference is None or len(measured) != n):
-        raise ValueError("reference and measured must have the same length")
-    if measured is None and reference is None and not inner_only and not direct:
-        raise ValueError("a closed loop needs a reference")
+    n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)
     stepper = FloatStepper(fixed, bias=bias, saturate=saturate)
     meas_fmt, ref_fmt = fixed.input_formats["measured"], fixed.input_formats["reference"]
     zoh = ZohPlant(plant if plant is not None else plant_rows(fixed.design))
