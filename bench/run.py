@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,7 @@ from nrcgen.build import build_files  # noqa: E402
 from nrcgen.closedloop import default_amplitude, simulate_closed_loop  # noqa: E402
 from nrcgen.codegen import build_context, render  # noqa: E402
 from nrcgen.config import load_design, parse_design  # noqa: E402
-from nrcgen.engine import simulate_bittrue  # noqa: E402
+from nrcgen.engine import BitTrueStepper, simulate_bittrue  # noqa: E402
 from nrcgen.pipeline import analyze_design  # noqa: E402
 from nrcgen.quantize import FixedDesign, quantize  # noqa: E402
 
@@ -334,6 +335,53 @@ def sample_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, float | N
     return rows
 
 
+def peak_bytes(fn: Callable[[], object]) -> int:
+    """Peak of the memory ``fn`` allocates (tracemalloc: Python objects and numpy arrays)."""
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _streamed(fixed: FixedDesign, reference: list[int], measured: list[int]) -> None:
+    """The reference engine one sample at a time, keeping nothing (a streaming user)."""
+    stepper = BitTrueStepper(fixed)
+    for r_code, y_code in zip(reference, measured, strict=True):
+        stepper.step(r_code, y_code, False)
+
+
+def memory_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, dict[str, int | None]]]:
+    """Per record length, the peak bytes of: the fast engine (the command codes kept), the
+    closed-loop kernel keeping its outputs and the last 1,000 node traces, the same with
+    every node trace, and the reference stepper streaming (nothing kept)."""
+    rows = []
+    top = 5 if quick else 6
+    warm_ref, warm_meas = tiled(fixed, 100)  # load the kernels before measuring
+    fastengine.simulate_fast(fixed, warm_ref, warm_meas)
+    fastengine.loop_bittrue(fixed, np.zeros(100, dtype=np.int32), trace=True)
+    for exponent in range(4, top + 1):
+        n = 10**exponent
+        ref, meas = tiled(fixed, n)
+        zeros = np.zeros(n, dtype=np.int32)
+        row: dict[str, int | None] = {
+            "fast engine": peak_bytes(lambda r=ref, m=meas: fastengine.simulate_fast(fixed, r, m)),
+            "loop, last 1000 traces": peak_bytes(
+                lambda z=zeros: fastengine.loop_bittrue(fixed, z, trace=True, trace_last=1000)
+            ),
+            "loop, every trace": peak_bytes(
+                lambda z=zeros: fastengine.loop_bittrue(fixed, z, trace=True)
+            ),
+            "streaming stepper": None,
+        }
+        if exponent <= 5:
+            rl, ml = ref.tolist(), meas.tolist()
+            row["streaming stepper"] = peak_bytes(lambda r=rl, m=ml: _streamed(fixed, r, m))
+        rows.append((n, row))
+    return rows
+
+
 def notch_design(count: int) -> dict[str, Any]:
     data = yaml.safe_load(EXAMPLE.read_text(encoding="utf-8"))
     data = copy.deepcopy(data)
@@ -459,6 +507,29 @@ def main(argv: list[str] | None = None) -> int:
         slow_text = fmt_rate(slow) if slow else "-"
         ratio = f"{fast_n / slow:,.0f}x" if slow else "-"
         print(f"   {n:>10,} {slow_text:>12} {fmt_rate(fast_n):>14} {ratio:>9}")
+
+    print("\n3c. Memory versus record length (tracemalloc peak of the call; inputs excluded)")
+    memory = memory_scaling(fixed, args.quick)
+    kinds = list(memory[0][1])
+    print(f"   {'samples':>10} " + " ".join(f"{kind:>24}" for kind in kinds))
+    for n, row in memory:
+        cells = []
+        for kind in kinds:
+            peak = row[kind]
+            cells.append("-" if peak is None else f"{peak / 2**20:9.2f} MiB {peak / n:7.1f} B/s")
+        print(f"   {n:>10,} " + " ".join(f"{cell:>24}" for cell in cells))
+    first, last = memory[0], memory[-1]
+    growth = {kind: (last[1][kind] or 0) / max(first[1][kind] or 1, 1) for kind in kinds}
+    streamed = [row["streaming stepper"] for _, row in memory if row["streaming stepper"]]
+    print("   (B/s: bytes per sample. Kept per sample: command int32 + ADC code int32 +")
+    print(f"    position float64 = 16 B; a node trace row {8 * (len(fixed.nodes) + 2)} B)")
+    print("   goal: memory linear in the samples only where outputs are kept:")
+    print(
+        f"     outputs kept (fast engine) grow {growth['fast engine']:,.0f}x over "
+        f"{last[0] // first[0]:,}x the samples; streaming grows "
+        f"{streamed[-1] / streamed[0]:.2f}x  "
+        f"{goal(streamed[-1] <= 2 * streamed[0] and growth['fast engine'] > 10)}"
+    )
 
     counts = [1, 2, 4, 8] if args.quick else [1, 2, 4, 6, 8, 12, 16]
     print("\n3b. Analysis, code generation and build time versus notches in the tracking section")
