@@ -286,12 +286,18 @@ def _match_pair(cost: Array) -> list[int]:
     return [int(first), int(second)]
 
 
+#: The pole-pair continuation's largest gain step: 1/TRACK_STEPS of the way (halved while a
+#: match is ambiguous, so a coarse step costs no identity: 200 and 40 gave the same pairs
+#: on both examples and 120 random designs).
+TRACK_STEPS = 50
+
+
 def track_pair(
     poles_at: Callable[[float], Array],
     end: float,
     target: complex,
     slow_point: complex,
-    steps: int = 200,
+    steps: int = TRACK_STEPS,
 ) -> Array:
     """Follow the pole pair that starts at ``target`` (and its conjugate) as kappa goes
     from 0 to ``end``; return the pair at ``end``.
@@ -335,7 +341,7 @@ def track_pair(
 
 
 def resonant_pair(
-    design: Design, pade_order: int, plant: Plant | None = None, steps: int = 200
+    design: Design, pade_order: int, plant: Plant | None = None, steps: int = TRACK_STEPS
 ) -> Array:
     """The two inner-loop poles that come from the first plant mode (the paper's p_{2,3}),
     by continuation of the NRC gain from 0 (open loop: the first mode's pair) to k."""

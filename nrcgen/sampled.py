@@ -402,7 +402,7 @@ def resonant_pair_z(
     design: Design,
     plant: DiscreteSystem,
     damping: DiscreteSystem,
-    steps: int = 200,
+    steps: int = analysis.TRACK_STEPS,
 ) -> Array:
     """The two sampled inner-loop poles that come from the first plant mode.
 
