@@ -245,3 +245,20 @@ def test_paper_delay_case_is_not_completely_damped(p621) -> None:
     assert abs(pole) / TWO_PI == pytest.approx(1047, rel=0.01)
     assert inner.resonant_damping_ratio == pytest.approx(0.23, abs=0.01)
     assert inner.resonant_damping_ratio == pytest.approx(-pole.real / abs(pole))
+
+
+@pytest.mark.parametrize("steps", [3, 50, 200])
+def test_track_pair_keeps_the_pair_when_another_pole_sweeps_past(steps: int) -> None:
+    """A second pair sweeps past the tracked pair (0.05 away at its closest) while a slow
+    pole leaves s = 0: the continuation ends on the tracked pair, for a largest step of
+    1/3, 1/50 (the default) and 1/200 of the way."""
+    from nrcgen.analysis import track_pair
+
+    def poles_at(kappa: float) -> np.ndarray:
+        pair = complex(-1.0 + 0.1 * kappa, 1.0)
+        intruder = complex(-3.0 + 4.0 * kappa, 1.05)
+        slow = complex(-1e-3 * kappa, 0.0)  # the near-integrator pole (nearest s = 0)
+        return np.array([pair, pair.conjugate(), intruder, intruder.conjugate(), slow])
+
+    got = track_pair(poles_at, 1.0, complex(-1.0, 1.0), 0.0, steps)
+    assert sorted(got, key=lambda p: p.imag) == [complex(-0.9, -1.0), complex(-0.9, 1.0)]
