@@ -12,6 +12,7 @@ writes). Python prepares every integer, shift, width and name; the Jinja2 templa
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -22,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import jinja2.bccache
 
-from nrcgen import __version__
+from nrcgen import __version__, cache
 from nrcgen.errors import QuantizationError
 from nrcgen.identifiers import identifier_problem
 from nrcgen.program import INPUTS, OUTPUT
@@ -234,9 +236,37 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
     }
 
 
+class _TemplateCache(jinja2.FileSystemBytecodeCache):
+    """Compiled templates kept between runs (jinja2 checks each against its source's
+    checksum), in the private cache directory; a cache that cannot be read or written is
+    only slower: the template compiles as without one."""
+
+    def load_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+        try:
+            super().load_bytecode(bucket)
+        except (OSError, ValueError, EOFError):
+            bucket.reset()
+
+    def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+        with contextlib.suppress(OSError):
+            super().dump_bytecode(bucket)
+
+
+def _template_cache() -> jinja2.BytecodeCache | None:
+    """The bytecode cache of the templates (compiling them took 0.1 s of every build), or
+    None where no private cache directory can be made."""
+    try:
+        directory = cache.private_cache_dir() / f"templates-{__version__}"
+        directory.mkdir(exist_ok=True, mode=0o700)
+    except OSError:
+        return None
+    return _TemplateCache(str(directory))
+
+
 @functools.cache
 def _environment() -> jinja2.Environment:
-    """The template environment (one per process: templates compile once)."""
+    """The template environment (one per process: templates compile once, and with the
+    bytecode cache once per machine)."""
     local = Path(__file__).resolve().parents[1] / "templates"
     if local.is_dir():
         loader: jinja2.BaseLoader = jinja2.FileSystemLoader(str(local))
@@ -249,6 +279,7 @@ def _environment() -> jinja2.Environment:
         lstrip_blocks=True,
         keep_trailing_newline=True,
         autoescape=False,
+        bytecode_cache=_template_cache(),
     )
 
 

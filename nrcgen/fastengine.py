@@ -8,8 +8,9 @@ batch wrapper rendered from ``templates/c/batch.c.j2``::
                   int32_t *command);
 
 which initialises a state and steps ``n`` samples. It is compiled with
-``cc -std=c99 -O2 -shared -fPIC`` (``$CC`` overrides ``cc``) into a cache directory
-(``$XDG_CACHE_HOME/nrcgen-fast`` if set, else ``<tempdir>/nrcgen-fast-<uid>``), one shared
+``cc -std=c99 -O2 -shared -fPIC`` (``$CC`` overrides ``cc``) into the cache directory
+(:func:`nrcgen.cache.private_cache_dir`: ``$XDG_CACHE_HOME/nrcgen-fast`` if set, else
+``<tempdir>/nrcgen-fast-<uid>``, if private to the user), one shared
 library per sha256 of (generated sources, compiler, compiler version, flags); a second
 call with the same design reuses it, in this process without even touching the disk.
 
@@ -35,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__, memo
+from nrcgen import __version__, cache, memo
 from nrcgen.codegen import _environment, build_context
 from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
 from nrcgen.errors import NrcgenError
@@ -57,7 +58,6 @@ _FLOAT_KERNEL = "nrcgen_float_loop"
 #: How many shared libraries this process compiled (a cache hit does not count).
 compile_count = 0
 _loaded: dict[str, ctypes.CDLL] = {}
-_private_fallback: Path | None = None
 _compiler_ids: dict[str, str] = {}
 
 
@@ -80,15 +80,6 @@ def compiler() -> str:
 def available() -> bool:
     """Whether a C compiler exists (the fast engine can be built)."""
     return shutil.which(compiler()) is not None
-
-
-def cache_dir() -> Path:
-    """Where the compiled kernels live (created on demand, private to the user)."""
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    if xdg:
-        return Path(xdg) / "nrcgen-fast"
-    uid = os.getuid() if hasattr(os, "getuid") else os.getpid()
-    return Path(tempfile.gettempdir()) / f"nrcgen-fast-{uid}"
 
 
 def sources(fixed: FixedDesign) -> dict[str, str]:
@@ -152,23 +143,6 @@ def _compile(files: dict[str, str], library: Path, cc: str) -> None:
     compile_count += 1
 
 
-def _library_dir() -> Path:
-    """:func:`cache_dir`, or, if that directory is not private to this user (another user
-    made it, it is a symbolic link, or others may write in it), a fresh private directory
-    for this process: a shared library found there is loaded and run."""
-    global _private_fallback
-    directory = cache_dir()
-    directory.mkdir(parents=True, exist_ok=True, mode=0o700)
-    if not hasattr(os, "getuid"):
-        return directory
-    info = directory.lstat()
-    if directory.is_symlink() or info.st_uid != os.getuid() or info.st_mode & 0o022:
-        if _private_fallback is None:
-            _private_fallback = Path(tempfile.mkdtemp(prefix="nrcgen-fast-"))
-        return _private_fallback
-    return directory
-
-
 def _load(
     files: dict[str, str], stem: str, cc: str, configure: Callable[[ctypes.CDLL], None]
 ) -> ctypes.CDLL:
@@ -176,7 +150,7 @@ def _load(
     loaded once per process; ``configure`` sets its functions' types when it loads."""
     key = _cache_key(files, cc)
     if key not in _loaded:
-        library = _library_dir() / f"{stem}-{key[:24]}.so"
+        library = cache.private_cache_dir() / f"{stem}-{key[:24]}.so"
         if not library.is_file():
             _compile(files, library, cc)
         lib = ctypes.CDLL(str(library))

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
+from typing import Any
 
+import jinja2
 import pytest
 
-from nrcgen import fastengine
+from nrcgen import cache, codegen, fastengine
 from nrcgen.codegen import build_context, comment_text, design_hash, render
 from nrcgen.errors import QuantizationError
 from nrcgen.quantize import quantize
@@ -122,3 +125,46 @@ def test_an_unsigned_32_bit_port_is_refused() -> None:
     with pytest.raises(QuantizationError, match=r"^fixed_point\.reference: an unsigned port"):
         render(fixed)
     assert not fastengine.fast_possible(fixed)  # so the fast engine falls back, not wraps
+
+
+def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A second process loads the compiled templates from the private cache (no compile),
+    renders the same text, and a damaged or unwritable cache is passed over."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(cache, "_private_fallback", None)
+    fixed = quantize(design_from(example_dict()))
+    compiled: list[str] = []
+    real_compile = jinja2.Environment.compile
+
+    def counting(self: jinja2.Environment, source: str, name: str | None = None, *a: Any) -> Any:
+        compiled.append(str(name))
+        return real_compile(self, source, name, *a)
+
+    monkeypatch.setattr(jinja2.Environment, "compile", counting)
+
+    def fresh_render() -> dict[str, str]:
+        codegen._environment.cache_clear()  # a new process: a new environment
+        return render(fixed)
+
+    first = fresh_render()
+    assert compiled, "nothing compiled into an empty cache"
+    entries = sorted((tmp_path / "nrcgen-fast").glob("templates-*/__jinja2_*.cache"))
+    assert len(entries) >= len(compiled)
+    compiled.clear()
+    assert fresh_render() == first
+    assert compiled == []  # every template came from the cache
+    for entry in entries:
+        entry.write_bytes(b"damaged")
+    assert fresh_render() == first and compiled  # recompiled, same text
+
+    def no_cache() -> Path:
+        raise PermissionError("no cache here")
+
+    monkeypatch.setattr(cache, "private_cache_dir", no_cache)
+    try:
+        compiled.clear()
+        assert fresh_render() == first and compiled  # no cache: compiled, same text
+    finally:
+        codegen._environment.cache_clear()

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nrcgen import closedloop, fastengine, limitcycles, loops, vectors
+from nrcgen import cache, closedloop, fastengine, limitcycles, loops, vectors
 from nrcgen.engine import rounding_shifts, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.plant import PlantRows
@@ -311,7 +311,7 @@ def test_a_cache_others_may_write_is_not_used(
     require_tool("cc")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(fastengine, "_loaded", {})
-    monkeypatch.setattr(fastengine, "_private_fallback", None)
+    monkeypatch.setattr(cache, "_private_fallback", None)
     shared = tmp_path / "nrcgen-fast"
     shared.mkdir()
     shared.chmod(0o777)
@@ -321,7 +321,7 @@ def test_a_cache_others_may_write_is_not_used(
     want = simulate_bittrue(fixed, [1, 2, 3], [0, 0, 0]).command
     _assert_same(fastengine.simulate_fast(fixed, [1, 2, 3], [0, 0, 0]), want)
     assert not list(shared.glob("*.so"))  # nothing compiled into, or loaded from, there
-    private = fastengine._private_fallback
+    private = cache._private_fallback
     assert private is not None and list(private.glob("shared_probe-*.so"))
     assert private.stat().st_mode & 0o077 == 0
 
