@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from nrcgen import memo
 from nrcgen.fixedpoint import Overflow, Rounding
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
@@ -69,8 +70,12 @@ def _compile(fixed: FixedDesign) -> tuple[list[str], list[_Step]]:
 def rounding_shifts(fixed: FixedDesign) -> dict[str, int]:
     """Bits each rounded node discards (its accumulator fraction minus its own), for the
     nodes that round (shift > 0), in schedule order: where the rounding errors arise."""
-    names, steps = _compile(fixed)
-    return {names[step.index]: step.shift for step in steps if step.shift > 0}
+
+    def compute() -> dict[str, int]:
+        names, steps = _compile(fixed)
+        return {names[step.index]: step.shift for step in steps if step.shift > 0}
+
+    return dict(memo.per_object("rounding shifts", fixed, None, compute))
 
 
 def _input_limits(fixed: FixedDesign) -> list[tuple[str, int, int, str]]:
@@ -259,6 +264,10 @@ def float_plan(fixed: FixedDesign) -> FloatPlan:
     """The float engine's schedule: per node (signal index, terms (signal index, delay,
     gain x quantized coefficient), anti-windup clamp in value units or None); signal
     indices as ``_compile`` numbers them (the inputs first)."""
+    return list(memo.per_object("float plan", fixed, None, lambda: _float_plan(fixed)))
+
+
+def _float_plan(fixed: FixedDesign) -> FloatPlan:
     names, steps = _compile(fixed)
     formats = [fixed.fmt(name) for name in names]
     coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}

@@ -24,6 +24,7 @@ traces nor events are asked for; otherwise it runs the reference engine.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import shutil
@@ -78,8 +79,14 @@ def compiler() -> str:
 
 
 def available() -> bool:
-    """Whether a C compiler exists (the fast engine can be built)."""
-    return shutil.which(compiler()) is not None
+    """Whether a C compiler exists (the fast engine can be built); looked up once per
+    compiler command and PATH."""
+    return _found(compiler(), os.environ.get("PATH", ""))
+
+
+@functools.cache
+def _found(command: str, path: str) -> bool:
+    return shutil.which(command, path=path or None) is not None
 
 
 def sources(fixed: FixedDesign) -> dict[str, str]:
