@@ -21,6 +21,17 @@ def example_dict(name: str = "p621_nrc") -> dict[str, Any]:
     return yaml.safe_load((ROOT / "examples" / f"{name}.yaml").read_text())
 
 
+def example_with(name: str = "p621_nrc", **fixed_point: object) -> dict[str, Any]:
+    """An example's data with fixed-point overrides; truncation (error up to 1 LSB at the
+    command alone) gets a 2-LSB budget unless one is given, since 1 LSB leaves nothing for
+    the internal nodes."""
+    data = example_dict(name)
+    data.setdefault("fixed_point", {}).update(fixed_point)
+    if fixed_point.get("rounding") == "truncate" and "error_budget_lsb" not in fixed_point:
+        data["fixed_point"]["error_budget_lsb"] = 2.0
+    return data
+
+
 def design_from(data: dict[str, Any], source: str = "test.yaml") -> Design:
     return parse_design(yaml.safe_dump(data, sort_keys=False), source)
 

@@ -17,7 +17,7 @@ from nrcgen.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simula
 from nrcgen.errors import NrcgenError
 from nrcgen.program import OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import ROOT, design_from, example_dict
+from tests.conftest import ROOT, design_from, example_dict, example_with
 from tests.test_engine import _PlainBitTrue, _PlainFloat
 
 TS = 30e-6
@@ -82,16 +82,16 @@ def test_zoh_plant_matches_lsim_on_the_sample_instants(
 
 
 def _variant(name: str) -> FixedDesign:
-    data = example_dict("textbook_nrc" if name == "textbook" else "p621_nrc")
-    fp = data.setdefault("fixed_point", {})
-    if name == "truncate_wrap":
-        fp.update(rounding="truncate", overflow="wrap", error_budget_lsb=2.0)
-    elif name == "zoh_split":
+    overrides: dict[str, dict[str, object]] = {
+        "truncate_wrap": {"rounding": "truncate", "overflow": "wrap"},
+        "df1": {"nrc_structure": "df1"},
+        "round_half_up": {"rounding": "round-half-up"},
+    }
+    data = example_with(
+        "textbook_nrc" if name == "textbook" else "p621_nrc", **overrides.get(name, {})
+    )
+    if name == "zoh_split":
         data["discretization"] = {"method": "zoh"}
-    elif name == "df1":
-        fp.update(nrc_structure="df1")
-    elif name == "round_half_up":
-        fp.update(rounding="round-half-up")
     return quantize(design_from(data))
 
 

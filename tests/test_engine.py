@@ -19,7 +19,7 @@ from nrcgen.engine import (
 from nrcgen.fixedpoint import FxFormat, Overflow, Rounding, overflow, shift_round
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import design_from, example_dict
+from tests.conftest import design_from, example_dict, example_with
 
 ROUNDINGS = ("truncate", "round-half-up", "round-half-even")
 OVERFLOWS = ("saturate", "wrap")
@@ -28,13 +28,7 @@ STRUCTURES = ("auto", "split", "df1")
 
 
 def _design(name: str = "p621_nrc", **fixed_point: object):
-    """An example with fixed-point overrides; truncation (error up to 1 LSB at the command
-    alone) gets a 2-LSB budget, since 1 LSB leaves nothing for the internal nodes."""
-    data = example_dict(name)
-    data.setdefault("fixed_point", {}).update(fixed_point)
-    if fixed_point.get("rounding") == "truncate" and "error_budget_lsb" not in fixed_point:
-        data["fixed_point"]["error_budget_lsb"] = 2.0
-    return design_from(data)
+    return design_from(example_with(name, **fixed_point))
 
 
 def _random_codes(fixed: FixedDesign, n: int, seed: int, scale: float = 1.0):

@@ -14,7 +14,14 @@ from nrcgen.engine import rounding_shifts, simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError
 from nrcgen.plant import PlantRows
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import EXAMPLES, design_from, example_dict, first_difference, require_tool
+from tests.conftest import (
+    EXAMPLES,
+    design_from,
+    example_dict,
+    example_with,
+    first_difference,
+    require_tool,
+)
 
 GRID_SAMPLES = 1500
 
@@ -61,15 +68,7 @@ GRID = list(
 )
 def test_grid_bit_identical(rounding: str, overflow: str, structure: str) -> None:
     require_tool("cc")
-    data = example_dict()
-    data["fixed_point"].update(
-        {
-            "rounding": rounding,
-            "overflow": overflow,
-            "nrc_structure": structure,
-            "error_budget_lsb": 2.0 if rounding == "truncate" else 1.0,
-        }
-    )
+    data = example_with(rounding=rounding, overflow=overflow, nrc_structure=structure)
     data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
     _check(quantize(design_from(data)), GRID_SAMPLES)
 
@@ -208,9 +207,7 @@ def test_open_loop_kernel_observes_every_node_like_reference(case: str) -> None:
     else:
         data = example_dict()
         if case == "truncate-df1":
-            data["fixed_point"].update(
-                {"rounding": "truncate", "nrc_structure": "df1", "error_budget_lsb": 2.0}
-            )
+            data = example_with(rounding="truncate", nrc_structure="df1")
             data["accept"] = {"unstable_inner_loop": True}
         fixed = quantize(design_from(data))
     reference, measured = vectors.stimulus(fixed, GRID_SAMPLES)

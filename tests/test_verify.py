@@ -22,7 +22,14 @@ from nrcgen.codegen import build_context, render
 from nrcgen.engine import simulate_bittrue
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import run_verification, verify_c, verify_vhdl
-from tests.conftest import EXAMPLES, design_from, example_build, example_dict, require_tool
+from tests.conftest import (
+    EXAMPLES,
+    design_from,
+    example_build,
+    example_dict,
+    example_with,
+    require_tool,
+)
 
 GRID_SAMPLES = 600
 
@@ -85,15 +92,7 @@ def test_grid_bit_exact(
     """Python model == C == VHDL over rounding x overflow x structure x method."""
     require_tool("cc")
     require_tool("ghdl")
-    data = example_dict()
-    data["fixed_point"].update(
-        {
-            "rounding": rounding,
-            "overflow": overflow,
-            "nrc_structure": structure,
-            "error_budget_lsb": 2.0 if rounding == "truncate" else 1.0,
-        }
-    )
+    data = example_with(rounding=rounding, overflow=overflow, nrc_structure=structure)
     data["discretization"] = {"method": method}
     data["damping"]["taming_l"] = 5.0 if method == "matched" else None
     data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
