@@ -144,7 +144,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     makers = plots.plot_makers(analysis)
     early = [name for name in makers if _drawn_early(name)]
 
-    def in_child() -> tuple[dict[str, bytes], dict[str, Any]]:
+    def in_child() -> tuple[dict[str, str], dict[str, Any]]:
         return {name: makers[name]() for name in early}, limitcycles.limit_cycles(analysis.fixed)
 
     child = ForkedCall(in_child)
@@ -163,7 +163,7 @@ def _drawn_early(plot: str) -> bool:
 def _build_files(
     design: Design,
     analysis: DesignAnalysis,
-    child: ForkedCall[tuple[dict[str, bytes], dict[str, Any]]],
+    child: ForkedCall[tuple[dict[str, str], dict[str, Any]]],
     early: list[str],
     say: Progress,
 ) -> dict[str, str]:

@@ -1,12 +1,12 @@
 """One function call in a forked child process, overlapped with the parent's own work.
 
 ``nrcgen build`` renders half of its report plots in a child while the parent runs the
-closed-loop simulations and the other half (matplotlib is single-threaded; a build has two
-independent halves). The child inherits the parent's memory (no pickling of the inputs),
-sends the pickled result through a pipe and exits. Where fork is missing (Windows), only
-one CPU is usable, or ``NRCGEN_JOBS=1`` is set, the call simply runs in the parent when its
-result is asked for; if the child fails for any reason, the parent runs the call itself, so
-the result and any error are exactly those of an ordinary call.
+closed-loop simulations and the other half (a build has two independent halves). The child
+inherits the parent's memory (no pickling of the inputs), sends the pickled result through
+a pipe and exits. Where fork is missing (Windows), only one CPU is usable, or
+``NRCGEN_JOBS=1`` is set, the call simply runs in the parent when its result is asked for;
+if the child fails for any reason, the parent runs the call itself, so the result and any
+error are exactly those of an ordinary call.
 """
 
 from __future__ import annotations

@@ -1,40 +1,27 @@
-"""Plots of a design (PNG bytes) and the self-contained HTML report.
+"""Plots of a design (SVG text) and the self-contained HTML report.
 
 Every plot is a function of the analysis objects (:class:`~nrcgen.pipeline.DesignAnalysis`
-and plain data from the caller), drawn with matplotlib's object API on an Agg canvas (no
-pyplot, no global backend) under the default style plus :data:`STYLE`, and returned as
-PNG bytes. The bytes are the same on every run: fixed size and dpi, no software or date
-metadata in the file.
+and plain data from the caller), drawn with :mod:`nrcgen.svgplot` (no matplotlib) and
+returned as an SVG document: vector figures, crisp at any zoom, with searchable text,
+the same bytes on every run (fixed number formats, no date or software metadata).
 
-:func:`all_plots` makes every plot whose data is there; :func:`render_html` puts them,
-base64-encoded, into one HTML file with the tables of report.md (no script, no external
-resource: it reads offline). Numbers in the HTML are the rounded values of report.json.
+:func:`all_plots` makes every plot whose data is there; :func:`render_html` puts them
+inline into one HTML file with the tables of report.md (no script, no external resource:
+it reads offline). Numbers in the HTML are the rounded values of report.json.
 """
 
 from __future__ import annotations
 
-import base64
 import cmath
 import functools
 import math
 import re
-import struct
-import zlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import matplotlib.style
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.axis import Axis, Tick
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.text import Text
-from matplotlib.ticker import Formatter, LogFormatterMathtext, NullLocator
-from matplotlib.transforms import Bbox
+from markupsafe import Markup
 
 from nrcgen import vectors
 from nrcgen.analysis import loop_responses
@@ -54,13 +41,10 @@ from nrcgen.sampled import (
     sampled_loop_responses,
     sampled_plant,
 )
+from nrcgen.svgplot import SVG_NAMESPACE, Box, Figure, Panel, grid, span
 
 Array = np.ndarray
 
-#: Resolution of every PNG (pixels per inch); sizes are in inches (so 100 px per inch).
-DPI = 100
-#: zlib level of the PNGs: 3 takes half the time of the default 6 for some 10 % more bytes.
-PNG_COMPRESS_LEVEL = 3
 #: The lowest frequency of the loop plots (Hz): low enough to show the slow pole of a
 #: gamma ~ 1 inner loop; the section Bode plots start at SECTION_F_MIN_HZ.
 LOOP_F_MIN_HZ = 1e-2
@@ -72,25 +56,9 @@ DEVIATION_FLOOR = 1e-17
 DB_SCALE_FRACTION = 0.9
 #: Stimulus segments shorter than this fraction of the trace get a line but no label.
 SEGMENT_LABEL_FRACTION = 0.02
-#: Style on top of matplotlib's defaults (user matplotlibrc files do not apply).
-STYLE: dict[str, object] = {
-    "font.size": 9,
-    "axes.titlesize": 10,
-    "axes.titley": 1.0,  # titles at a fixed place (nothing above the axes to avoid)
-    "axes.grid": True,
-    "axes.grid.which": "both",
-    "grid.alpha": 0.25,
-    "grid.linewidth": 0.6,
-    "legend.fontsize": 8,
-    "legend.framealpha": 0.85,
-    "lines.linewidth": 1.3,
-    # matplotlib (3.11) renders text glyph by glyph and sets the font size for each glyph;
-    # unhinted, that does not rerun the font's TrueType programs: ~30 % less time per glyph
-    "text.hinting": "no_hinting",
-}
-CONTINUOUS = {"color": "black", "linestyle": "-", "label": "continuous design"}
-FLOAT = {"color": "tab:blue", "linestyle": "--", "label": "sampled, float controller"}
-FIXED = {"color": "tab:red", "linestyle": ":", "label": "sampled, fixed-point controller"}
+CONTINUOUS = {"color": "black", "dash": "-", "label": "continuous design"}
+FLOAT = {"color": "tab:blue", "dash": "--", "label": "sampled, float controller"}
+FIXED = {"color": "tab:red", "dash": ":", "label": "sampled, fixed-point controller"}
 WHOLE_CONTROLLER = {"C_t": "tracker", "C_d": "damping"}
 
 
@@ -98,11 +66,12 @@ WHOLE_CONTROLLER = {"C_t": "tracker", "C_d": "damping"}
 # Rendering
 
 
-@contextmanager
 def _figure(
+    ident: str,
     width_in: float,
     height_in: float,
-    grid: tuple[int, int] = (1, 1),
+    rows: int = 1,
+    cols: int = 1,
     *,
     left: float = 0.85,
     right: float = 0.2,
@@ -110,272 +79,45 @@ def _figure(
     bottom: float = 0.55,
     hgap: float = 0.15,
     wgap: float = 0.8,
-) -> Iterator[Figure]:
-    """A figure under the report style (drawn inside the context) with a fixed layout.
-
-    The margins (inches from the figure's edges) and the gaps between the ``grid`` =
-    (rows, columns) of axes are set by hand: the figure sizes are fixed, so a layout
-    engine (constrained layout measures every artist, twice per figure) would only
-    recompute the same numbers at several times the cost of drawing.
-    """
-    rows, cols = grid
-    with matplotlib.style.context(["default", STYLE]):
-        figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout=None)
-        FigureCanvasAgg(figure)
-        cell_w = (width_in - left - right - (cols - 1) * wgap) / cols
-        cell_h = (height_in - top - bottom - (rows - 1) * hgap) / rows
-        figure.subplots_adjust(
-            left=left / width_in,
-            right=1.0 - right / width_in,
-            bottom=bottom / height_in,
-            top=1.0 - top / height_in,
-            wspace=wgap / cell_w,
-            hspace=hgap / cell_h,
-        )
-        yield figure
-
-
-#: Digits and minus as superscripts (log tick labels as plain text: 10\u207b\u00b3).
-_SUPERSCRIPT = str.maketrans(
-    "0123456789-", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b"
-)
-#: What LogFormatterSciNotation writes: [-][coeff\times]base^{exponent}, or a plain number.
-_MATH_POWER = re.compile(
-    r"^\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$$"
-)
-_MATH_NUMBER = re.compile(r"^\$\\mathdefault\{(-?)([0-9.e+]+)\}\$$")
-
-
-def _plain_power(label: str) -> str:
-    """A log-axis tick label as plain text ("10\u207b\u00b3" for 10^{-3}): the same
-    characters, without mathtext (parsed anew in every figure, the slowest part of
-    drawing a tick label). Anything else is returned as it is."""
-    minus = "\u2212" if matplotlib.rcParams["axes.unicode_minus"] else "-"
-    if match := _MATH_POWER.match(label):
-        sign, coeff, base, exponent = match.groups()
-        times = f"{coeff}\u00d7" if coeff else ""
-        return f"{minus if sign else ''}{times}{base}{exponent.translate(_SUPERSCRIPT)}"
-    if match := _MATH_NUMBER.match(label):
-        return f"{minus if match.group(1) else ''}{match.group(2)}"
-    return label
-
-
-class _PlainLogFormatter(Formatter):
-    """A log formatter (LogFormatterSciNotation: which ticks get a label) whose labels are
-    plain text (:func:`_plain_power`)."""
-
-    def __init__(self, inner: Formatter) -> None:
-        self.inner = inner
-
-    def set_axis(self, axis: Any) -> None:
-        super().set_axis(axis)
-        self.inner.set_axis(axis)
-
-    def set_locs(self, locs: Any) -> None:
-        self.inner.set_locs(locs)
-
-    def __call__(self, x: float, pos: int | None = None) -> str:
-        return _plain_power(self.inner(x, pos))
-
-    def format_ticks(self, values: Any) -> list[str]:
-        return [_plain_power(label) for label in self.inner.format_ticks(values)]
-
-    def get_offset(self) -> str:
-        return self.inner.get_offset()
-
-
-def _tick_groups(axis: Axis) -> list[tuple[Tick, Array, list[str]]] | None:
-    """(a tick to copy the style of, positions in the view, labels) of the major and the
-    minor ticks of ``axis``; None if matplotlib should draw them (an offset or scale text
-    such as "1e-5", which matplotlib places below the tick labels)."""
-    groups = []
-    for major in (True, False):
-        locator = axis.get_major_locator() if major else axis.get_minor_locator()
-        if isinstance(locator, NullLocator):
-            continue
-        locs = np.asarray(axis.get_majorticklocs() if major else axis.get_minorticklocs(), float)
-        formatter = axis.get_major_formatter() if major else axis.get_minor_formatter()
-        labels = formatter.format_ticks(locs)  # all of them, as matplotlib does
-        if major and formatter.get_offset():
-            return None
-        tick = (axis.get_major_ticks(1) if major else axis.get_minor_ticks(1))[0]
-        # the ticks matplotlib draws: those in the view interval (with its tolerance)
-        transform = axis.get_transform()
-        low, high = transform.transform(sorted(axis.get_view_interval()))
-        at = transform.transform(locs) if locs.size else locs
-        tolerance = 1e-10 * abs(high - low)
-        shown = (at >= low - tolerance) & (at <= high + tolerance)
-        groups.append(
-            (tick, locs[shown], [label for label, s in zip(labels, shown, strict=True) if s])
-        )
-    return groups
-
-
-def _draw_ticks(ax: Axes, axis: Axis, tick: Tick, locs: Array, labels: list[str]) -> list[Text]:
-    """Ticks of ``axis`` at ``locs`` as one line per part (marks on each side, grid lines)
-    and one text per label, styled and placed like ``tick``'s: what matplotlib draws as one
-    Tick (five artists, made one by one) per position. Returns the label texts."""
-    x_axis = axis is ax.xaxis
-    transform = ax.get_xaxis_transform if x_axis else ax.get_yaxis_transform
-    zorder = axis.get_zorder()
-    for mark, side in ((tick.tick1line, 0.0), (tick.tick2line, 1.0)):
-        if mark.get_visible() and locs.size:
-            across = np.full(locs.size, side)
-            ax.add_artist(
-                Line2D(
-                    *((locs, across) if x_axis else (across, locs)),
-                    transform=transform("tick1" if side == 0.0 else "tick2"),
-                    linestyle="None",
-                    marker=mark.get_marker(),
-                    markersize=mark.get_markersize(),
-                    markeredgewidth=mark.get_markeredgewidth(),
-                    color=mark.get_color(),
-                    zorder=zorder,
-                    clip_on=False,
-                )
-            )
-    grid = tick.gridline
-    if grid.get_visible() and locs.size:
-        along = np.repeat(locs, 3)
-        across = np.tile([0.0, 1.0, np.nan], locs.size)
-        ax.add_artist(
-            Line2D(
-                *((along, across) if x_axis else (across, along)),
-                transform=transform("grid"),
-                color=grid.get_color(),
-                linestyle=grid.get_linestyle(),
-                linewidth=grid.get_linewidth(),
-                alpha=grid.get_alpha(),
-                zorder=zorder,
-            )
-        )
-    texts = []
-    for style, side in ((tick.label1, 0.0), (tick.label2, 1.0)):
-        if not style.get_visible():
-            continue
-        for loc, label in zip(locs, labels, strict=True):
-            if label:
-                text = Text(*((loc, side) if x_axis else (side, loc)), label)
-                text.update_from(style)  # font, colour, alignment and the tick's transform
-                ax.add_artist(text)
-                text.set_clip_on(False)
-                text.set_zorder(zorder)
-                texts.append(text)
-    return texts
-
-
-def _reach(axis: Axis, ticks: list[Tick]) -> float:
-    """How far (pixels) the visible tick marks on the label's side reach out of the axes."""
-    first = axis.get_label_position() in ("bottom", "left")  # the tick1 side
-    return max(
-        (
-            t.get_tick_padding() * axis.axes.figure.dpi / 72
-            for t in ticks
-            if (t.tick1line if first else t.tick2line).get_visible()
-        ),
-        default=0.0,
+    height_ratios: Sequence[float] | None = None,
+    width_ratios: Sequence[float] | None = None,
+) -> tuple[Figure, list[list[Box]]]:
+    """A figure and the cells of its ``rows`` x ``cols`` grid: margins (inches from the
+    figure's edges) and gaps between the cells set by hand, for fixed figure sizes."""
+    figure = Figure(width_in, height_in, ident)
+    cells = grid(
+        width_in,
+        height_in,
+        rows,
+        cols,
+        left=left,
+        right=right,
+        top=top,
+        bottom=bottom,
+        hgap=hgap,
+        wgap=wgap,
+        height_ratios=height_ratios,
+        width_ratios=width_ratios,
     )
+    return figure, cells
 
 
-def _place_label(axis: Axis, boxes: list[Bbox], reach: float) -> None:
-    """Fix the axis label where matplotlib puts it: ``labelpad`` beyond the tick labels
-    (``boxes``, display pixels) and the spine with the tick marks (``reach``: _reach)."""
-    ax = axis.axes
-    dpi = ax.figure.dpi
-    position = axis.get_label_position()
-    spine = ax.spines.get(position, ax).get_window_extent().frozen()
-    box = Bbox.union([*boxes, spine])
-    pad = axis.labelpad * dpi / 72
-    x, y = axis.label.get_position()
-    if position == "bottom":
-        y = min(box.y0, spine.y0 - reach) - pad
-    elif position == "top":
-        y = max(box.y1, spine.y1 + reach) + pad
-    elif position == "left":
-        x = min(box.x0, spine.x0 - reach) - pad
-    else:
-        x = max(box.x1, spine.x1 + reach) + pad
-    axis.set_label_coords(x, y, transform=axis.label.get_transform())
+def _column(figure: Figure, cells: Sequence[Box], scale: str = "log") -> list[Panel]:
+    """Panels in ``cells`` sharing one x axis (tick labels on the lowest only)."""
+    first = figure.panel(cells[0])
+    first.set_xscale(scale)  # type: ignore[arg-type]
+    return [first, *(figure.panel(cell, sharex=first) for cell in cells[1:])]
 
 
-def _prepare(figure: Figure) -> None:
-    """Before drawing: log tick labels as plain text; the ticks as a few lines and one
-    text per label, and each axis label placed from those texts by matplotlib's rule.
-
-    The same picture at a fraction of the cost: matplotlib makes every tick a Tick of
-    five artists, one by one (the minor ticks of a log axis: some fifty per axis here),
-    and parses every power-of-ten label as mathtext anew in each figure. An axis with an
-    offset text ("1e-5") keeps matplotlib's ticks, which that text is placed from."""
-    for ax in figure.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            if isinstance(axis.get_major_formatter(), LogFormatterMathtext):
-                axis.set_major_formatter(_PlainLogFormatter(axis.get_major_formatter()))
-            if isinstance(axis.get_minor_formatter(), LogFormatterMathtext):
-                axis.set_minor_formatter(_PlainLogFormatter(axis.get_minor_formatter()))
-    renderer = figure.canvas.get_renderer()
-    for ax in figure.axes:
-        ax.apply_aspect()  # the final box of an equal-aspect axes: the labels' place
-        for axis in (ax.xaxis, ax.yaxis):
-            groups = _tick_groups(axis)
-            if groups is None:
-                continue
-            texts = [text for group in groups for text in _draw_ticks(ax, axis, *group)]
-            reach = _reach(axis, [tick for tick, _, _ in groups])
-            # this axis's own tick parameters (shared axes share only locators, formatters)
-            offset_visible = axis.offsetText.get_visible()
-            axis.set_tick_params(
-                which="both",
-                tick1On=False,
-                tick2On=False,
-                label1On=False,
-                label2On=False,
-                gridOn=False,
-            )
-            axis.offsetText.set_visible(offset_visible)
-            boxes = [text.get_window_extent(renderer) for text in texts]
-            _place_label(axis, boxes, reach)
+def svg_size(svg: str) -> tuple[int, int]:
+    """(width, height) in pixels from an SVG document's root element."""
+    match = _SVG_SIZE.match(svg)
+    if match is None:
+        raise ValueError("not an SVG document of nrcgen.svgplot")
+    return int(match.group(1)), int(match.group(2))
 
 
-def _png(figure: Figure) -> bytes:
-    """The figure as PNG bytes (:func:`_encode_png`): the same bytes on every run."""
-    _prepare(figure)
-    canvas = figure.canvas
-    canvas.draw()
-    return _encode_png(np.asarray(canvas.buffer_rgba())[..., :3])
-
-
-def _chunk(kind: bytes, body: bytes) -> bytes:
-    return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
-
-
-def _encode_png(rgb: Array) -> bytes:
-    """8-bit RGB pixels (rows top down) as a PNG: the "up" filter on every row (plots are
-    mostly flat colour), zlib level PNG_COMPRESS_LEVEL, DPI in pHYs, no text chunks (no
-    software name or date). Faster than Pillow's encoder, which tries five filters a row."""
-    height, width, _ = rgb.shape
-    rows = rgb.reshape(height, width * 3)
-    filtered = np.empty((height, width * 3 + 1), dtype=np.uint8)
-    filtered[:, 0] = 2  # filter type "up": each byte minus the one above it (mod 256)
-    filtered[0, 1:] = rows[0]
-    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])
-    per_metre = round(DPI / 0.0254)
-    return b"".join(
-        (
-            b"\x89PNG\r\n\x1a\n",
-            _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)),
-            _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
-            _chunk(b"IDAT", zlib.compress(filtered.tobytes(), PNG_COMPRESS_LEVEL)),
-            _chunk(b"IEND", b""),
-        )
-    )
-
-
-def png_size(png: bytes) -> tuple[int, int]:
-    """(width, height) in pixels from a PNG's IHDR chunk."""
-    if png[:8] != b"\x89PNG\r\n\x1a\n" or png[12:16] != b"IHDR":
-        raise ValueError("not a PNG image")
-    width, height = struct.unpack(">II", png[16:24])
-    return int(width), int(height)
+_SVG_SIZE = re.compile(rf'^<svg xmlns="{re.escape(SVG_NAMESPACE)}" width="(\d+)" height="(\d+)"')
 
 
 def frequency_grid_hz(design: Design, f_min_hz: float = LOOP_F_MIN_HZ) -> Array:
@@ -408,10 +150,10 @@ def _deviation(values: Array, reference: Array) -> Array:
     return np.maximum(np.nan_to_num(dev, nan=DEVIATION_FLOOR), DEVIATION_FLOOR)
 
 
-def _scale_db(ax: Axes, freq_hz: Array, curves: Sequence[Array], nyquist_hz: float) -> None:
+def _scale_db(ax: Panel, freq_hz: Array, curves: Sequence[Array], nyquist_hz: float) -> None:
     """y limits of a dB plot from the curves below DB_SCALE_FRACTION of Nyquist: the
     zeros that discretization puts at z = -1 (Nyquist) would squash the rest. Flat curves
-    (an all-pass) get +-1 dB around them, without an offset label."""
+    (an all-pass) get +-1 dB around them."""
     band = freq_hz <= DB_SCALE_FRACTION * nyquist_hz
     values = np.concatenate([np.asarray(c)[band] for c in curves])
     values = values[np.isfinite(values)]
@@ -423,11 +165,10 @@ def _scale_db(ax: Axes, freq_hz: Array, curves: Sequence[Array], nyquist_hz: flo
         lo, hi = middle - 1.0, middle + 1.0
     pad = 0.05 * (hi - lo)
     ax.set_ylim(lo - pad, hi + pad)
-    ax.ticklabel_format(axis="y", useOffset=False)
 
 
-def _mark_f1(ax: Axes, design: Design) -> None:
-    ax.axvline(design.plant.modes[0].freq_hz, color="0.6", linewidth=0.8, linestyle="-.")
+def _mark_f1(ax: Panel, design: Design) -> None:
+    ax.axvline(design.plant.modes[0].freq_hz, color="0.6", width=0.8, dash="-.")
 
 
 # ---------------------------------------------------------------------------------------
@@ -484,7 +225,7 @@ def bode_data(analysis: DesignAnalysis, name: str, freq_hz: Array | None = None)
     return BodeData(name, f, cont, disc.frequency_response(w), fix.frequency_response(w))
 
 
-def section_bode_plot(analysis: DesignAnalysis, name: str) -> bytes:
+def section_bode_plot(analysis: DesignAnalysis, name: str) -> str:
     """Bode plot (dB, deg vs Hz up to Nyquist) of one section or C_t / C_d: continuous,
     float discrete and fixed point, with their relative deviations."""
     data = bode_data(analysis, name)
@@ -492,44 +233,46 @@ def section_bode_plot(analysis: DesignAnalysis, name: str) -> bytes:
     title = {"C_t": "tracking controller C_t", "C_d": "damping controller C_d (NRC)"}.get(
         name, f"section {name}"
     )
-    with _figure(8.0, 7.5, (3, 1), left=0.85, hgap=0.15) as fig:
-        mag, phase, dev = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 2])
-        cont_phase = _phase_deg(data.continuous)
-        for values, style in ((data.continuous, CONTINUOUS), (data.discrete, FLOAT)):
-            mag.semilogx(data.freq_hz, _db(values), **style)
-        mag.semilogx(data.freq_hz, _db(data.fixed), **FIXED)
-        _scale_db(
-            mag,
-            data.freq_hz,
-            [_db(v) for v in (data.continuous, data.discrete, data.fixed)],
-            design.nyquist_hz,
-        )
-        phase.semilogx(data.freq_hz, cont_phase, **CONTINUOUS)
-        phase.semilogx(data.freq_hz, _phase_deg(data.discrete, cont_phase), **FLOAT)
-        phase.semilogx(data.freq_hz, _phase_deg(data.fixed, cont_phase), **FIXED)
-        dev.loglog(
-            data.freq_hz,
-            _deviation(data.discrete, data.continuous),
-            color=FLOAT["color"],
-            label="|H_float / H_continuous - 1| (discretization)",
-        )
-        dev.loglog(
-            data.freq_hz,
-            _deviation(data.fixed, data.discrete),
-            color=FIXED["color"],
-            label="|H_fixed / H_float - 1| (coefficient quantization)",
-        )
-        for ax in (mag, phase, dev):
-            _mark_f1(ax, design)
-        mag.set_ylabel("magnitude (dB)")
-        phase.set_ylabel("phase (deg)")
-        dev.set_ylabel("relative deviation")
-        dev.set_xlabel("frequency (Hz); dash-dot: first mode f1; axis ends at Nyquist")
-        dev.set_xlim(data.freq_hz[0], design.nyquist_hz)
-        mag.legend(loc="lower left")
-        dev.legend(loc="upper left")
-        fig.suptitle(f"{design.name}: {title}, T = {design.sample_time_s:g} s")
-        return _png(fig)
+    fig, cells = _figure(f"bode_{name}", 8.0, 7.5, 3, left=0.85, height_ratios=[3, 2, 2])
+    mag, phase, dev = _column(fig, [row[0] for row in cells])
+    dev.set_yscale("log")
+    f = data.freq_hz
+    cont_phase = _phase_deg(data.continuous)
+    for values, style in (
+        (data.continuous, CONTINUOUS),
+        (data.discrete, FLOAT),
+        (data.fixed, FIXED),
+    ):
+        mag.plot(f, _db(values), **style)
+    _scale_db(
+        mag, f, [_db(v) for v in (data.continuous, data.discrete, data.fixed)], design.nyquist_hz
+    )
+    phase.plot(f, cont_phase, **CONTINUOUS)
+    phase.plot(f, _phase_deg(data.discrete, cont_phase), **FLOAT)
+    phase.plot(f, _phase_deg(data.fixed, cont_phase), **FIXED)
+    dev.plot(
+        f,
+        _deviation(data.discrete, data.continuous),
+        color=FLOAT["color"],
+        label="|H_float / H_continuous - 1| (discretization)",
+    )
+    dev.plot(
+        f,
+        _deviation(data.fixed, data.discrete),
+        color=FIXED["color"],
+        label="|H_fixed / H_float - 1| (coefficient quantization)",
+    )
+    for ax in (mag, phase, dev):
+        _mark_f1(ax, design)
+    mag.ylabel = "magnitude (dB)"
+    phase.ylabel = "phase (deg)"
+    dev.ylabel = "relative deviation"
+    dev.xlabel = "frequency (Hz); dash-dot: first mode f1; axis ends at Nyquist"
+    dev.set_xlim(f[0], design.nyquist_hz)
+    mag.legend_loc = "lower left"
+    dev.legend_loc = "upper left"
+    fig.suptitle = f"{design.name}: {title}, T = {design.sample_time_s:g} s"
+    return fig.svg()
 
 
 # ---------------------------------------------------------------------------------------
@@ -564,55 +307,46 @@ def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[st
     }
 
 
-def inner_loop_magnitude_plot(
-    analysis: DesignAnalysis, data: dict[str, Any] | None = None
-) -> bytes:
+def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
     """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed.
     ``data``: :func:`loop_data` of the analysis when the caller has it already."""
     design = analysis.fixed.design
     data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
-    with _figure(8.0, 6.5, (2, 1), top=0.65, hgap=0.15) as fig:
-        top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1.4])
-        top.semilogx(f, _db(data["continuous"]["G"]), color="0.55", label="|G| continuous")
-        top.semilogx(
-            f, _db(data["float"]["G"]), color="0.55", linestyle="--", label="|G| sampled (ZOH)"
-        )
-        top.semilogx(
-            f, _db(data["continuous"]["G_d"]), **{**CONTINUOUS, "label": "|G_d| continuous"}
-        )
-        top.semilogx(f, _db(data["float"]["G_d"]), **{**FLOAT, "label": "|G_d| sampled, float"})
-        top.semilogx(f, _db(data["fixed"]["G_d"]), **{**FIXED, "label": "|G_d| sampled, fixed"})
-        _scale_db(
-            top,
-            f,
-            [
-                _db(data[kind][key])
-                for kind in ("continuous", "float", "fixed")
-                for key in ("G", "G_d")
-            ],
-            design.nyquist_hz,
-        )
-        bottom.loglog(
-            f,
-            _deviation(data["fixed"]["G_d"], data["float"]["G_d"]),
-            color=FIXED["color"],
-            label="|G_d,fixed / G_d,float - 1|",
-        )
-        for ax in (top, bottom):
-            _mark_f1(ax, design)
-        top.set_ylabel("magnitude (dB)")
-        bottom.set_ylabel("relative deviation")
-        bottom.set_xlabel("frequency (Hz); dash-dot: first mode f1")
-        bottom.set_xlim(f[0], design.nyquist_hz)
-        top.legend(loc="lower left")
-        bottom.legend(loc="upper right")
-        gamma = analysis.gamma
-        fig.suptitle(
-            f"{design.name}: plant G, inner loop G_d = G/(1 + G C_d)\n"
-            f"gamma = {design.gamma:.7g}, gamma_eff (fixed point) = {gamma.gamma_effective:.10g}"
-        )
-        return _png(fig)
+    fig, cells = _figure("inner_loop_magnitude", 8.0, 6.5, 2, top=0.65, height_ratios=[3, 1.4])
+    top, bottom = _column(fig, [row[0] for row in cells])
+    bottom.set_yscale("log")
+    top.plot(f, _db(data["continuous"]["G"]), color="0.55", label="|G| continuous")
+    top.plot(f, _db(data["float"]["G"]), color="0.55", dash="--", label="|G| sampled (ZOH)")
+    top.plot(f, _db(data["continuous"]["G_d"]), **{**CONTINUOUS, "label": "|G_d| continuous"})
+    top.plot(f, _db(data["float"]["G_d"]), **{**FLOAT, "label": "|G_d| sampled, float"})
+    top.plot(f, _db(data["fixed"]["G_d"]), **{**FIXED, "label": "|G_d| sampled, fixed"})
+    _scale_db(
+        top,
+        f,
+        [_db(data[kind][key]) for kind in ("continuous", "float", "fixed") for key in ("G", "G_d")],
+        design.nyquist_hz,
+    )
+    bottom.plot(
+        f,
+        _deviation(data["fixed"]["G_d"], data["float"]["G_d"]),
+        color=FIXED["color"],
+        label="|G_d,fixed / G_d,float - 1|",
+    )
+    for ax in (top, bottom):
+        _mark_f1(ax, design)
+    top.ylabel = "magnitude (dB)"
+    bottom.ylabel = "relative deviation"
+    bottom.xlabel = "frequency (Hz); dash-dot: first mode f1"
+    bottom.set_xlim(f[0], design.nyquist_hz)
+    top.legend_loc = "lower left"
+    bottom.legend_loc = "upper right"
+    gamma = analysis.gamma
+    fig.suptitle = (
+        f"{design.name}: plant G, inner loop G_d = G/(1 + G C_d)\n"
+        f"gamma = {design.gamma:.7g}, gamma_eff (fixed point) = {gamma.gamma_effective:.10g}"
+    )
+    return fig.svg()
 
 
 def _zeros_z(design: Design, controller: DiscreteController) -> Array:
@@ -628,7 +362,7 @@ def _as_complex(pairs: Sequence[Sequence[float]]) -> Array:
 
 
 def _pole_zero(
-    ax: Axes, poles: dict[str, Array], zeros: dict[str, Array], box: tuple[float, ...]
+    ax: Panel, poles: dict[str, Array], zeros: dict[str, Array], box: tuple[float, ...]
 ) -> int:
     """Poles (x) and zeros (o), float and fixed, inside ``box`` = (x0, x1, y0, y1); returns
     how many zeros fall outside it."""
@@ -644,8 +378,8 @@ def _pole_zero(
             z.real[inside],
             z.imag[inside],
             marker="o",
-            facecolors="none",
-            edgecolors=style["color"],
+            filled=False,
+            color=style["color"],
             s=size,
             label=f"zeros, {key}",
         )
@@ -654,7 +388,7 @@ def _pole_zero(
     return outside
 
 
-def inner_loop_poles_plot(analysis: DesignAnalysis) -> bytes:
+def inner_loop_poles_plot(analysis: DesignAnalysis) -> str:
     """Pole-zero map of the sampled inner loop, float vs fixed: the unit disc, a zoom on
     the resonant pair and one at z = 1 on the slow pole."""
     design = analysis.fixed.design
@@ -669,94 +403,94 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> bytes:
         "float": _zeros_z(design, discrete_controller(design)),
         "fixed": _zeros_z(design, fixed_controller(analysis.fixed)),
     }
-    with _figure(11.0, 7.0, (2, 2), left=0.75, top=0.95, bottom=0.55, hgap=0.8, wgap=0.8) as fig:
-        axes = fig.subplot_mosaic([["full", "resonant"], ["full", "slow"]], width_ratios=[1.25, 1])
-        full = axes["full"]
-        theta = np.linspace(0.0, 2.0 * math.pi, 721)
-        full.plot(np.cos(theta), np.sin(theta), color="0.4", linewidth=0.8)
-        limit = 1.25
-        outside = _pole_zero(full, poles, zeros, (-limit, limit, -limit, limit))
-        full.set_aspect("equal")
-        full.set_xlabel("Re z")
-        full.set_ylabel("Im z")
-        note = f"\n({outside} zero(s) outside this view)" if outside else ""
-        full.set_title(f"sampled inner loop G_d and the unit circle{note}", fontsize=9)
-        full.legend(loc="lower left")
+    fig, cells = _figure(
+        "inner_loop_poles",
+        11.0,
+        7.0,
+        2,
+        2,
+        left=0.75,
+        top=0.95,
+        bottom=0.55,
+        hgap=0.8,
+        wgap=0.8,
+        width_ratios=[1.25, 1],
+    )
+    full = fig.panel(span(cells[0][0], cells[1][0]))
+    theta = np.linspace(0.0, 2.0 * math.pi, 721)
+    full.plot(np.cos(theta), np.sin(theta), color="0.4", width=0.8)
+    limit = 1.25
+    outside = _pole_zero(full, poles, zeros, (-limit, limit, -limit, limit))
+    full.equal_aspect = True
+    full.xlabel = "Re z"
+    full.ylabel = "Im z"
+    note = f"\n({outside} zero(s) outside this view)" if outside else ""
+    full.title = f"sampled inner loop G_d and the unit circle{note}"
+    full.legend_loc = "lower left"
 
-        resonant = axes["resonant"]
-        pair = _as_complex(fixed_loop["resonant_poles_z"])
-        upper = pair[int(np.argmax(pair.imag))]
-        reach = max(0.12, 1.5 * (1.0 - abs(upper)))
-        box = (upper.real - reach, upper.real + reach, upper.imag - reach, upper.imag + reach)
-        arc = np.linspace(0.0, math.pi, 4001)
-        resonant.plot(np.cos(arc), np.sin(arc), color="0.4", linewidth=0.8)
-        _pole_zero(resonant, poles, zeros, box)
-        resonant.set_aspect("equal")
-        resonant.set_xlabel("Re z")
-        resonant.set_ylabel("Im z")
-        resonant.set_title(
-            "zoom on the resonant pair (first mode)\ndamping ratio "
-            f"{float_loop['resonant_damping_ratio']:.6g} float, "
-            f"{fixed_loop['resonant_damping_ratio']:.6g} fixed",
-            fontsize=9,
-        )
+    resonant = fig.panel(cells[0][1])
+    pair = _as_complex(fixed_loop["resonant_poles_z"])
+    upper = pair[int(np.argmax(pair.imag))]
+    reach = max(0.12, 1.5 * (1.0 - abs(upper)))
+    box = (upper.real - reach, upper.real + reach, upper.imag - reach, upper.imag + reach)
+    arc = np.linspace(0.0, math.pi, 4001)
+    resonant.plot(np.cos(arc), np.sin(arc), color="0.4", width=0.8)
+    _pole_zero(resonant, poles, zeros, box)
+    resonant.equal_aspect = True
+    resonant.xlabel = "Re z"
+    resonant.ylabel = "Im z"
+    resonant.title = (
+        "zoom on the resonant pair (first mode)\ndamping ratio "
+        f"{float_loop['resonant_damping_ratio']:.6g} float, "
+        f"{fixed_loop['resonant_damping_ratio']:.6g} fixed"
+    )
 
-        zoom = axes["slow"]
-        slow = {
-            "float": complex(*float_loop["slow_pole_z"]),
-            "fixed": complex(*fixed_loop["slow_pole_z"]),
-        }
-        cont_slow = cmath.exp(complex(*analysis.continuous.inner_loop.slow_pole_rad_s) * t)
-        span = max(max(abs(1.0 - p.real) for p in (*slow.values(), cont_slow)), 1e-12)
-        zoom_theta = np.linspace(-1.5 * span, 1.5 * span, 201)
-        # the unit circle near z = 1: Re z - 1 = -2 sin^2(theta/2) (no cancellation)
-        zoom.plot(
-            -2.0 * np.sin(zoom_theta / 2.0) ** 2, np.sin(zoom_theta), color="0.4", linewidth=0.8
-        )
-        for key, style in (("float", FLOAT), ("fixed", FIXED)):
-            zoom.scatter(
-                [slow[key].real - 1.0],
-                [slow[key].imag],
-                marker="x",
-                color=style["color"],
-                s=44 if key == "float" else 16,
-                label=key,
-            )
+    zoom = fig.panel(cells[1][1])
+    slow = {
+        "float": complex(*float_loop["slow_pole_z"]),
+        "fixed": complex(*fixed_loop["slow_pole_z"]),
+    }
+    cont_slow = cmath.exp(complex(*analysis.continuous.inner_loop.slow_pole_rad_s) * t)
+    reach = max(max(abs(1.0 - p.real) for p in (*slow.values(), cont_slow)), 1e-12)
+    zoom_theta = np.linspace(-1.5 * reach, 1.5 * reach, 201)
+    # the unit circle near z = 1: Re z - 1 = -2 sin^2(theta/2) (no cancellation)
+    zoom.plot(-2.0 * np.sin(zoom_theta / 2.0) ** 2, np.sin(zoom_theta), color="0.4", width=0.8)
+    for key, style in (("float", FLOAT), ("fixed", FIXED)):
         zoom.scatter(
-            [cont_slow.real - 1.0],
-            [cont_slow.imag],
-            marker="+",
-            color="black",
-            s=60,
-            label="continuous slow pole, z = e^{sT}",
+            [slow[key].real - 1.0],
+            [slow[key].imag],
+            marker="x",
+            color=style["color"],
+            s=44 if key == "float" else 16,
+            label=key,
         )
-        zoom.set_xlim(-2.0 * span, 0.6 * span)
-        zoom.set_ylim(-1.0 * span, 1.0 * span)
-        zoom.ticklabel_format(style="sci", scilimits=(0, 0))
-        zoom.set_xlabel("Re z - 1")
-        zoom.set_ylabel("Im z")
-        zoom.set_title("zoom at z = 1: the slow (near-integrator) pole", fontsize=9)
-        lines = []
-        for key, loop in (("float", float_loop), ("fixed", fixed_loop)):
-            tau = loop.get("time_constant_s")
-            tau_text = "-" if tau is None else f"{tau:.6g} s"
-            lines.append(
-                f"{key}: z = {loop['slow_pole_z'][0]:.10g}, "
-                f"{loop['slow_pole_hz']:.6g} Hz, tau = {tau_text}, stable: "
-                f"{'yes' if loop['stable'] else 'no'}"
-            )
-        zoom.text(
-            0.02,
-            0.03,
-            "\n".join(lines),
-            transform=zoom.transAxes,
-            fontsize=7,
-            va="bottom",
-            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.8"},
+    zoom.scatter(
+        [cont_slow.real - 1.0],
+        [cont_slow.imag],
+        marker="+",
+        color="black",
+        s=60,
+        label="continuous slow pole, z = e^{sT}",
+    )
+    zoom.set_xlim(-2.0 * reach, 0.6 * reach)
+    zoom.set_ylim(-1.0 * reach, 1.0 * reach)
+    zoom.x.sci = zoom.y.sci = True
+    zoom.xlabel = "Re z - 1"
+    zoom.ylabel = "Im z"
+    zoom.title = "zoom at z = 1: the slow (near-integrator) pole"
+    lines = []
+    for key, loop in (("float", float_loop), ("fixed", fixed_loop)):
+        tau = loop.get("time_constant_s")
+        tau_text = "-" if tau is None else f"{tau:.6g} s"
+        lines.append(
+            f"{key}: z = {loop['slow_pole_z'][0]:.10g}, "
+            f"{loop['slow_pole_hz']:.6g} Hz, tau = {tau_text}, stable: "
+            f"{'yes' if loop['stable'] else 'no'}"
         )
-        zoom.legend(loc="upper left")
-        fig.suptitle(f"{design.name}: inner-loop poles (x) and zeros (o) in the z-plane")
-        return _png(fig)
+    zoom.text(0.02, 0.03, "\n".join(lines), "axes", size_pt=7.0, ha="left", va="bottom", frame=True)
+    zoom.legend_loc = "upper left"
+    fig.suptitle = f"{design.name}: inner-loop poles (x) and zeros (o) in the z-plane"
+    return fig.svg()
 
 
 DUAL_LOOP_PANELS = (
@@ -769,39 +503,39 @@ DUAL_LOOP_PANELS = (
 )
 
 
-def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> bytes:
+def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
     """|T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| (paper Figs. 16-18) and |L|: continuous,
     sampled float and sampled fixed point. ``data``: as for inner_loop_magnitude_plot."""
     design = analysis.fixed.design
     data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
-    with _figure(10.0, 10.0, (3, 2), top=0.6, hgap=0.38, wgap=0.8) as fig:
-        axes = fig.subplots(3, 2, sharex=True).ravel()
-        for ax, (key, title) in zip(axes, DUAL_LOOP_PANELS, strict=True):
-            ax.semilogx(f, _db(data["continuous"][key]), **CONTINUOUS)
-            ax.semilogx(f, _db(data["float"][key]), **FLOAT)
-            ax.semilogx(f, _db(data["fixed"][key]), **FIXED)
-            _scale_db(
-                ax,
-                f,
-                [_db(data[kind][key]) for kind in ("continuous", "float", "fixed")],
-                design.nyquist_hz,
-            )
-            _mark_f1(ax, design)
-            ax.set_title(title, fontsize=9)
-            ax.set_ylabel("magnitude (dB)")
-            ax.set_xlim(f[0], design.nyquist_hz)
-        for level in (-3.0, 3.0):
-            axes[0].axhline(level, color="0.6", linewidth=0.7, linestyle=":")
-        axes[-1].axhline(0.0, color="0.6", linewidth=0.7, linestyle=":")
-        for ax in axes[-2:]:
-            ax.set_xlabel("frequency (Hz)")
-        axes[0].legend(loc="lower left")
-        fig.suptitle(
-            f"{design.name}: dual loop u = C_t (r - y) - C_d y "
-            "(dash-dot: first mode f1; dotted: +-3 dB, 0 dB)"
+    fig, cells = _figure("dual_loop", 10.0, 10.0, 3, 2, top=0.6, hgap=0.38, wgap=0.8)
+    axes = _column(fig, [cell for row in cells for cell in row])
+    for ax, (key, title) in zip(axes, DUAL_LOOP_PANELS, strict=True):
+        ax.plot(f, _db(data["continuous"][key]), **CONTINUOUS)
+        ax.plot(f, _db(data["float"][key]), **FLOAT)
+        ax.plot(f, _db(data["fixed"][key]), **FIXED)
+        _scale_db(
+            ax,
+            f,
+            [_db(data[kind][key]) for kind in ("continuous", "float", "fixed")],
+            design.nyquist_hz,
         )
-        return _png(fig)
+        _mark_f1(ax, design)
+        ax.title = title
+        ax.ylabel = "magnitude (dB)"
+    axes[0].set_xlim(f[0], design.nyquist_hz)
+    for level in (-3.0, 3.0):
+        axes[0].axhline(level, color="0.6", width=0.7, dash=":")
+    axes[-1].axhline(0.0, color="0.6", width=0.7, dash=":")
+    for ax in axes[-2:]:
+        ax.xlabel = "frequency (Hz)"
+    axes[0].legend_loc = "lower left"
+    fig.suptitle = (
+        f"{design.name}: dual loop u = C_t (r - y) - C_d y "
+        "(dash-dot: first mode f1; dotted: +-3 dB, 0 dB)"
+    )
+    return fig.svg()
 
 
 # ---------------------------------------------------------------------------------------
@@ -844,18 +578,17 @@ def gamma_sweep(design: Design) -> list[dict[str, object]]:
     return rows
 
 
-def _symlog(ax: Axes, values: Array, linthresh: float, step: int) -> None:
+def _symlog(ax: Panel, values: Array, linthresh: float, step: int) -> None:
     """Symmetric log y axis with ticks at 0 and every ``step`` decades above linthresh."""
     ax.set_yscale("symlog", linthresh=linthresh)
     top = max(float(np.max(np.abs(values))) if values.size else 0.0, linthresh)
     first = math.floor(math.log10(linthresh)) + step
     last = math.ceil(math.log10(top))
     decades = [10.0**e for e in range(first, last + 1, step)]
-    ax.set_yticks([*(-d for d in reversed(decades)), 0.0, *decades])
-    ax.yaxis.set_minor_locator(NullLocator())
+    ax.y.ticks = [*(-d for d in reversed(decades)), 0.0, *decades]
 
 
-def gamma_plot(analysis: DesignAnalysis) -> bytes:
+def gamma_plot(analysis: DesignAnalysis) -> str:
     """gamma_eff, gamma_eff - gamma requested and the slow pole vs coefficient fraction
     bits: DF1 round-to-nearest vs the chosen all-pass form with k rounded toward zero."""
     design = analysis.fixed.design
@@ -873,69 +606,67 @@ def gamma_plot(analysis: DesignAnalysis) -> bytes:
         },
     }
     spread: dict[str, list[float]] = {"middle": [], "bottom": []}
-    with _figure(8.0, 9.0, (3, 1), left=0.95, top=0.6, hgap=0.38) as fig:
-        top, middle, bottom = fig.subplots(3, 1, sharex=True)
-        for key, style in series.items():
-            g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
-            stable = np.array([r[f"{key}_stable"] for r in rows], dtype=bool)
-            sigma = np.array([r[f"{key}_slow_pole_sigma_hz"] for r in rows], dtype=float)
-            spread["middle"].extend(g - requested)
-            spread["bottom"].extend(sigma)
-            for ax, values in ((top, g), (middle, g - requested), (bottom, sigma)):
-                ax.plot(bits, values, color=style["color"], linewidth=0.9, label=style["label"])
-                ax.scatter(
-                    bits[stable], values[stable], color=style["color"], marker=style["marker"], s=18
-                )
-                if np.any(~stable):
-                    ax.scatter(
-                        bits[~stable],
-                        values[~stable],
-                        color="red",
-                        marker="X",
-                        s=50,
-                        zorder=3,
-                        label=f"{style['label']}: inner loop unstable",
-                    )
-        top.axhline(1.0, color="black", linewidth=1.0, linestyle="--", label="gamma = 1")
-        top.axhline(requested, color="0.5", linewidth=0.8, linestyle=":", label="gamma requested")
-        middle.axhline(0.0, color="0.5", linewidth=0.8, linestyle=":")
-        middle.axhline(1.0 - requested, color="black", linewidth=1.0, linestyle="--")
-        bottom.axhline(0.0, color="black", linewidth=1.0, linestyle="--")
-        fixed_loop: Any = analysis.fixed_loops["inner_loop"]
-        slow_z = complex(*fixed_loop["slow_pole_z"])
-        design_sigma = -(cmath.log(slow_z) / design.sample_time_s).real / (2.0 * math.pi)
-        marks = (
-            (top, gamma.gamma_effective),
-            (middle, gamma.gamma_effective - requested),
-            (bottom, design_sigma),
-        )
-        for ax, value in marks:
-            ax.axvline(chosen_bits, color="tab:green", linewidth=0.8)
+    fig, cells = _figure("gamma_matching", 8.0, 9.0, 3, left=0.95, top=0.6, hgap=0.38)
+    top, middle, bottom = _column(fig, [row[0] for row in cells], "linear")
+    for key, style in series.items():
+        g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
+        stable = np.array([r[f"{key}_stable"] for r in rows], dtype=bool)
+        sigma = np.array([r[f"{key}_slow_pole_sigma_hz"] for r in rows], dtype=float)
+        spread["middle"].extend(g - requested)
+        spread["bottom"].extend(sigma)
+        for ax, values in ((top, g), (middle, g - requested), (bottom, sigma)):
+            ax.plot(bits, values, color=style["color"], width=0.9, label=style["label"])
             ax.scatter(
-                [chosen_bits],
-                [value],
-                marker="*",
-                s=160,
-                color="tab:green",
-                zorder=4,
-                label=f"this design: {chosen_bits} fraction bits",
+                bits[stable], values[stable], color=style["color"], marker=style["marker"], s=18
             )
-        _symlog(middle, np.array(spread["middle"]), 1e-12, 3)
-        _symlog(bottom, np.array(spread["bottom"]), 1e-3, 1)
-        top.set_ylabel("gamma_eff")
-        middle.set_ylabel("gamma_eff - gamma requested")
-        bottom.set_ylabel("slow pole -Re(s)/2pi (Hz)")
-        top.set_title("gamma_eff = -|G(0)| C_dq(z = 1); dashed: gamma = 1", fontsize=9)
-        middle.set_title("distance to the requested gamma (dashed: gamma_eff = 1)", fontsize=9)
-        bottom.set_title(
-            "slow inner-loop pole (sampled loop; > 0 decays, < 0 grows; star: full fixed "
-            "controller)",
-            fontsize=9,
+            if np.any(~stable):
+                ax.scatter(
+                    bits[~stable],
+                    values[~stable],
+                    color="red",
+                    marker="X",
+                    s=50,
+                    zorder=3.0,
+                    label=f"{style['label']}: inner loop unstable",
+                )
+    top.axhline(1.0, color="black", width=1.0, dash="--", label="gamma = 1")
+    top.axhline(requested, color="0.5", width=0.8, dash=":", label="gamma requested")
+    middle.axhline(0.0, color="0.5", width=0.8, dash=":")
+    middle.axhline(1.0 - requested, color="black", width=1.0, dash="--")
+    bottom.axhline(0.0, color="black", width=1.0, dash="--")
+    fixed_loop: Any = analysis.fixed_loops["inner_loop"]
+    slow_z = complex(*fixed_loop["slow_pole_z"])
+    design_sigma = -(cmath.log(slow_z) / design.sample_time_s).real / (2.0 * math.pi)
+    marks = (
+        (top, gamma.gamma_effective),
+        (middle, gamma.gamma_effective - requested),
+        (bottom, design_sigma),
+    )
+    for ax, value in marks:
+        ax.axvline(chosen_bits, color="tab:green", width=0.8)
+        ax.scatter(
+            [chosen_bits],
+            [value],
+            marker="*",
+            s=160,
+            color="tab:green",
+            zorder=4.0,
+            label=f"this design: {chosen_bits} fraction bits",
         )
-        bottom.set_xlabel("coefficient fraction bits")
-        top.legend(loc="lower right")
-        fig.suptitle(f"{design.name}: gamma ~ 1 in fixed point (paper Sec. IV-A-2)")
-        return _png(fig)
+    _symlog(middle, np.array(spread["middle"]), 1e-12, 3)
+    _symlog(bottom, np.array(spread["bottom"]), 1e-3, 1)
+    top.ylabel = "gamma_eff"
+    middle.ylabel = "gamma_eff - gamma requested"
+    bottom.ylabel = "slow pole -Re(s)/2pi (Hz)"
+    top.title = "gamma_eff = -|G(0)| C_dq(z = 1); dashed: gamma = 1"
+    middle.title = "distance to the requested gamma (dashed: gamma_eff = 1)"
+    bottom.title = (
+        "slow inner-loop pole (sampled loop; > 0 decays, < 0 grows; star: full fixed controller)"
+    )
+    bottom.xlabel = "coefficient fraction bits"
+    top.legend_loc = "lower right"
+    fig.suptitle = f"{design.name}: gamma ~ 1 in fixed point (paper Sec. IV-A-2)"
+    return fig.svg()
 
 
 # ---------------------------------------------------------------------------------------
@@ -969,7 +700,7 @@ def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any
     }
 
 
-def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> bytes:
+def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> str:
     """u_fixed - u_float over time, its histogram and amplitude spectrum (command LSB),
     with the proven bound +-error_bound_command."""
     fixed = analysis.fixed
@@ -978,72 +709,66 @@ def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> by
     bound = fixed.error_bound_command / lsb
     time_s = np.asarray(trace["time_s"], dtype=float)
     error = np.asarray(trace["error"], dtype=float) / lsb
-    with _figure(10.0, 7.5, (2, 2), top=0.6, hgap=0.8, wgap=0.85) as fig:
-        axes = fig.subplot_mosaic([["time", "time"], ["hist", "spectrum"]])
-        ax = axes["time"]
-        ax.plot(time_s * 1e3, error, color="tab:blue", linewidth=0.5)
-        for level in (-bound, bound):
-            ax.axhline(level, color="tab:red", linestyle="--", linewidth=1.0)
-        span_ms = (time_s[-1] - time_s[0]) * 1e3 if time_s.size > 1 else 1.0
-        for segment in trace.get("segments", []):
-            start = segment["start_s"] * 1e3
-            ax.axvline(start, color="0.75", linewidth=0.5)
-            if (segment["stop_s"] - segment["start_s"]) * 1e3 < SEGMENT_LABEL_FRACTION * span_ms:
-                continue
-            ax.text(
-                start,
-                0.98,
-                " " + segment["name"].replace("worst_case:", "wc:"),
-                transform=ax.get_xaxis_transform(),
-                rotation=90,
-                fontsize=6,
-                color="0.4",
-                va="top",
-                ha="left",
-            )
-        ax.set_ylim(-1.3 * bound, 1.3 * bound)
-        ax.set_xlim(time_s[0] * 1e3, time_s[0] * 1e3 + span_ms)
-        ax.set_xlabel("time (ms)")
-        ax.set_ylabel("u_fixed - u_float (LSB)")
-        peak = float(np.max(np.abs(error))) if error.size else 0.0
-        ax.set_title(
-            f"test vectors: max |error| = {peak:.4g} LSB, proven bound {bound:.4g} LSB "
-            "(red dashed); grey: stimulus segments",
-            fontsize=9,
+    fig, cells = _figure("command_error", 10.0, 7.5, 2, 2, top=0.6, hgap=0.8, wgap=0.85)
+    ax = fig.panel(span(*cells[0]))
+    ax.plot(time_s * 1e3, error, color="tab:blue", width=0.5)
+    for level in (-bound, bound):
+        ax.axhline(level, color="tab:red", dash="--", width=1.0)
+    span_ms = (time_s[-1] - time_s[0]) * 1e3 if time_s.size > 1 else 1.0
+    for segment in trace.get("segments", []):
+        start = segment["start_s"] * 1e3
+        ax.axvline(start, color="0.75", width=0.5)
+        if (segment["stop_s"] - segment["start_s"]) * 1e3 < SEGMENT_LABEL_FRACTION * span_ms:
+            continue
+        ax.text(
+            start,
+            0.98,
+            segment["name"].replace("worst_case:", "wc:"),
+            "xaxis",
+            rotation=90,
+            size_pt=6.0,
+            color="0.4",
+            va="top",
+            ha="left",
         )
-        hist = axes["hist"]
-        hist.hist(
-            error,
-            bins=np.linspace(-1.05 * bound, 1.05 * bound, 85),
-            color="tab:blue",
-            histtype="stepfilled",  # one polygon, not 84 bars: the same area
+    ax.set_ylim(-1.3 * bound, 1.3 * bound)
+    ax.set_xlim(time_s[0] * 1e3, time_s[0] * 1e3 + span_ms)
+    ax.xlabel = "time (ms)"
+    ax.ylabel = "u_fixed - u_float (LSB)"
+    peak = float(np.max(np.abs(error))) if error.size else 0.0
+    ax.title = (
+        f"test vectors: max |error| = {peak:.4g} LSB, proven bound {bound:.4g} LSB "
+        "(red dashed); grey: stimulus segments"
+    )
+    hist = fig.panel(cells[1][0])
+    hist.set_yscale("log")
+    edges = np.linspace(-1.05 * bound, 1.05 * bound, 85)
+    counts, _ = np.histogram(error, bins=edges)
+    hist.step_fill(edges, counts.astype(float), "tab:blue")
+    for level in (-bound, bound):
+        hist.axvline(level, color="tab:red", dash="--", width=1.0)
+    hist.xlabel = "u_fixed - u_float (LSB)"
+    hist.ylabel = "samples"
+    hist.title = f"histogram ({error.size} samples)"
+    spectrum = fig.panel(cells[1][1])
+    spectrum.set_xscale("log")
+    spectrum.set_yscale("log")
+    if error.size >= 2:
+        window = np.hanning(error.size)
+        amplitude = 2.0 * np.abs(np.fft.rfft(error * window)) / max(window.sum(), 1e-300)
+        freq = np.fft.rfftfreq(error.size, design.sample_time_s)
+        spectrum.plot(
+            freq[1:], np.maximum(amplitude[1:], DEVIATION_FLOOR), color="tab:blue", width=0.6
         )
-        for level in (-bound, bound):
-            hist.axvline(level, color="tab:red", linestyle="--", linewidth=1.0)
-        hist.set_yscale("log")
-        hist.set_xlabel("u_fixed - u_float (LSB)")
-        hist.set_ylabel("samples")
-        hist.set_title(f"histogram ({error.size} samples)", fontsize=9)
-        spectrum = axes["spectrum"]
-        if error.size >= 2:
-            window = np.hanning(error.size)
-            amplitude = 2.0 * np.abs(np.fft.rfft(error * window)) / max(window.sum(), 1e-300)
-            freq = np.fft.rfftfreq(error.size, design.sample_time_s)
-            spectrum.loglog(
-                freq[1:],
-                np.maximum(amplitude[1:], DEVIATION_FLOOR),
-                color="tab:blue",
-                linewidth=0.6,
-            )
-            spectrum.set_xlim(freq[1], design.nyquist_hz)
-        spectrum.set_xlabel("frequency (Hz)")
-        spectrum.set_ylabel("amplitude (LSB, Hann window)")
-        spectrum.set_title("spectrum", fontsize=9)
-        fig.suptitle(
-            f"{design.name}: bit-true minus float command "
-            f"(1 LSB = {lsb:g}; {fixed.rounding.value}, {fixed.overflow})"
-        )
-        return _png(fig)
+        spectrum.set_xlim(freq[1], design.nyquist_hz)
+    spectrum.xlabel = "frequency (Hz)"
+    spectrum.ylabel = "amplitude (LSB, Hann window)"
+    spectrum.title = "spectrum"
+    fig.suptitle = (
+        f"{design.name}: bit-true minus float command "
+        f"(1 LSB = {lsb:g}; {fixed.rounding.value}, {fixed.overflow})"
+    )
+    return fig.svg()
 
 
 # ---------------------------------------------------------------------------------------
@@ -1058,27 +783,27 @@ def _trace_for(tracking: Mapping[str, Any], frequency: Any) -> Mapping[str, Any]
     raise KeyError(f"no trace for {frequency!r} Hz")
 
 
-def tracking_plot(tracking: Mapping[str, Any]) -> bytes:
+def tracking_plot(tracking: Mapping[str, Any]) -> str:
     """Reference and output vs time, one panel per frequency (paper Fig. 20 style)."""
     frequencies = list(tracking["frequencies_hz"])
     rows = max(len(frequencies), 1)
-    with _figure(9.0, 1.0 + 2.2 * rows, (rows, 1), left=0.75, top=0.6, hgap=0.55) as fig:
-        axes = np.atleast_1d(fig.subplots(rows, 1, squeeze=False)[:, 0])
-        for ax, frequency in zip(axes, frequencies, strict=False):
-            trace = _trace_for(tracking, frequency)
-            t_ms = np.asarray(trace["time_s"], dtype=float) * 1e3
-            ax.plot(t_ms, trace["reference"], color="black", linestyle="--", label="reference")
-            others = [k for k in trace if k not in ("time_s", "reference")]
-            for key, color in zip(
-                others, ("tab:blue", "tab:red", "tab:green", "tab:purple"), strict=False
-            ):
-                ax.plot(t_ms, trace[key], color=color, linewidth=1.0, label=key)
-            ax.set_title(f"{float(frequency):g} Hz", fontsize=9)
-            ax.set_ylabel("position")
-            ax.legend(loc="upper right")
-        axes[-1].set_xlabel("time (ms)")
-        fig.suptitle("sine tracking: reference and output")
-        return _png(fig)
+    fig, cells = _figure("tracking", 9.0, 1.0 + 2.2 * rows, rows, left=0.75, top=0.6, hgap=0.55)
+    axes = [fig.panel(row[0]) for row in cells]
+    for ax, frequency in zip(axes, frequencies, strict=False):
+        trace = _trace_for(tracking, frequency)
+        t_ms = np.asarray(trace["time_s"], dtype=float) * 1e3
+        ax.plot(t_ms, trace["reference"], color="black", dash="--", label="reference")
+        others = [k for k in trace if k not in ("time_s", "reference")]
+        for key, color in zip(
+            others, ("tab:blue", "tab:red", "tab:green", "tab:purple"), strict=False
+        ):
+            ax.plot(t_ms, trace[key], color=color, width=1.0, label=key)
+        ax.title = f"{float(frequency):g} Hz"
+        ax.ylabel = "position"
+        ax.legend_loc = "upper right"
+    axes[-1].xlabel = "time (ms)"
+    fig.suptitle = "sine tracking: reference and output"
+    return fig.svg()
 
 
 TRACKING_COLUMNS = ("frequency_hz", "float_e_max", "float_e_rms", "fixed_e_max", "fixed_e_rms")
@@ -1107,7 +832,7 @@ def tracking_error_columns(table: Sequence[Mapping[str, Any]]) -> list[tuple[str
     return out
 
 
-def tracking_error_plot(tracking: Mapping[str, Any]) -> bytes:
+def tracking_error_plot(tracking: Mapping[str, Any]) -> str:
     """Tracking error (max and rms) vs frequency for every engine the table has (float,
     fixed point / bit-true, and predictions when given)."""
     table = list(tracking["table"])
@@ -1115,36 +840,36 @@ def tracking_error_plot(tracking: Mapping[str, Any]) -> bytes:
     columns = tracking_error_columns(table)
     others = iter(("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan", "0.5"))
     colors: dict[str, str] = {}
-    with _figure(8.0, 4.5, top=0.45) as fig:
-        ax = fig.subplots()
-        values_all = []
-        for index, (key, stat, engine) in enumerate(columns):
-            if engine not in colors:
-                colors[engine] = _ENGINE_COLORS.get(engine) or next(others, "0.3")
-            values = np.array(
-                [math.nan if row.get(key) is None else row[key] for row in table], dtype=float
-            )
-            values_all.append(values[np.isfinite(values)])
-            ax.plot(
-                f,
-                values,
-                color=colors[engine],
-                linestyle="-" if stat == "max" else "--",
-                marker="os^vD<>"[index % 7],
-                markersize=max(8 - index, 3),
-                label=f"{engine}, {'max |e|' if stat == 'max' else 'rms e'}",
-            )
-        if f.size and np.all(f > 0):
-            ax.set_xscale("log")
-        finite = np.concatenate(values_all) if values_all else np.zeros(0)
-        if finite.size and np.all(finite > 0):
-            ax.set_yscale("log")
-        ax.set_xlabel("frequency (Hz)")
-        ax.set_ylabel("tracking error")
-        if columns:
-            ax.legend(loc="upper left")
-        fig.suptitle("sine tracking error per engine")
-        return _png(fig)
+    fig, cells = _figure("tracking_error", 8.0, 4.5, top=0.45)
+    ax = fig.panel(cells[0][0])
+    values_all = []
+    for index, (key, stat, engine) in enumerate(columns):
+        if engine not in colors:
+            colors[engine] = _ENGINE_COLORS.get(engine) or next(others, "0.3")
+        values = np.array(
+            [math.nan if row.get(key) is None else row[key] for row in table], dtype=float
+        )
+        values_all.append(values[np.isfinite(values)])
+        ax.plot(
+            f,
+            values,
+            color=colors[engine],
+            dash="-" if stat == "max" else "--",
+            marker="os^vD<>"[index % 7],
+            size=max(8 - index, 3),
+            label=f"{engine}, {'max |e|' if stat == 'max' else 'rms e'}",
+        )
+    if f.size and np.all(f > 0):
+        ax.set_xscale("log")
+    finite = np.concatenate(values_all) if values_all else np.zeros(0)
+    if finite.size and np.all(finite > 0):
+        ax.set_yscale("log")
+    ax.xlabel = "frequency (Hz)"
+    ax.ylabel = "tracking error"
+    if columns:
+        ax.legend_loc = "upper left"
+    fig.suptitle = "sine tracking error per engine"
+    return fig.svg()
 
 
 # ---------------------------------------------------------------------------------------
@@ -1155,8 +880,8 @@ def plot_makers(
     analysis: DesignAnalysis,
     error_trace: dict[str, Any] | None = None,
     tracking: dict[str, Any] | None = None,
-) -> dict[str, Callable[[], bytes]]:
-    """Every plot as name -> a function drawing it (PNG), in report order; plots whose data
+) -> dict[str, Callable[[], str]]:
+    """Every plot as name -> a function drawing it (SVG), in report order; plots whose data
     is None are left out. Nothing is drawn until a function is called."""
     loops: list[Any] = []
 
@@ -1165,7 +890,7 @@ def plot_makers(
             loops.append(loop_data(analysis))
         return loops[0]
 
-    makers: dict[str, Callable[[], bytes]] = {
+    makers: dict[str, Callable[[], str]] = {
         "dual_loop": lambda: dual_loop_plot(analysis, shared_loops()),
         "inner_loop_magnitude": lambda: inner_loop_magnitude_plot(analysis, shared_loops()),
         "inner_loop_poles": lambda: inner_loop_poles_plot(analysis),
@@ -1187,8 +912,8 @@ def all_plots(
     analysis: DesignAnalysis,
     error_trace: dict[str, Any] | None = None,
     tracking: dict[str, Any] | None = None,
-) -> dict[str, bytes]:
-    """Every plot (name -> PNG) in report order; those whose data is None are skipped."""
+) -> dict[str, str]:
+    """Every plot (name -> SVG) in report order; those whose data is None are skipped."""
     return {name: make() for name, make in plot_makers(analysis, error_trace, tracking).items()}
 
 
@@ -1398,7 +1123,7 @@ def _cell(value: Any) -> str:
     return show(value)
 
 
-def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[str, Any]:
+def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[str, Any]:
     """Everything report.html.j2 prints, as strings (numbers: report.json's rounded values)."""
     r: Any = round_floats(dict(report))
     fixed, discrete = r["fixed"], r["discrete"]
@@ -1406,16 +1131,17 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[
     figures: dict[str, list[dict[str, Any]]] = {
         g: [] for g in ("loops", "gamma", "sections", "error", "tracking", "other")
     }
-    for name, png in plots.items():
+    for name, svg in plots.items():
         group, caption = plot_caption(name)
-        width, height = png_size(png)
+        width, height = svg_size(svg)
         figures[group].append(
             {
                 "name": name,
                 "caption": caption,
                 "width": width,
                 "height": height,
-                "src": "data:image/png;base64," + base64.b64encode(png).decode("ascii"),
+                # in HTML the <svg> element is in the SVG namespace without xmlns
+                "svg": Markup(svg.replace(f' xmlns="{SVG_NAMESPACE}"', "", 1).rstrip("\n")),
             }
         )
     inner_c, inner_d, inner_f = r["inner_loop"], discrete["inner_loop"], fixed["inner_loop"]
@@ -1510,8 +1236,13 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, bytes]) -> dict[
     }
 
 
-def render_html(report: dict[str, Any], plots: dict[str, bytes]) -> str:
-    """report.html: one self-contained page (inline CSS, plots as data URIs, no script)."""
+def render_html(report: dict[str, Any], plots: dict[str, str]) -> str:
+    """report.html: one self-contained page (inline CSS, no script), the plots inline.
+
+    Inline ``<svg>`` rather than ``<img>`` data URIs: a third smaller (no base64), and the
+    figures' text is the page's, found by the browser's search and copied as text. The
+    figures' ids carry their plot name (:class:`~nrcgen.svgplot.Figure`), so they stay
+    unique in the page."""
     return (
         _environment().get_template("report/report.html.j2").render(r=html_context(report, plots))
     )

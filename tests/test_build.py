@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -26,15 +25,7 @@ def test_generated_is_up_to_date(path: Path) -> None:
     assert on_disk == set(files), f"generated/{path.stem} is stale: run `{REBUILD}`"
     for relative, text in files.items():
         on_file = (committed / relative).read_text()
-        if relative.endswith(".html"):
-            # embedded PNGs depend on the matplotlib/Pillow build: compare the page around
-            # them (tests/test_report_html.py checks the images themselves)
-            on_file, text = _without_images(on_file), _without_images(text)
         assert on_file == text, f"generated/{path.stem}/{relative} is stale: run `{REBUILD}`"
-
-
-def _without_images(html: str) -> str:
-    return re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "data:image/png;base64,...", html)
 
 
 def test_build_is_deterministic(monkeypatch: pytest.MonkeyPatch) -> None:

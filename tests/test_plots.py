@@ -1,26 +1,30 @@
-"""nrcgen.plots: valid, deterministic PNGs whose data is the analyses' (not a redrawing)."""
+"""nrcgen.plots: valid, deterministic SVGs whose curves are the analyses' data."""
 
 from __future__ import annotations
 
-import io
 import json
 import math
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
 from typing import Any
 
-import matplotlib.image
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
-from matplotlib.text import Text
-from matplotlib.transforms import Bbox
 
-from nrcgen import models, plots, vectors
+from nrcgen import models, plots, svgplot, vectors
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.quantize import fixed_controller
 from nrcgen.sampled import discrete_controller, sampled_loop_responses
 from tests.conftest import design_from, example_dict
 
-PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def is_svg(text: str) -> bool:
+    """A well-formed SVG document (XML with an <svg> root of the SVG namespace)."""
+    return ET.fromstring(text).tag == f"{SVG}svg"
 
 
 def synthetic_tracking() -> dict[str, Any]:
@@ -65,7 +69,7 @@ def tracking() -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def every_plot(
     analysis: DesignAnalysis, trace: dict[str, Any], tracking: dict[str, Any]
-) -> dict[str, bytes]:
+) -> dict[str, str]:
     return plots.all_plots(analysis, trace, tracking)
 
 
@@ -86,32 +90,64 @@ def expected_names(analysis: DesignAnalysis) -> list[str]:
 
 
 def test_all_plots_names_in_report_order(
-    analysis: DesignAnalysis, every_plot: dict[str, bytes]
+    analysis: DesignAnalysis, every_plot: dict[str, str]
 ) -> None:
     assert list(every_plot) == expected_names(analysis)
 
 
-def test_every_plot_is_a_readable_png_of_sensible_size(every_plot: dict[str, bytes]) -> None:
-    for name, png in every_plot.items():
-        assert png[:8] == PNG_MAGIC, name
-        image = matplotlib.image.imread(io.BytesIO(png), format="png")
-        height, width = image.shape[:2]
-        assert (width, height) == plots.png_size(png), name
+def test_every_plot_is_a_well_formed_svg_of_sensible_size(every_plot: dict[str, str]) -> None:
+    ids: set[str] = set()
+    for name, svg in every_plot.items():
+        root = ET.fromstring(svg)
+        assert root.tag == f"{SVG}svg", name
+        width, height = plots.svg_size(svg)
+        assert (root.get("width"), root.get("height")) == (str(width), str(height)), name
+        assert root.get("viewBox") == f"0 0 {width} {height}", name
         assert 500 <= width <= 1600 and 300 <= height <= 1600, (name, width, height)
-        assert float(np.std(image[..., :3])) > 0.01, f"{name} is blank"
-        assert b"Software" not in png and b"matplotlib" not in png.lower(), name
+        assert root.get("id") == name  # the id prefix of every element of the figure
+        curves = root.findall(f".//{SVG}path[@class='curve']")
+        assert curves and all(len(c.get("d", "")) > 20 for c in curves), f"{name} is blank"
+        assert root.findall(f".//{SVG}text[@class='ytick']"), name
+        for element in root.iter():
+            if element.get("id"):
+                assert element.get("id").startswith(f"{name}-") or element is root, name
+                assert element.get("id") not in ids, "ids are unique in the report"
+                ids.add(element.get("id"))
+            for value in element.attrib.values():
+                if value.startswith("url("):
+                    assert re.fullmatch(rf"url\(#{re.escape(name)}-c\d+\)", value), value
+        lowered = svg.lower()
+        assert "matplotlib" not in lowered and "<metadata" not in lowered, name
+        assert not re.search(r"20\d\d-\d\d-\d\d", svg), f"{name} has a date"
+        assert len(svg) < 120_000, f"{name}: {len(svg)} characters"
+
+
+def test_svg_size_rejects_other_data() -> None:
+    with pytest.raises(ValueError, match="not an SVG"):
+        plots.svg_size('<?xml version="1.0"?><html/>')
+    assert plots.svg_size('<svg xmlns="http://www.w3.org/2000/svg" width="12" height="34">') == (
+        12,
+        34,
+    )
+
+
+def test_plotting_does_not_import_matplotlib() -> None:
+    """Importing nrcgen.plots (and so nrcgen.build) loads no matplotlib module."""
+    code = "import sys, nrcgen.build; print(sorted(m for m in sys.modules if 'matplotlib' in m))"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert run.stdout.strip() == "[]"
 
 
 def test_plots_are_byte_for_byte_deterministic(
     analysis: DesignAnalysis,
     trace: dict[str, Any],
     tracking: dict[str, Any],
-    every_plot: dict[str, bytes],
+    every_plot: dict[str, str],
 ) -> None:
     again = plots.all_plots(analysis, trace, tracking)
     assert list(again) == list(every_plot)
-    for name, png in every_plot.items():
-        assert again[name] == png, f"{name} differs between two runs"
+    for name, svg in every_plot.items():
+        assert again[name] == svg, f"{name} differs between two runs"
     # the single-plot functions are what all_plots calls
     assert plots.section_bode_plot(analysis, "nrc") == every_plot["bode_nrc"]
 
@@ -129,7 +165,7 @@ def test_all_plots_skips_plots_without_data(
         "tracking_plot",
         "tracking_error_plot",
     ):
-        monkeypatch.setattr(plots, name, lambda *args, _n=name: _n.encode())
+        monkeypatch.setattr(plots, name, lambda *args, _n=name: _n)
     names = list(plots.all_plots(analysis))
     assert names == expected_names(analysis)[:-3]
     table_only = plots.all_plots(analysis, tracking={"table": [{"frequency_hz": 1.0}]})
@@ -145,8 +181,7 @@ def test_tracking_plot_accepts_json_keys(tracking: dict[str, Any]) -> None:
         json.dumps(tracking, default=lambda a: a.tolist() if isinstance(a, np.ndarray) else a)
     )
     assert set(as_json["traces"]) == {"10.0", "100.0", "400.0"}
-    png = plots.tracking_plot(as_json)
-    assert png[:8] == PNG_MAGIC
+    assert plots.tracking_plot(as_json) == plots.tracking_plot(tracking)
 
 
 def test_tracking_error_plot_reads_the_closed_loop_table_format() -> None:
@@ -178,7 +213,16 @@ def test_tracking_error_plot_reads_the_closed_loop_table_format() -> None:
         "max",
         "float",
     )
-    assert plots.tracking_error_plot({"table": rows})[:8] == PNG_MAGIC
+    svg = plots.tracking_error_plot({"table": rows})
+    assert is_svg(svg)
+    legend = [t.text for t in ET.fromstring(svg).iter(f"{SVG}text") if t.get("class") == "legend"]
+    assert legend == [
+        "float, max |e|",
+        "float, rms e",
+        "bittrue, max |e|",
+        "bittrue, rms e",
+        "predicted_sampled, max |e|",
+    ]
 
 
 def test_error_trace_stays_within_the_proven_bound(
@@ -269,85 +313,155 @@ def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
     )
 
 
-def test_png_size_rejects_other_data() -> None:
-    with pytest.raises(ValueError, match="not a PNG"):
-        plots.png_size(b"GIF89a" + bytes(30))
-
-
-def _drawn_figures(
+def _figures(
     monkeypatch: pytest.MonkeyPatch, analysis: DesignAnalysis, trace: Any, tracking: Any
-) -> list[Figure]:
-    """Every figure of all_plots, as drawn."""
+) -> list[svgplot.Figure]:
+    """Every figure of all_plots, as written."""
     figures = []
-    real = plots._png
+    real = svgplot.Figure.svg
 
-    def keep(figure: Figure) -> bytes:
+    def keep(figure: svgplot.Figure) -> str:
         figures.append(figure)
         return real(figure)
 
-    monkeypatch.setattr(plots, "_png", keep)
+    monkeypatch.setattr(svgplot.Figure, "svg", keep)
     plots.all_plots(analysis, trace, tracking)
     return figures
-
-
-def _drawn_texts(figure: Figure) -> list[Text]:
-    """The texts a drawn figure shows (not those of matplotlib's ticks outside the view)."""
-    texts: list[Text] = [*figure.texts]  # the suptitle
-    for ax in figure.axes:
-        texts += [ax.title, ax._left_title, ax._right_title, *ax.texts]
-        for axis in (ax.xaxis, ax.yaxis):
-            texts += [axis.label, axis.offsetText]
-            low, high = sorted(axis.get_view_interval())
-            margin = 1e-9 * (high - low)
-            for locs, ticks in (
-                (axis.get_majorticklocs(), axis.get_major_ticks),
-                (axis.get_minorticklocs(), axis.get_minor_ticks),
-            ):
-                for loc, tick in zip(locs, ticks(len(locs)), strict=True):
-                    if low - margin <= loc <= high + margin:
-                        texts += [tick.label1, tick.label2]
-    return [t for t in texts if t.get_visible() and t.get_text()]
 
 
 @pytest.mark.parametrize("example", ["p621_nrc", "textbook_nrc"])
 def test_text_outside_the_axes_is_in_the_figure_and_does_not_overlap(
     example: str, tracking: dict[str, Any], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The layout is set by hand (no layout engine): tick labels, axis labels, titles and
-    offset texts lie inside the image and clear of each other."""
+    """The layout is set by hand (no layout engine): tick labels, axis labels, offsets and
+    titles lie inside the image, outside every axes box and clear of each other (boxes
+    from DejaVu Sans's advance widths, what the browser renders with)."""
     analysis = analyze_design(design_from(example_dict(example)))
     trace = plots.error_trace(analysis.fixed)
-    for figure in _drawn_figures(monkeypatch, analysis, trace, tracking):
-        renderer = figure.canvas.get_renderer()
-        title = figure.get_suptitle()
-        axes_boxes = [ax.get_window_extent(renderer) for ax in figure.axes]
-        boxes = []
-        for text in _drawn_texts(figure):
-            box = text.get_window_extent(renderer)
-            if any(box.overlaps(inner.padded(-1.0)) for inner in axes_boxes):
-                continue  # legends and annotations: inside an axes
-            name = f"{title}: {text.get_text()!r}"
-            assert box.x0 >= -0.5 and box.y0 >= -0.5, name
-            assert box.x1 <= figure.bbox.x1 + 0.5 and box.y1 <= figure.bbox.y1 + 0.5, name
+    figures = _figures(monkeypatch, analysis, trace, tracking)
+    assert len(figures) == len(expected_names(analysis))
+    for figure in figures:
+        panels, own = figure.layout()
+        frames = [panel.frame() for panel in figure.panels]
+        texts = [text for _, panel_texts in panels for text in panel_texts] + own
+        assert {t.css for t in texts} >= {"xtick", "ytick", "xlabel", "ylabel", "suptitle"}
+        boxes: list[tuple[str, svgplot.Box]] = []
+        for text in texts:
+            box = text.box()
+            name = f"{figure.ident}: {text.css} {text.text!r}"
+            assert box.x0 >= 0 and box.y0 >= 0, name
+            assert box.x1 <= figure.width and box.y1 <= figure.height, name
+            for frame in frames:
+                assert box.overlap_area(frame) <= 1.0, f"{name} is inside an axes box"
             for other_name, other in boxes:
-                overlap = Bbox.intersection(box, other)
-                area = 0.0 if overlap is None else overlap.width * overlap.height
-                assert area <= 1.0, f"{name} overlaps {other_name}"
+                assert box.overlap_area(other) <= 1.0, f"{name} overlaps {other_name}"
             boxes.append((name, box))
+        # tick labels are readable: 9 pt
+        for _, panel_texts in panels:
+            ticks = [t for t in panel_texts if t.css in ("xtick", "ytick")]
+            assert all(t.size_pt == svgplot.FONT_PT for t in ticks), figure.ident
 
 
-def test_log_tick_labels_are_plain_text() -> None:
-    assert plots._plain_power(r"$\mathdefault{10^{-3}}$") == "10\u207b\u00b3"
-    assert plots._plain_power(r"$\mathdefault{-10^{12}}$") == "\u221210\u00b9\u00b2"
-    assert plots._plain_power(r"$\mathdefault{2\times10^{1}}$") == "2\u00d710\u00b9"
-    assert plots._plain_power(r"$\mathdefault{0}$") == "0"
-    assert plots._plain_power("") == ""
-    assert plots._plain_power(r"$\alpha$") == r"$\alpha$"  # anything else: as it is
+def _labels(axes: ET.Element, css: str) -> list[tuple[str, float, float]]:
+    return [
+        (t.text or "", float(t.get("x", "nan")), float(t.get("y", "nan")))
+        for t in axes.iter(f"{SVG}text")
+        if t.get("class") == css
+    ]
 
 
-def test_png_encoder_round_trips_the_pixels() -> None:
-    rgb = np.random.default_rng(1).integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
-    png = plots._encode_png(rgb)
-    assert plots.png_size(png) == (53, 37)
-    decoded = np.round(matplotlib.image.imread(io.BytesIO(png), format="png") * 255.0)
-    np.testing.assert_array_equal(decoded, rgb)
+def _power(label: str) -> float:
+    """The exponent of a power-of-ten tick label ("10\u207b\u00b9" -> -1)."""
+    digits = str.maketrans(
+        "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b", "0123456789-"
+    )
+    assert label.startswith("10"), label
+    return float(label[2:].translate(digits))
+
+
+def _points(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of an "M x,y x,y ... Mx,y ..." path (pieces joined, in order)."""
+    pairs = re.findall(r"(-?[0-9.]+),(-?[0-9.]+)", path)
+    xy = np.array(pairs, dtype=float)
+    return xy[:, 0], xy[:, 1]
+
+
+def test_bode_magnitude_curve_is_the_fixed_point_response(analysis: DesignAnalysis) -> None:
+    """Read back from the SVG alone: the axis transforms from the tick labels' places,
+    then the fixed-point magnitude curve's vertices are points of 20 log10 |H_fixed| of
+    bode_data, and every point of the data lies within the stated tolerance of the drawn
+    polyline (the point reduction drops only what cannot be seen)."""
+    root = ET.fromstring(plots.section_bode_plot(analysis, "notch0"))
+    mag, _, dev = root.findall(f"{SVG}g[@class='axes']")
+    # x: log axis, labels centred on their ticks (bottom panel; the axis is shared)
+    xs = _labels(dev, "xtick")
+    assert len(xs) >= 4
+    x_slope, x_offset = np.polyfit([_power(t) for t, _, _ in xs], [x for _, x, _ in xs], 1)
+    # y: linear dB, labels' baselines (ASCENT - (ASCENT + DESCENT) / 2) em below the ticks
+    ys = _labels(mag, "ytick")
+    shift = (svgplot.ASCENT_EM - 0.5 * (svgplot.ASCENT_EM + svgplot.DESCENT_EM)) * (
+        svgplot.FONT_PT * svgplot.PT
+    )
+    values = [float(t.replace("\u2212", "-")) for t, _, _ in ys]
+    steps = np.diff(values)
+    assert np.allclose(steps, steps[0]) and steps[0] > 0  # evenly spaced, bottom up
+    assert steps[0] * 10 ** -math.floor(math.log10(steps[0])) in (1.0, 2.0, 2.5, 5.0)
+    y_slope, y_offset = np.polyfit(values, [y - shift for _, _, y in ys], 1)
+    assert x_slope > 0 and y_slope < 0
+    curves = mag.findall(f".//{SVG}path[@class='curve']")
+    assert len(curves) == 3  # continuous, float, fixed (in that order)
+    px, py = _points(curves[2].get("d", ""))
+    freq = svgplot.Axis(scale="log").inverse((px - x_offset) / x_slope)
+    db = (py - y_offset) / y_slope
+    data = plots.bode_data(analysis, "notch0")
+    truth = plots._db(data.fixed)
+    # written to 0.1 px, ticks to 0.1 px: half a pixel of slack at the curve's slope
+    tolerance_px = 0.5
+    expected = np.interp(np.log10(freq), np.log10(data.freq_hz), truth)
+    np.testing.assert_allclose(db, expected, atol=tolerance_px / -y_slope + 1e-9)
+    assert freq[0] == pytest.approx(data.freq_hz[0], rel=1e-3)
+    assert freq[-1] == pytest.approx(data.freq_hz[-1], rel=1e-3)
+    assert 20 < px.size < data.freq_hz.size / 4  # reduced, but a curve
+    # every data point is near the drawn polyline (in pixels)
+    qx = x_slope * np.log10(data.freq_hz) + x_offset
+    qy = y_slope * truth + y_offset
+    distance = _distance_to_polyline(qx, qy, px, py)
+    assert float(distance.max()) <= svgplot.REDUCE_TOLERANCE_PX + 0.2
+
+
+def _distance_to_polyline(
+    qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray
+) -> np.ndarray:
+    """Distance of every point q to the nearest segment of the polyline p."""
+    ax, ay, bx, by = px[:-1], py[:-1], px[1:], py[1:]
+    dx, dy = bx - ax, by - ay
+    length2 = np.where(dx * dx + dy * dy > 0, dx * dx + dy * dy, 1.0)
+    t = np.clip(((qx[:, None] - ax) * dx + (qy[:, None] - ay) * dy) / length2, 0.0, 1.0)
+    return np.min(np.hypot(qx[:, None] - ax - t * dx, qy[:, None] - ay - t * dy), axis=1)
+
+
+def test_gamma_plot_symlog_ticks_are_the_explicit_decades(analysis: DesignAnalysis) -> None:
+    root = ET.fromstring(plots.gamma_plot(analysis))
+    _, middle, bottom = root.findall(f"{SVG}g[@class='axes']")
+    labels = [t for t, _, _ in _labels(middle, "ytick")]
+    assert "0" in labels and all(t == "0" or "10" in t for t in labels)
+    zero = labels.index("0")
+    # bottom up: ..., -1e-6, -1e-9, 0, 1e-9, 1e-6, ... (every third decade above 1e-12)
+    assert labels[zero - 2 : zero + 3] == [
+        "\u221210\u207b\u2076",
+        "\u221210\u207b\u2079",
+        "0",
+        "10\u207b\u2079",
+        "10\u207b\u2076",
+    ]
+    assert [t for t, _, _ in _labels(bottom, "ytick")][-3:] == [
+        "10\u207b\u00b2",
+        "10\u207b\u00b9",
+        "10\u2070",
+    ]
+    # symmetric: the place of +10^k and -10^k mirror around the place of 0
+    places = {t: y for t, _, y in _labels(middle, "ytick")}
+    for label, y in places.items():
+        if label.startswith("10"):
+            mirrored = places["\u2212" + label] - places["0"]
+            assert mirrored == pytest.approx(places["0"] - y, abs=0.11)

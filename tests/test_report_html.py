@@ -8,18 +8,15 @@ back with --dump-dom.
 from __future__ import annotations
 
 import html
-import io
 import json
 import re
 import subprocess
 from pathlib import Path
 from typing import Any
 
-import matplotlib.image
-import numpy as np
 import pytest
 
-from nrcgen import plots
+from nrcgen import plots, svgplot
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.report import render_markdown, round_floats
 from tests.conftest import design_from, example_build, example_dict, require_tool
@@ -39,33 +36,53 @@ CHROMIUM_FLAGS = (
     "--virtual-time-budget=10000",
 )
 CHROMIUM_TIMEOUT_S = 120
-#: Runs at the load event (after every image has loaded), synchronously: drawImage decodes
-#: the image on the spot (an asynchronous img.decode() may outlive --virtual-time-budget).
+#: Runs at the load event: per inline figure its size, the length Chromium gives every
+#: text (getComputedTextLength) and its ink, drawn through an <img> onto a canvas (dark
+#: pixels); the results go into the DOM once every figure has been drawn.
 CHECK_SCRIPT = """<script>
 window.addEventListener("load", function () {
-  var images = Array.prototype.map.call(document.images, function (img) {
-    var canvas = document.createElement("canvas");
-    canvas.width = img.naturalWidth;
-    canvas.height = img.naturalHeight;
-    var ink = 0;
-    if (img.complete && img.naturalWidth > 0) {
-      var context = canvas.getContext("2d");
-      context.drawImage(img, 0, 0);
-      var pixels = context.getImageData(0, 0, canvas.width, canvas.height).data;
-      for (var i = 0; i < pixels.length; i += 4) {
-        if (pixels[i] < 128 && pixels[i + 3] > 0) { ink += 1; }
-      }
-    }
-    return {alt: img.alt, complete: img.complete, width: img.naturalWidth,
-            height: img.naturalHeight, ink: ink};
+  var figures = Array.prototype.map.call(document.querySelectorAll("figure > svg"), function (svg) {
+    var texts = Array.prototype.map.call(svg.querySelectorAll("text"), function (t) {
+      return [t.textContent, parseFloat(t.getAttribute("font-size")), t.getComputedTextLength()];
+    });
+    return {id: svg.id, width: svg.width.baseVal.value, height: svg.height.baseVal.value,
+            shown: svg.getBoundingClientRect().width, texts: texts, ink: -1,
+            source: new XMLSerializer().serializeToString(svg)};
   });
   var tables = Array.prototype.map.call(document.querySelectorAll("table"), function (t) {
     return {id: t.id, rows: t.rows.length};
   });
-  var out = document.createElement("pre");
-  out.id = "nrcgen-check";
-  out.textContent = JSON.stringify({images: images, tables: tables});
-  document.body.appendChild(out);
+  var pending = figures.length;
+  function finish() {
+    pending -= 1;
+    if (pending > 0) { return; }
+    figures.forEach(function (f) { delete f.source; });
+    var out = document.createElement("pre");
+    out.id = "nrcgen-check";
+    out.textContent = JSON.stringify({figures: figures, tables: tables});
+    document.body.appendChild(out);
+  }
+  figures.forEach(function (f) {
+    var img = new Image();
+    img.onload = function () {
+      var canvas = document.createElement("canvas");
+      canvas.width = f.width;
+      canvas.height = f.height;
+      var context = canvas.getContext("2d");
+      context.drawImage(img, 0, 0);
+      var pixels = context.getImageData(0, 0, canvas.width, canvas.height).data;
+      var ink = 0;
+      for (var i = 0; i < pixels.length; i += 4) {
+        if (pixels[i] < 128 && pixels[i + 3] > 0) { ink += 1; }
+      }
+      f.ink = ink;
+      finish();
+    };
+    img.onerror = function () { f.ink = -2; finish(); };
+    img.src = "data:image/svg+xml;charset=utf-8," + encodeURIComponent(f.source);
+  });
+  pending += 1;
+  finish();
 });
 </script>
 """
@@ -132,20 +149,13 @@ def full_report(report: dict[str, Any]) -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def every_plot(analysis: DesignAnalysis) -> dict[str, bytes]:
+def every_plot(analysis: DesignAnalysis) -> dict[str, str]:
     return plots.all_plots(analysis, plots.error_trace(analysis.fixed), synthetic_tracking())
 
 
 @pytest.fixture(scope="module")
-def page(full_report: dict[str, Any], every_plot: dict[str, bytes]) -> str:
+def page(full_report: dict[str, Any], every_plot: dict[str, str]) -> str:
     return plots.render_html(full_report, every_plot)
-
-
-def _ink(png: bytes) -> int:
-    """Pixels with a red byte below 128 (what the check script counts; RGB is opaque)."""
-    pixels = np.round(matplotlib.image.imread(io.BytesIO(png), format="png") * 255.0)
-    opaque = pixels[..., 3] > 0 if pixels.shape[-1] == 4 else True
-    return int(np.count_nonzero((pixels[..., 0] < 128) & opaque))
 
 
 def _numbers(value: object) -> set[str]:
@@ -194,16 +204,18 @@ def test_every_number_in_the_html_tables_is_in_the_report(
     assert not missing, f"numbers in report.html tables not in the report: {missing}"
 
 
-def test_html_is_self_contained_and_script_free(page: str, every_plot: dict[str, bytes]) -> None:
+def test_html_is_self_contained_and_script_free(page: str, every_plot: dict[str, str]) -> None:
     assert page.startswith("<!DOCTYPE html>")
     lowered = page.lower()
-    for forbidden in ("<script", "<link", "http://", "https://", "url(", "@import", "<iframe"):
+    for forbidden in ("<script", "<link", "http://", "https://", "@import", "<iframe", "src="):
         assert forbidden not in lowered, forbidden
-    sources = re.findall(r'src="([^"]*)"', page)
-    assert len(sources) == len(every_plot)
-    assert all(s.startswith("data:image/png;base64,") for s in sources)
-    for name in every_plot:
+    # the only url() references are the figures' own clip paths
+    assert set(re.findall(r"url\((.)", page)) == {"#"}
+    assert lowered.count("<svg ") == len(every_plot)
+    for name, svg in every_plot.items():
         assert f'id="fig-{name}"' in page
+        # inline, as written apart from the namespace (implied in HTML)
+        assert svg.replace(' xmlns="http://www.w3.org/2000/svg"', "").rstrip() in page
     for table in TABLES:
         assert f'id="{table}"' in page
     # escaped, not interpreted
@@ -213,7 +225,7 @@ def test_html_is_self_contained_and_script_free(page: str, every_plot: dict[str,
 
 
 def test_html_is_deterministic(
-    full_report: dict[str, Any], every_plot: dict[str, bytes], page: str
+    full_report: dict[str, Any], every_plot: dict[str, str], page: str
 ) -> None:
     assert plots.render_html(full_report, every_plot) == page
 
@@ -224,12 +236,12 @@ def test_html_without_build_verification_tracking_or_plots(analysis: DesignAnaly
     page = plots.render_html(report, {})
     for present in ("table-loops", "table-gamma-table", "table-nodes", "table-coefficients"):
         assert f'id="{present}"' in page
-    for absent in ("table-build", "table-verification", "table-tracking", "<img"):
+    for absent in ("table-build", "table-verification", "table-tracking", "<svg", "<img"):
         assert absent not in page
 
 
-def test_chromium_loads_every_image_and_table(
-    tmp_path: Path, page: str, full_report: dict[str, Any], every_plot: dict[str, bytes]
+def test_chromium_draws_every_figure_and_table(
+    tmp_path: Path, page: str, full_report: dict[str, Any], every_plot: dict[str, str]
 ) -> None:
     chromium = require_tool("chromium")
     checked = tmp_path / "report-check.html"
@@ -248,15 +260,20 @@ def test_chromium_loads_every_image_and_table(
     assert match, f"the check script did not run; stderr: {run.stderr[-2000:]}"
     result = json.loads(html.unescape(match.group(1)))
 
-    images = {image["alt"]: image for image in result["images"]}
-    assert set(images) == set(every_plot)
-    for name, png in every_plot.items():
-        image = images[name]
-        assert image["complete"] and image["width"] > 0, f"{name} did not load: {image}"
-        assert (image["width"], image["height"]) == plots.png_size(png), name
-        # the pixels Chromium drew are the PNG's: a truncated PNG still has its size,
-        # but not its ink (dark pixels)
-        assert image["ink"] == pytest.approx(_ink(png), rel=0.01), name
+    figures = {figure["id"]: figure for figure in result["figures"]}
+    assert set(figures) == set(every_plot)
+    for name, svg in every_plot.items():
+        figure = figures[name]
+        width, height = plots.svg_size(svg)
+        assert (figure["width"], figure["height"]) == (width, height), name
+        assert 0 < figure["shown"] <= width, name
+        # drawn, not blank: dark pixels (curves, text, frames) on a white page
+        assert 0.005 < figure["ink"] / (width * height) < 0.3, (name, figure["ink"])
+        # the text is as wide as the layout took it (DejaVu Sans's advance widths)
+        assert len(figure["texts"]) > 5, name
+        for text, size_px, length in figure["texts"]:
+            expected = svgplot.text_width(text, size_px / svgplot.PT)
+            assert length == pytest.approx(expected, rel=0.03, abs=0.5), (name, text)
 
     tables = {table["id"]: table["rows"] for table in result["tables"]}
     assert set(tables) == set(TABLES)
