@@ -207,9 +207,12 @@ def _segment_distance(px: Array, py: Array, ax: Array, ay: Array, bx: Array, by:
     return np.hypot(px - ax - t * dx, py - ay - t * dy)
 
 
-def reduce_polyline(x: Array, y: Array, tolerance: float = REDUCE_TOLERANCE_PX) -> Array:
+def reduce_polyline(
+    x: Array, y: Array, tolerance: float = REDUCE_TOLERANCE_PX, kept: Array | None = None
+) -> Array:
     """Indices of the points of the polyline (x, y) (pixels, finite) to keep: every dropped
     point lies within ``tolerance`` of the segment between the kept points around it.
+    ``kept``: a mask of points that stay (the ends of polylines reduced together).
 
     Bottom-up over aligned blocks of 2, 4, 8, ... segments, all blocks of a level in one
     numpy pass (O(n) in all): two neighbouring blocks merge when the error bound of the
@@ -220,27 +223,29 @@ def reduce_polyline(x: Array, y: Array, tolerance: float = REDUCE_TOLERANCE_PX) 
     if n <= 2:
         return np.arange(n)
     dropped = np.zeros(n, dtype=bool)
-    # the blocks of a level: first and last point, error bound, mergeable
-    start = np.arange(n - 1)
-    end = start + 1
+    # the blocks of a level, of `size` segments: block j runs from point j * size to
+    # min((j + 1) * size, n - 1); per block its error bound and whether it is one chord
+    size = 1
     error = np.zeros(n - 1)
     ok = np.ones(n - 1, dtype=bool)
-    while start.size > 1:
-        pairs = start.size // 2
-        left, right = slice(0, 2 * pairs, 2), slice(1, 2 * pairs, 2)
-        s, m, e = start[left], end[left], end[right]
-        merged = ok[left] & ok[right]
+    while error.size > 1 and ok.any():
+        pairs = error.size // 2
+        i = np.flatnonzero(ok[0 : 2 * pairs : 2] & ok[1 : 2 * pairs : 2])
+        if kept is not None:
+            i = i[~kept[2 * size * i + size]]
+        s = 2 * size * i
+        m = s + size
+        e = np.minimum(m + size, n - 1)
         bound = np.full(pairs, np.inf)
-        i = np.flatnonzero(merged)
-        bound[i] = np.maximum(error[left][i], error[right][i]) + _segment_distance(
-            x[m[i]], y[m[i]], x[s[i]], y[s[i]], x[e[i]], y[e[i]]
+        bound[i] = np.maximum(error[2 * i], error[2 * i + 1]) + _segment_distance(
+            x[m], y[m], x[s], y[s], x[e], y[e]
         )
         merged = bound <= tolerance
-        dropped[m[merged]] = True
-        if start.size % 2:  # the last block has no partner at this level
-            s, e = np.append(s, start[-1]), np.append(e, end[-1])
+        dropped[m[merged[i]]] = True
+        if error.size % 2:  # the last block has no partner at this level
             bound, merged = np.append(bound, error[-1]), np.append(merged, ok[-1])
-        start, end, error, ok = s, e, bound, merged
+        error, ok = bound, merged
+        size *= 2
     return np.flatnonzero(~dropped)
 
 
@@ -788,8 +793,13 @@ class Panel:
                 i,
             ),
         )
+        lines = [i for i in order if isinstance(a := self.artists[i], _Series) and a.style.dash]
+        pixels = {
+            i: self._pixels(self.artists[i]) for i in order if isinstance(self.artists[i], _Series)
+        }  # type: ignore[arg-type]
+        paths = dict(zip(lines, polyline_paths([pixels[i] for i in lines]), strict=True))
         for i in order:
-            self._draw(self.artists[i], frame, out)
+            self._draw(self.artists[i], frame, out, pixels.get(i), paths.get(i, ""))
         out.append("</g>")
         # spines and tick marks
         out.append(
@@ -884,7 +894,21 @@ class Panel:
         if self.legend_loc:
             out.append(self._legend(frame))
 
-    def _draw(self, artist: _Series | _RefLine | _Fill, frame: Box, out: list[str]) -> None:
+    def _pixels(self, series: _Series) -> tuple[Array, Array, Array]:
+        """A series in figure pixels, and where it is finite (NaN, inf, <= 0 on log axes)."""
+        px, py = self.to_pixels(series.x, series.y)
+        x, y = self.x.forward(series.x), self.y.forward(series.y)
+        return px, py, np.isfinite(x) & np.isfinite(y) & (x > -999.0) & (y > -999.0)
+
+    def _draw(
+        self,
+        artist: _Series | _RefLine | _Fill,
+        frame: Box,
+        out: list[str],
+        pixels: tuple[Array, Array, Array] | None,
+        path: str,
+    ) -> None:
+        """One artist's SVG; a series comes with its pixels and its reduced path."""
         if isinstance(artist, _Fill):
             px, py = self.to_pixels(artist.x, artist.y)
             points = " ".join(
@@ -904,11 +928,11 @@ class Panel:
                 d = f"M{_num(p)},{_num(frame.y0)}V{_num(frame.y1)}"
             out.append(f'<path class="refline" d="{d}" fill="none" {style.stroke()}/>')
             return
-        px, py = self.to_pixels(artist.x, artist.y)
-        finite = np.isfinite(self.x.forward(artist.x)) & np.isfinite(self.y.forward(artist.y))
+        assert pixels is not None
+        px, py, finite = pixels
         if style.dash is not None:
             out.append(
-                f'<path class="curve" d="{polyline_path(px, py, finite)}" fill="none" '
+                f'<path class="curve" d="{path}" fill="none" '
                 f'stroke-linejoin="round" {style.stroke()}/>'
             )
         if style.marker is not None:
@@ -961,17 +985,31 @@ class Panel:
         return "".join(out)
 
 
-def polyline_path(px: Array, py: Array, finite: Array) -> str:
-    """Path data of the polyline through the finite points, broken where they are not,
-    each piece reduced (:func:`reduce_polyline`) and written with DECIMALS decimals."""
-    index = np.flatnonzero(finite)
-    out = []
-    for piece in np.split(index, np.flatnonzero(np.diff(index) > 1) + 1):
-        if piece.size == 0:
-            continue
-        keep = piece[reduce_polyline(px[piece], py[piece])]
-        out.append("M" + " ".join(map(_PAIR.format, px[keep].tolist(), py[keep].tolist())))
-    return "".join(out)
+def polyline_paths(curves: Sequence[tuple[Array, Array, Array]]) -> list[str]:
+    """Path data of polylines (px, py, finite mask), each broken where it is not finite,
+    reduced (:func:`reduce_polyline`, all pieces of all curves in one call, their ends
+    kept) and written with DECIMALS decimals."""
+    pieces: list[tuple[int, Array, Array]] = []
+    for k, (px, py, finite) in enumerate(curves):
+        index = np.flatnonzero(finite)
+        for piece in np.split(index, np.flatnonzero(np.diff(index) > 1) + 1):
+            if piece.size:
+                pieces.append((k, px[piece], py[piece]))
+    out = [""] * len(curves)
+    if not pieces:
+        return out
+    x = np.concatenate([p[1] for p in pieces])
+    y = np.concatenate([p[2] for p in pieces])
+    ends = np.cumsum([p[1].size for p in pieces])
+    kept = np.zeros(x.size, dtype=bool)
+    kept[ends - 1] = True
+    kept[ends[:-1]] = True
+    keep = reduce_polyline(x, y, kept=kept)
+    bounds = np.searchsorted(keep, np.concatenate([[0], ends]))
+    for (k, _, _), lo, hi in zip(pieces, bounds[:-1], bounds[1:], strict=True):
+        chosen = keep[lo:hi]
+        out[k] += "M" + " ".join(map(_PAIR.format, x[chosen].tolist(), y[chosen].tolist()))
+    return out
 
 
 class Ids:
