@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -118,8 +119,11 @@ def test_point_reduction_keeps_every_point_within_the_tolerance(seed: int) -> No
     else:
         y = np.round(rng.uniform(0, 5, n)).cumsum() % 400.0
         x[: n // 3] = x[0]  # a vertical run: repeated x
-    keep = svgplot.reduce_polyline(x, y)
+    kept = np.zeros(n, dtype=bool)
+    kept[rng.choice(n, size=min(n, 4), replace=False)] = True  # ends of curves reduced together
+    keep = svgplot.reduce_polyline(x, y, kept=kept)
     assert keep[0] == 0 and keep[-1] == n - 1 and np.all(np.diff(keep) > 0)
+    assert set(np.flatnonzero(kept).tolist()) <= set(keep.tolist())
     # each dropped point against the segment of the kept points around it
     j = np.clip(np.searchsorted(keep, np.arange(n), side="right") - 1, 0, keep.size - 2)
     ax, ay, bx, by = x[keep[j]], y[keep[j]], x[keep[j + 1]], y[keep[j + 1]]
@@ -138,6 +142,23 @@ def test_reduction_of_a_straight_line_keeps_its_ends() -> None:
     assert svgplot.reduce_polyline(x[:2], x[:2]).tolist() == [0, 1]
     # a corner stays
     assert 500 in svgplot.reduce_polyline(x, np.abs(x - 50.0)).tolist()
+
+
+def test_polylines_reduced_together_keep_their_pieces_apart() -> None:
+    """Two curves and a NaN break, reduced in one call: every piece its own subpath with
+    both of its ends."""
+    x = np.linspace(0.0, 100.0, 201)
+    first = (x, 2.0 * x, np.isfinite(x) & (np.arange(201) != 100))
+    second = (x, 100.0 - x, np.ones(201, dtype=bool))
+    one, two = svgplot.polyline_paths([first, second])
+    pieces = [np.array(re.findall(r"([0-9.]+),([0-9.]+)", p), float) for p in one.split("M")[1:]]
+    assert [(p[0].tolist(), p[-1].tolist()) for p in pieces] == [
+        ([0.0, 0.0], [49.5, 99.0]),
+        ([50.5, 101.0], [100.0, 200.0]),
+    ]
+    for piece in pieces:  # straight: a few points where the blocks meet the ends at most
+        assert len(piece) <= 2 * math.log2(201) and np.allclose(piece[:, 1], 2.0 * piece[:, 0])
+    assert two.startswith("M0.0,100.0 ") and two.endswith(" 100.0,0.0") and "M" not in two[1:]
 
 
 def test_text_boxes_follow_the_alignment() -> None:
