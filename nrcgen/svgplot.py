@@ -573,6 +573,10 @@ class _Series:
     y: Array
     style: Style
 
+    @property
+    def zorder(self) -> float:
+        return self.style.zorder
+
 
 @dataclass
 class _RefLine:
@@ -581,6 +585,10 @@ class _RefLine:
     horizontal: bool
     value: float
     style: Style
+
+    @property
+    def zorder(self) -> float:
+        return self.style.zorder
 
 
 @dataclass
@@ -609,8 +617,8 @@ class Panel:
     def __init__(self, figure: Figure, box: Box, sharex: Panel | None = None) -> None:
         self.figure = figure
         self.box = box
-        self.x = sharex.x if sharex is not None else Axis()
-        self.y = Axis()
+        self.x: Axis = sharex.x if sharex is not None else Axis()
+        self.y: Axis = Axis()
         self.equal_aspect = False
         self.artists: list[_Series | _RefLine | _Fill] = []
         self.texts: list[tuple[float, float, str, str, dict[str, object]]] = []
@@ -653,10 +661,12 @@ class Panel:
         self.plot(x, y, dash=None, size=math.sqrt(s), **{"zorder": 1.0, **style})
 
     def axhline(self, y: float, **style: object) -> None:
+        """A horizontal line across the panel at ``y`` (counts for the y limits)."""
         self.artists.append(_RefLine(True, float(y), Style(**style)))  # type: ignore[arg-type]
         self.y.data.append(np.array([float(y)]))
 
     def axvline(self, x: float, **style: object) -> None:
+        """A vertical line across the panel at ``x`` (counts for the x limits)."""
         self.artists.append(_RefLine(False, float(x), Style(**style)))  # type: ignore[arg-type]
         self.x.data.append(np.array([float(x)]))
 
@@ -666,7 +676,7 @@ class Panel:
         ys = np.concatenate([[0.0], np.repeat(counts, 2), [0.0]]).astype(float)
         self.artists.append(_Fill(xs, ys, color_name))
         self.x.data.append(edges)
-        self.y.data.append(counts[counts > 0] if self.y.scale == "log" else ys)
+        self.y.data.append(ys)  # the zeros have no place on a log axis: view() skips them
 
     def text(
         self,
@@ -741,15 +751,11 @@ class Panel:
                 for u, t in zip(major, axis.ticks, strict=True)
                 if lo - 1e-9 <= u <= hi + 1e-9
             ]
-            labels = [
-                symlog_label(t)
-                if axis.scale == "symlog"
-                else log_label(u)
-                if axis.scale == "log"
-                else linear_labels([t], axis.sci)[0][0]
-                for u, t in inside
-            ]
-            return [u for u, _ in inside], [], labels, 0
+            if axis.scale == "linear":
+                labels, exponent = linear_labels([t for _, t in inside], axis.sci)
+                return [u for u, _ in inside], [], labels, exponent
+            label = symlog_label if axis.scale == "symlog" else lambda t: log_label(math.log10(t))
+            return [u for u, _ in inside], [], [label(t) for _, t in inside], 0
         if axis.scale == "log":
             major, minor = log_ticks(lo, hi, min(max(space, 2), 9))
             labels = [log_label(u) for u in major]
@@ -766,6 +772,8 @@ class Panel:
         return major, [], labels, exponent
 
     def _render(self, ids: Ids, out: list[str], texts: list[Text]) -> None:
+        """Append the panel's SVG elements to ``out`` (grid, artists clipped to the frame,
+        spines, ticks, annotations, legend) and its texts outside the frame to ``texts``."""
         frame = self.frame()
         clip = ids.next("c")
         out.append(
@@ -784,19 +792,9 @@ class Panel:
         out.append(f'<g class="panel" clip-path="url(#{clip})">')
         if grid:
             out.append(f'<path class="grid" d="{"".join(grid)}" fill="none" {GRID}/>')
-        order = sorted(
-            range(len(self.artists)),
-            key=lambda i: (
-                self.artists[i].zorder
-                if isinstance(self.artists[i], _Fill)
-                else self.artists[i].style.zorder,  # type: ignore[union-attr]
-                i,
-            ),
-        )
-        lines = [i for i in order if isinstance(a := self.artists[i], _Series) and a.style.dash]
-        pixels = {
-            i: self._pixels(self.artists[i]) for i in order if isinstance(self.artists[i], _Series)
-        }  # type: ignore[arg-type]
+        order = sorted(range(len(self.artists)), key=lambda i: (self.artists[i].zorder, i))
+        pixels = {i: self._pixels(a) for i, a in enumerate(self.artists) if isinstance(a, _Series)}
+        lines = [i for i in order if i in pixels and self.artists[i].style.dash]  # type: ignore[union-attr]
         paths = dict(zip(lines, polyline_paths([pixels[i] for i in lines]), strict=True))
         for i in order:
             self._draw(self.artists[i], frame, out, pixels.get(i), paths.get(i, ""))
@@ -881,7 +879,7 @@ class Panel:
                     css="title",
                 )
             )
-        for x, y, text, coords, options in self.texts:
+        for x, y, content, coords, options in self.texts:
             if coords == "axes":
                 px, py = frame.x0 + x * frame.width, frame.y1 - y * frame.height
             elif coords == "xaxis":
@@ -890,7 +888,7 @@ class Panel:
             else:
                 pxa, pya = self.to_pixels(np.array([x]), np.array([y]))
                 px, py = float(pxa[0]), float(pya[0])
-            out.append(Text(px, py, text, css="annotation", **options).svg())  # type: ignore[arg-type]
+            out.append(Text(px, py, content, css="annotation", **options).svg())  # type: ignore[arg-type]
         if self.legend_loc:
             out.append(self._legend(frame))
 
