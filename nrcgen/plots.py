@@ -41,7 +41,7 @@ from nrcgen.sampled import (
     sampled_loop_responses,
     sampled_plant,
 )
-from nrcgen.svgplot import SVG_NAMESPACE, Box, Figure, Panel, grid, span
+from nrcgen.svgplot import SVG_NAMESPACE, Box, Figure, Panel, ScaleKind, grid, span
 
 Array = np.ndarray
 
@@ -102,10 +102,10 @@ def _figure(
     return figure, cells
 
 
-def _column(figure: Figure, cells: Sequence[Box], scale: str = "log") -> list[Panel]:
-    """Panels in ``cells`` sharing one x axis (tick labels on the lowest only)."""
+def _shared_x(figure: Figure, cells: Sequence[Box], scale: ScaleKind = "log") -> list[Panel]:
+    """Panels in ``cells`` sharing one x axis (tick labels on the lowest of a column)."""
     first = figure.panel(cells[0])
-    first.set_xscale(scale)  # type: ignore[arg-type]
+    first.set_xscale(scale)
     return [first, *(figure.panel(cell, sharex=first) for cell in cells[1:])]
 
 
@@ -234,7 +234,7 @@ def section_bode_plot(analysis: DesignAnalysis, name: str) -> str:
         name, f"section {name}"
     )
     fig, cells = _figure(f"bode_{name}", 8.0, 7.5, 3, left=0.85, height_ratios=[3, 2, 2])
-    mag, phase, dev = _column(fig, [row[0] for row in cells])
+    mag, phase, dev = _shared_x(fig, [row[0] for row in cells])
     dev.set_yscale("log")
     f = data.freq_hz
     cont_phase = _phase_deg(data.continuous)
@@ -314,7 +314,7 @@ def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | N
     data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
     fig, cells = _figure("inner_loop_magnitude", 8.0, 6.5, 2, top=0.65, height_ratios=[3, 1.4])
-    top, bottom = _column(fig, [row[0] for row in cells])
+    top, bottom = _shared_x(fig, [row[0] for row in cells])
     bottom.set_yscale("log")
     top.plot(f, _db(data["continuous"]["G"]), color="0.55", label="|G| continuous")
     top.plot(f, _db(data["float"]["G"]), color="0.55", dash="--", label="|G| sampled (ZOH)")
@@ -510,7 +510,7 @@ def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None)
     data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
     fig, cells = _figure("dual_loop", 10.0, 10.0, 3, 2, top=0.6, hgap=0.38, wgap=0.8)
-    axes = _column(fig, [cell for row in cells for cell in row])
+    axes = _shared_x(fig, [cell for row in cells for cell in row])
     for ax, (key, title) in zip(axes, DUAL_LOOP_PANELS, strict=True):
         ax.plot(f, _db(data["continuous"][key]), **CONTINUOUS)
         ax.plot(f, _db(data["float"][key]), **FLOAT)
@@ -607,7 +607,7 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
     }
     spread: dict[str, list[float]] = {"middle": [], "bottom": []}
     fig, cells = _figure("gamma_matching", 8.0, 9.0, 3, left=0.95, top=0.6, hgap=0.38)
-    top, middle, bottom = _column(fig, [row[0] for row in cells], "linear")
+    top, middle, bottom = _shared_x(fig, [row[0] for row in cells], "linear")
     for key, style in series.items():
         g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
         stable = np.array([r[f"{key}_stable"] for r in rows], dtype=bool)
