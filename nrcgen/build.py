@@ -26,8 +26,7 @@ from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.errors import NrcgenError
 from nrcgen.files import directory_lock
-from nrcgen.parallel import ForkedCall
-from nrcgen.pipeline import DesignAnalysis, analyze_design
+from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
 
@@ -134,33 +133,6 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze_design(design)
-    # Half of the work after the analysis needs nothing else: a child does it meanwhile.
-    makers = plots.plot_makers(analysis)
-    early = [name for name in makers if _drawn_early(name)]
-
-    def in_child() -> tuple[dict[str, str], dict[str, Any]]:
-        return {name: makers[name]() for name in early}, limitcycles.limit_cycles(analysis.fixed)
-
-    child = ForkedCall(in_child)
-    try:
-        return _build_files(design, analysis, child, early, say)
-    finally:
-        child.cancel()
-
-
-def _drawn_early(plot: str) -> bool:
-    """The plots a build draws in a child process while it simulates (about half the
-    drawing time: the per-section Bode plots, the gamma sweep, the pole-zero map)."""
-    return plot.startswith("bode_") or plot in ("gamma_matching", "inner_loop_poles")
-
-
-def _build_files(
-    design: Design,
-    analysis: DesignAnalysis,
-    child: ForkedCall[tuple[dict[str, str], dict[str, Any]]],
-    early: list[str],
-    say: Progress,
-) -> dict[str, str]:
     fixed = analysis.fixed
     say("code generation")
     files = render(fixed)
@@ -170,11 +142,9 @@ def _build_files(
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")
     loop_section, tracking = closed_loop_section(fixed)
-    say("plots, limit cycles and the truncation offset")
-    makers = plots.plot_makers(analysis, trace, tracking)
-    late = {name: make() for name, make in makers.items() if name not in early}
-    early_images, cycles = child.result()
-    images = {name: early_images[name] if name in early else late[name] for name in makers}
+    say("limit cycles, the truncation offset and the plots")
+    cycles = limitcycles.limit_cycles(fixed)
+    images = plots.all_plots(analysis, trace, tracking)
     context = build_context(fixed)
     digest = design_hash(fixed)
     report = analysis.to_dict()

@@ -28,14 +28,11 @@ def test_generated_is_up_to_date(path: Path) -> None:
         assert on_file == text, f"generated/{path.stem}/{relative} is stale: run `{REBUILD}`"
 
 
-def test_build_is_deterministic(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Twice the same bytes, and the same with the plots drawn in one process
-    (NRCGEN_JOBS=1) as with half of them drawn in a forked child."""
-    design = design_from(example_dict("textbook_nrc"))
-    first = build_files(design)
-    assert first == build_files(design)
-    monkeypatch.setenv("NRCGEN_JOBS", "1")
-    assert build_files(design) == first
+def test_build_is_deterministic() -> None:
+    """Twice the same bytes, also from a design object of its own (nothing remembered per
+    object is reused); other processes: test_output_safety's concurrent real builds."""
+    first = build_files(design_from(example_dict("textbook_nrc")))
+    assert first == build_files(design_from(example_dict("textbook_nrc")))
 
 
 def test_build_replaces_its_own_output_atomically(tmp_path: Path) -> None:
