@@ -8,12 +8,13 @@ import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
 import pytest
 
-from nrcgen import models, plots, svgplot, vectors
+from nrcgen import gamma_matching, models, plots, svgplot, vectors
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.quantize import fixed_controller
 from nrcgen.sampled import discrete_controller, sampled_loop_responses
@@ -290,16 +291,28 @@ def test_loop_data_is_the_sampled_analysis(analysis: DesignAnalysis) -> None:
 def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
     design = analysis.fixed.design
     rows = plots.gamma_sweep(design)
-    table = analysis.gamma.gamma_table
+    table = analysis.gamma.gamma_table  # the report's table: the same widths
     assert [r["frac_bits"] for r in rows] == [r["frac_bits"] for r in table]
-    for row, ref in zip(rows, table, strict=True):
-        for key in (
-            "df1_round_gamma_effective",
-            "df1_round_stable",
-            "chosen_gamma_effective",
-            "chosen_stable",
-        ):
-            assert row[key] == ref[key], (row["frac_bits"], key)
+    g = Fraction(design.plant.gain)
+    requested = Fraction(analysis.gamma.gamma_requested)
+    b0, b1, pole = gamma_matching.nrc_discrete(design)
+    for row in rows:
+        bits = int(row["frac_bits"])  # type: ignore[call-overload]
+        scale = 2**bits
+
+        def nearest(x: float, scale: int = scale) -> Fraction:
+            return Fraction(round(Fraction(x) * scale), scale)  # ties to even
+
+        # DF1, every coefficient to nearest: gamma_eff = -|G(0)| (b0 + b1)/(1 + a1) at z = 1
+        dc = (nearest(design.k * b0) + nearest(design.k * b1)) / (1 + nearest(-pole))
+        assert row["df1_round_gamma_effective"] == pytest.approx(float(-g * dc), rel=1e-15)
+        # chosen: the largest k_q = m / 2^bits with |G(0)| k_q <= gamma (and < 1 for gamma = 1)
+        m = math.floor(requested / g * scale)
+        if design.gamma_is_one and g * Fraction(m, scale) >= 1:
+            m -= 1
+        assert row["chosen_gamma_effective"] == pytest.approx(
+            float(g * Fraction(m, scale)), rel=1e-15
+        )
         # a slow pole that grows (sigma < 0) is an unstable loop
         for kind in ("df1_round", "chosen"):
             if row[f"{kind}_slow_pole_sigma_hz"] < 0:  # type: ignore[operator]
