@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from nrcgen import __version__, closedloop, limitcycles, plots, vectors
+from nrcgen import __version__, closedloop, html_report, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.errors import NrcgenError
@@ -164,7 +164,8 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files["report/report.json"] = to_json(report)
     files["report/report.md"] = render_markdown(report)
     say("report.html")
-    files["report/report.html"] = plots.render_html(json.loads(files["report/report.json"]), images)
+    report_data = json.loads(files["report/report.json"])
+    files["report/report.html"] = html_report.render_html(report_data, images)
     files["design.yaml"] = canonical_design(design)
     files[MARKER] = f"nrcgen {__version__} build of {design.name} ({digest})\n"
     return files

@@ -1,13 +1,12 @@
-"""Plots of a design (SVG text) and the self-contained HTML report.
+"""Plots of a design (SVG text), for the report.
 
 Every plot is a function of the analysis objects (:class:`~nrcgen.pipeline.DesignAnalysis`
 and plain data from the caller), drawn with :mod:`nrcgen.svgplot` (no matplotlib) and
 returned as an SVG document: vector figures, crisp at any zoom, with searchable text,
 the same bytes on every run (fixed number formats, no date or software metadata).
 
-:func:`all_plots` makes every plot whose data is there; :func:`render_html` puts them
-inline into one HTML file with the tables of report.md (no script, no external resource:
-it reads offline). Numbers in the HTML are the rounded values of report.json.
+:func:`all_plots` makes every plot whose data is there, :func:`plot_caption` says what
+each shows; :func:`nrcgen.html_report.render_html` puts them into report.html.
 """
 
 from __future__ import annotations
@@ -21,18 +20,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from markupsafe import Markup
 
 from nrcgen import vectors
 from nrcgen.analysis import loop_responses
-from nrcgen.codegen import _environment
 from nrcgen.config import Design
 from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.gamma_matching import width_sweep
 from nrcgen.models import StateSpace
 from nrcgen.pipeline import DesignAnalysis
 from nrcgen.quantize import FixedDesign, fixed_controller
-from nrcgen.report import round_floats, show
 from nrcgen.sampled import (
     DiscreteController,
     DiscreteSystem,
@@ -974,275 +970,3 @@ def plot_caption(name: str) -> tuple[str, str]:
             "quantization cause.",
         )
     return ("other", name)
-
-
-# ---------------------------------------------------------------------------------------
-# HTML report
-
-
-def _rows(items: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[list[str]]:
-    return [[_cell(_get(item, column)) for column in columns] for item in items]
-
-
-def _get(item: Mapping[str, Any], dotted: str) -> Any:
-    value: Any = item
-    for part in dotted.split("."):
-        value = value.get(part) if isinstance(value, Mapping) else None
-    return value
-
-
-def _loop_row(label: str, loops: Mapping[str, Any]) -> list[str]:
-    outer, dual = loops["outer_loop"], loops["dual_loop"]
-    return [
-        label,
-        *(
-            show(outer.get(k))
-            for k in ("stable", "gain_margin_db", "phase_margin_deg", "crossover_hz")
-        ),
-        *(show(dual.get(k)) for k in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db")),
-    ]
-
-
-def _verification(data: Any) -> dict[str, Any] | None:
-    if not isinstance(data, Mapping):
-        return None
-    rows = []
-    for target in data.get("targets", []):
-        mismatch = target.get("first_mismatch")
-        text = "-"
-        if mismatch:
-            text = (
-                f"sample {show(mismatch.get('sample'))} ({show(mismatch.get('node'))}): "
-                f"got {show(mismatch.get('got'))}, model {show(mismatch.get('expected'))}"
-            )
-        rows.append(
-            [
-                show(target.get("target")),
-                show(target.get("samples")),
-                show(target.get("passed")),
-                text,
-                show(target.get("detail") or None),
-            ]
-        )
-    return {
-        "passed": show(data.get("passed")),
-        "status_class": "pass" if data.get("passed") is True else "fail",
-        "stimulus": show(data.get("stimulus")),
-        "rows": rows,
-    }
-
-
-def _measured_error(data: Any) -> list[str] | None:
-    """One row: max and RMS of u_fixed - u_float (LSB, units), SQNR, measured/bound."""
-    if not isinstance(data, Mapping):
-        return None
-    keys = ("max_lsb", "max", "rms_lsb", "rms", "sqnr_db", "measured_over_bound", "samples")
-    return [show(data.get(key)) for key in keys]
-
-
-def _bandwidths(data: Any) -> list[list[str]] | None:
-    """Rows per engine: measured and analytic +-1/+-3 dB bandwidths of the closed loop."""
-    if not isinstance(data, Mapping):
-        return None
-    keys = ("bandwidth_1db_hz", "bandwidth_3db_hz", "analytic_1db_hz", "analytic_3db_hz", "peak_db")
-    return [
-        [str(engine)] + [show(values.get(key)) for key in keys]
-        for engine, values in data.items()
-        if isinstance(values, Mapping)
-    ]
-
-
-def _limit_cycles(data: Any) -> dict[str, Any] | None:
-    """The limit-cycle runs (alone and in the loop) and the truncation-offset rows."""
-    if not isinstance(data, Mapping):
-        return None
-    columns = ("kind", "period", "amplitude_lsb", "command_last", "float_deviation_lsb", "moving")
-    runs = [
-        ["controller alone", show(case.get("input"))] + [_cell(case.get(c)) for c in columns]
-        for case in data.get("open_loop", [])
-    ] + [
-        ["closed loop", f"r = {show(case.get('reference'))}"]
-        + [_cell(case.get(c)) for c in columns]
-        for case in data.get("closed_loop", [])
-    ]
-    offset = data.get("truncation_offset")
-    rows = []
-    if isinstance(offset, Mapping):
-        keys = (
-            "gamma_effective",
-            "amplification",
-            "command_bias_lsb",
-            "command_dc_asymptote_lsb",
-            "measured_mean_lsb",
-            "predicted_mean_lsb",
-            "predicted_from_measured_bias_lsb",
-        )
-        for mode in ("truncate", "round-half-even"):
-            if isinstance(offset.get(mode), Mapping):
-                rows.append([mode] + [show(offset[mode].get(k)) for k in keys])
-        rows.append(
-            ["truncate - half-even", "", "", "", ""]
-            + [
-                show(offset.get(k))
-                for k in (
-                    "measured_difference_lsb",
-                    "predicted_difference_lsb",
-                    "predicted_from_measured_bias_difference_lsb",
-                )
-            ]
-        )
-    return {
-        "rounding": show(data.get("rounding")),
-        "samples": show(data.get("samples")),
-        "window": show(data.get("window")),
-        "max_period": show(data.get("max_period")),
-        "runs": runs,
-        "offset": rows,
-        "dither_lsb": show(offset.get("dither_lsb")) if isinstance(offset, Mapping) else "-",
-        "offset_window": show(offset.get("window")) if isinstance(offset, Mapping) else "-",
-        "offset_samples": show(offset.get("samples")) if isinstance(offset, Mapping) else "-",
-    }
-
-
-def _tracking(data: Any) -> dict[str, Any] | None:
-    """The tracking table of report["tracking"] (a dict with "table", or the rows)."""
-    table = data.get("table") if isinstance(data, Mapping) else data
-    if not isinstance(table, list) or not table:
-        return None
-    keys = [k for k in TRACKING_COLUMNS if any(k in row for row in table)]
-    keys += sorted({k for row in table for k in row} - set(keys))
-    return {"columns": keys, "rows": _rows(table, keys)}
-
-
-def _cell(value: Any) -> str:
-    """A table cell: :func:`show`, a mapping as 'key: value, ...' (e.g. event counts)."""
-    if isinstance(value, Mapping):
-        return ", ".join(f"{k}: {show(v)}" for k, v in value.items()) or "-"
-    if isinstance(value, list):
-        return ", ".join(show(v) for v in value) or "-"
-    return show(value)
-
-
-def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[str, Any]:
-    """Everything report.html.j2 prints, as strings (numbers: report.json's rounded values)."""
-    r: Any = round_floats(dict(report))
-    fixed, discrete = r["fixed"], r["discrete"]
-    build = r.get("build")
-    figures: dict[str, list[dict[str, Any]]] = {
-        g: [] for g in ("loops", "gamma", "sections", "error", "tracking", "other")
-    }
-    for name, svg in plots.items():
-        group, caption = plot_caption(name)
-        width, height = svg_size(svg)
-        figures[group].append(
-            {
-                "name": name,
-                "caption": caption,
-                "width": width,
-                "height": height,
-                # in HTML the <svg> element is in the SVG namespace without xmlns
-                "svg": Markup(svg.replace(f' xmlns="{SVG_NAMESPACE}"', "", 1).rstrip("\n")),
-            }
-        )
-    inner_c, inner_d, inner_f = r["inner_loop"], discrete["inner_loop"], fixed["inner_loop"]
-    return {
-        "design": r["design"],
-        "version": show(_get(r, "build.version")),
-        "design_hash": show(_get(r, "build.design_hash")),
-        "sample_time_s": show(r["sample_time_s"]),
-        "gamma": show(r["gamma"]),
-        "k": show(r["k"]),
-        "loops": [
-            _loop_row("continuous", r),
-            _loop_row("sampled, float controller", discrete),
-            _loop_row("sampled, fixed-point controller", fixed),
-        ],
-        "inner": {
-            "damping_continuous": show(inner_c.get("resonant_damping_ratio")),
-            "damping_sampled": show(inner_d.get("resonant_damping_ratio")),
-            "slow_pole_hz": show(inner_f.get("slow_pole_hz")),
-            "time_constant_s": show(inner_f.get("time_constant_s")),
-        },
-        "gamma_summary": [
-            show(fixed.get(k))
-            for k in (
-                "gamma_requested",
-                "gamma_effective",
-                "one_minus_gamma_effective",
-                "k",
-                "k_quantized",
-                "k_quantized_raw",
-                "nrc_structure",
-            )
-        ],
-        "gamma_table": _rows(
-            fixed["gamma_table"],
-            (
-                "frac_bits",
-                "df1_round_gamma_effective",
-                "df1_round_stable",
-                "chosen_gamma_effective",
-                "chosen_stable",
-            ),
-        ),
-        "rounding": show(fixed["rounding"]),
-        "overflow": show(fixed["overflow"]),
-        "error_bound_lsb": show(fixed["error_bound_command_lsb"]),
-        "nodes": _rows(
-            fixed["nodes"],
-            (
-                "name",
-                "format.signed",
-                "format.word",
-                "format.integer",
-                "range_bound",
-                "rounded",
-                "accumulator_bits",
-            ),
-        ),
-        "coefficients": _rows(
-            fixed["coefficients"],
-            ("name", "value", "quantized", "raw", "format.word", "format.integer"),
-        ),
-        "sections": _rows(
-            discrete.get("sections", []),
-            (
-                "name",
-                "max_mag_error_db",
-                "max_phase_error_deg",
-                "phase_error_at_f1_deg",
-                "max_rel_error",
-                "f_max_hz",
-            ),
-        ),
-        "build": None
-        if build is None
-        else {
-            "latency_cycles": show(build.get("latency_cycles")),
-            "cycles_per_sample": show(build.get("cycles_per_sample")),
-            "clock_hz": show(build.get("clock_hz")),
-            "vector_samples": show(build.get("vector_samples")),
-            "targets": ", ".join(show(t) for t in build.get("targets", [])),
-            "files": [show(f) for f in build.get("files", [])],
-        },
-        "verification": _verification(r.get("verification")),
-        "tracking": _tracking(
-            r.get("tracking") or (r.get("closed_loop") or {}).get("tracking_table")
-        ),
-        "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
-        "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
-        "limit_cycles": _limit_cycles(r.get("limit_cycles")),
-        "figures": figures,
-    }
-
-
-def render_html(report: dict[str, Any], plots: dict[str, str]) -> str:
-    """report.html: one self-contained page (inline CSS, no script), the plots inline.
-
-    Inline ``<svg>`` rather than ``<img>`` data URIs: a third smaller (no base64), and the
-    figures' text is the page's, found by the browser's search and copied as text. The
-    figures' ids carry their plot name (:class:`~nrcgen.svgplot.Figure`), so they stay
-    unique in the page."""
-    return (
-        _environment().get_template("report/report.html.j2").render(r=html_context(report, plots))
-    )

@@ -1,4 +1,4 @@
-"""report.html (nrcgen.plots.render_html) in headless Chromium, and the numbers of report.md.
+"""report.html (nrcgen.html_report.render_html) in headless Chromium, and the numbers of report.md.
 
 The report itself has no script: the Chromium test injects one into a copy, which writes
 every image's naturalWidth and every table's row count into the DOM, then reads the DOM
@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from nrcgen import plots, svgplot
+from nrcgen import html_report, plots, svgplot
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.report import render_markdown, round_floats
 from tests.conftest import design_from, example_build, example_dict, require_tool
@@ -155,7 +155,7 @@ def every_plot(analysis: DesignAnalysis) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def page(full_report: dict[str, Any], every_plot: dict[str, str]) -> str:
-    return plots.render_html(full_report, every_plot)
+    return html_report.render_html(full_report, every_plot)
 
 
 def _numbers(value: object) -> set[str]:
@@ -227,13 +227,13 @@ def test_html_is_self_contained_and_script_free(page: str, every_plot: dict[str,
 def test_html_is_deterministic(
     full_report: dict[str, Any], every_plot: dict[str, str], page: str
 ) -> None:
-    assert plots.render_html(full_report, every_plot) == page
+    assert html_report.render_html(full_report, every_plot) == page
 
 
 def test_html_without_build_verification_tracking_or_plots(analysis: DesignAnalysis) -> None:
     """What `nrcgen analyze` has: no build, no verification, no tracking, no plots."""
     report = json.loads(json.dumps(round_floats(analysis.to_dict())))
-    page = plots.render_html(report, {})
+    page = html_report.render_html(report, {})
     for present in ("table-loops", "table-gamma-table", "table-nodes", "table-coefficients"):
         assert f'id="{present}"' in page
     for absent in ("table-build", "table-verification", "table-tracking", "<svg", "<img"):

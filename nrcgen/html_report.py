@@ -1,0 +1,225 @@
+"""report.html: the tables of report.md and the figures in one self-contained page.
+
+No script and no external resource (it reads offline); the figures are the inline SVG of
+:mod:`nrcgen.plots`; every number is a rounded value of report.json
+(:func:`nrcgen.report.round_floats`), so each is reproducible from the command that made it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from markupsafe import Markup
+
+from nrcgen.codegen import _environment
+from nrcgen.plots import TRACKING_COLUMNS, plot_caption, svg_size
+from nrcgen.report import cell, limit_cycle_tables, round_floats, show
+from nrcgen.svgplot import SVG_NAMESPACE
+
+
+def _rows(items: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[list[str]]:
+    return [[cell(_get(item, column)) for column in columns] for item in items]
+
+
+def _get(item: Mapping[str, Any], dotted: str) -> Any:
+    value: Any = item
+    for part in dotted.split("."):
+        value = value.get(part) if isinstance(value, Mapping) else None
+    return value
+
+
+def _loop_row(label: str, loops: Mapping[str, Any]) -> list[str]:
+    outer, dual = loops["outer_loop"], loops["dual_loop"]
+    return [
+        label,
+        *(
+            show(outer.get(k))
+            for k in ("stable", "gain_margin_db", "phase_margin_deg", "crossover_hz")
+        ),
+        *(show(dual.get(k)) for k in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db")),
+    ]
+
+
+def _verification(data: Any) -> dict[str, Any] | None:
+    if not isinstance(data, Mapping):
+        return None
+    rows = []
+    for target in data.get("targets", []):
+        mismatch = target.get("first_mismatch")
+        text = "-"
+        if mismatch:
+            text = (
+                f"sample {show(mismatch.get('sample'))} ({show(mismatch.get('node'))}): "
+                f"got {show(mismatch.get('got'))}, model {show(mismatch.get('expected'))}"
+            )
+        rows.append(
+            [
+                show(target.get("target")),
+                show(target.get("samples")),
+                show(target.get("passed")),
+                text,
+                show(target.get("detail") or None),
+            ]
+        )
+    return {
+        "passed": show(data.get("passed")),
+        "status_class": "pass" if data.get("passed") is True else "fail",
+        "stimulus": show(data.get("stimulus")),
+        "rows": rows,
+    }
+
+
+def _measured_error(data: Any) -> list[str] | None:
+    """One row: max and RMS of u_fixed - u_float (LSB, units), SQNR, measured/bound."""
+    if not isinstance(data, Mapping):
+        return None
+    keys = ("max_lsb", "max", "rms_lsb", "rms", "sqnr_db", "measured_over_bound", "samples")
+    return [show(data.get(key)) for key in keys]
+
+
+def _bandwidths(data: Any) -> list[list[str]] | None:
+    """Rows per engine: measured and analytic +-1/+-3 dB bandwidths of the closed loop."""
+    if not isinstance(data, Mapping):
+        return None
+    keys = ("bandwidth_1db_hz", "bandwidth_3db_hz", "analytic_1db_hz", "analytic_3db_hz", "peak_db")
+    return [
+        [str(engine)] + [show(values.get(key)) for key in keys]
+        for engine, values in data.items()
+        if isinstance(values, Mapping)
+    ]
+
+
+def _tracking(data: Any) -> dict[str, Any] | None:
+    """The tracking table of report["tracking"] (a dict with "table", or the rows)."""
+    table = data.get("table") if isinstance(data, Mapping) else data
+    if not isinstance(table, list) or not table:
+        return None
+    keys = [k for k in TRACKING_COLUMNS if any(k in row for row in table)]
+    keys += sorted({k for row in table for k in row} - set(keys))
+    return {"columns": keys, "rows": _rows(table, keys)}
+
+
+def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[str, Any]:
+    """Everything report.html.j2 prints, as strings (numbers: report.json's rounded values)."""
+    r: Any = round_floats(dict(report))
+    fixed, discrete = r["fixed"], r["discrete"]
+    build = r.get("build")
+    figures: dict[str, list[dict[str, Any]]] = {
+        g: [] for g in ("loops", "gamma", "sections", "error", "tracking", "other")
+    }
+    for name, svg in plots.items():
+        group, caption = plot_caption(name)
+        width, height = svg_size(svg)
+        figures[group].append(
+            {
+                "name": name,
+                "caption": caption,
+                "width": width,
+                "height": height,
+                # in HTML the <svg> element is in the SVG namespace without xmlns
+                "svg": Markup(svg.replace(f' xmlns="{SVG_NAMESPACE}"', "", 1).rstrip("\n")),
+            }
+        )
+    inner_c, inner_d, inner_f = r["inner_loop"], discrete["inner_loop"], fixed["inner_loop"]
+    return {
+        "design": r["design"],
+        "version": show(_get(r, "build.version")),
+        "design_hash": show(_get(r, "build.design_hash")),
+        "sample_time_s": show(r["sample_time_s"]),
+        "gamma": show(r["gamma"]),
+        "k": show(r["k"]),
+        "loops": [
+            _loop_row("continuous", r),
+            _loop_row("sampled, float controller", discrete),
+            _loop_row("sampled, fixed-point controller", fixed),
+        ],
+        "inner": {
+            "damping_continuous": show(inner_c.get("resonant_damping_ratio")),
+            "damping_sampled": show(inner_d.get("resonant_damping_ratio")),
+            "slow_pole_hz": show(inner_f.get("slow_pole_hz")),
+            "time_constant_s": show(inner_f.get("time_constant_s")),
+        },
+        "gamma_summary": [
+            show(fixed.get(k))
+            for k in (
+                "gamma_requested",
+                "gamma_effective",
+                "one_minus_gamma_effective",
+                "k",
+                "k_quantized",
+                "k_quantized_raw",
+                "nrc_structure",
+            )
+        ],
+        "gamma_table": _rows(
+            fixed["gamma_table"],
+            (
+                "frac_bits",
+                "df1_round_gamma_effective",
+                "df1_round_stable",
+                "chosen_gamma_effective",
+                "chosen_stable",
+            ),
+        ),
+        "rounding": show(fixed["rounding"]),
+        "overflow": show(fixed["overflow"]),
+        "error_bound_lsb": show(fixed["error_bound_command_lsb"]),
+        "nodes": _rows(
+            fixed["nodes"],
+            (
+                "name",
+                "format.signed",
+                "format.word",
+                "format.integer",
+                "range_bound",
+                "rounded",
+                "accumulator_bits",
+            ),
+        ),
+        "coefficients": _rows(
+            fixed["coefficients"],
+            ("name", "value", "quantized", "raw", "format.word", "format.integer"),
+        ),
+        "sections": _rows(
+            discrete.get("sections", []),
+            (
+                "name",
+                "max_mag_error_db",
+                "max_phase_error_deg",
+                "phase_error_at_f1_deg",
+                "max_rel_error",
+                "f_max_hz",
+            ),
+        ),
+        "build": None
+        if build is None
+        else {
+            "latency_cycles": show(build.get("latency_cycles")),
+            "cycles_per_sample": show(build.get("cycles_per_sample")),
+            "clock_hz": show(build.get("clock_hz")),
+            "vector_samples": show(build.get("vector_samples")),
+            "targets": ", ".join(show(t) for t in build.get("targets", [])),
+            "files": [show(f) for f in build.get("files", [])],
+        },
+        "verification": _verification(r.get("verification")),
+        "tracking": _tracking(
+            r.get("tracking") or (r.get("closed_loop") or {}).get("tracking_table")
+        ),
+        "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
+        "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
+        "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
+        "figures": figures,
+    }
+
+
+def render_html(report: dict[str, Any], plots: dict[str, str]) -> str:
+    """report.html: one self-contained page (inline CSS, no script), the plots inline.
+
+    Inline ``<svg>`` rather than ``<img>`` data URIs: a third smaller (no base64), and the
+    figures' text is the page's, found by the browser's search and copied as text. The
+    figures' ids carry their plot name (:class:`~nrcgen.svgplot.Figure`), so they stay
+    unique in the page."""
+    return (
+        _environment().get_template("report/report.html.j2").render(r=html_context(report, plots))
+    )
