@@ -16,7 +16,7 @@ from nrcgen import __version__, fastengine
 from nrcgen.analysis import Analysis
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_float
-from nrcgen.errors import NrcgenError, QuantizationError
+from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.files import write_atomically
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
@@ -391,7 +391,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NrcgenError as exc:
         message = str(exc)
         source = getattr(args, "design", None)
-        if isinstance(exc, QuantizationError) and source and not message.startswith(source):
+        later = isinstance(exc, QuantizationError | DesignError)
+        if later and source and not message.startswith(source):
             message = f"{source}: {message}"  # a later stage: name the design file too
         print(f"nrcgen: error: {message}", file=sys.stderr)
         return 2

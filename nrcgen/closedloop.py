@@ -827,15 +827,21 @@ def measured_bandwidths(
     out: dict[str, dict[str, object]] = {}
     for engine in engines:
         frf = measured_frf(fixed, engine, grid, amplitude, skip=settle)
-        db = 20.0 * np.log10(np.abs(frf))
+        # an output that never moved by one ADC code measures a gain of exactly 0: -inf dB,
+        # outside every band (the band then ends at the point before); null in the report
+        with np.errstate(divide="ignore"):
+            db = 20.0 * np.log10(np.abs(frf))
+        seen = np.isfinite(db)
+        phase = np.full(grid.size, np.nan)
+        phase[seen] = np.degrees(np.unwrap(np.angle(frf[seen])))
         out[engine] = {
             "bandwidth_1db_hz": band_exit_from_points(grid, db, 1.0),
             "bandwidth_3db_hz": band_exit_from_points(grid, db, 3.0),
-            "peak_db": float(np.max(db)),
+            "peak_db": float(np.max(db[seen])) if seen.any() else None,
             "analytic_1db_hz": analytic_bandwidth_hz(fixed, 1.0, engine),
             "analytic_3db_hz": analytic_bandwidth_hz(fixed, 3.0, engine),
             "frequencies_hz": grid.tolist(),
-            "gain_db": db.tolist(),
-            "phase_deg": np.degrees(np.unwrap(np.angle(frf))).tolist(),
+            "gain_db": [float(v) if ok else None for v, ok in zip(db, seen, strict=True)],
+            "phase_deg": [float(v) if ok else None for v, ok in zip(phase, seen, strict=True)],
         }
     return out

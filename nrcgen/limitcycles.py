@@ -24,7 +24,6 @@ by the mean rounding error of every node.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -263,7 +262,8 @@ def truncation_offset(
         )
         uniform = uniform_bias_lsb(variant, run.active)
         gamma = variant.gamma_effective
-        amplification = 1.0 / (1.0 - gamma) if gamma < 1.0 else math.inf
+        # gamma_eff >= 1 (an accepted unstable inner loop): no DC gain, the bias diverges
+        amplification = 1.0 / (1.0 - gamma) if gamma < 1.0 else None
         bias_cmd = uniform.get(OUTPUT, 0.0)
 
         def window_mean(bias: dict[str, float], variant: FixedDesign = variant) -> float:
@@ -274,7 +274,9 @@ def truncation_offset(
             "gamma_effective": gamma,
             "amplification": amplification,
             "command_bias_lsb": bias_cmd,
-            "command_dc_asymptote_lsb": bias_cmd * amplification if bias_cmd else 0.0,
+            "command_dc_asymptote_lsb": (
+                None if amplification is None else bias_cmd * amplification if bias_cmd else 0.0
+            ),
             "uniform_bias_lsb": uniform,
             "measured_bias_lsb": run.mean_residue_lsb,
             "measured_mean_lsb": float(np.mean(run.command[-window:])),

@@ -3,15 +3,23 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
 
+from nrcgen import svgplot
 from nrcgen.build import MARKER, build_files, write_build
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import DesignError, NrcgenError, QuantizationError
+from nrcgen.pipeline import analyze_design
 from tests.conftest import EXAMPLES, ROOT, design_from, example_build, example_dict
+from tests.strategies import designs
+from tests.test_plots import assert_text_layout
 
 REBUILD = 'for f in examples/*.yaml; do nrcgen build "$f"; done'
 
@@ -92,3 +100,122 @@ def test_a_slowly_sampled_design_builds() -> None:
     grid = report["closed_loop"]["bandwidths"]["bittrue"]["frequencies_hz"]
     assert max(measured) < 450.0 and max(grid) < 450.0
     assert report["closed_loop"]["bandwidths"]["bittrue"]["bandwidth_3db_hz"] is not None
+
+
+def test_an_unstable_continuous_dual_loop_is_refused_before_anything_is_written(
+    tmp_path: Path,
+) -> None:
+    """Twice the example's kp: the dual loop has no steady state. The build names the
+    file, the field and the growing poles in one line (exit 2) and writes nothing."""
+    data = example_dict()
+    data["tracking"]["kp"] = 2.0 * data["tracking"]["kp"]
+    with pytest.raises(DesignError, match=r"^tracking: the continuous dual loop is unstable"):
+        build_files(design_from(data))
+    bad = tmp_path / "aggressive.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "nrcgen", "build", str(bad), "-o", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 2
+    line = f"nrcgen: error: {bad}: tracking: the continuous dual loop is unstable (closed-loop"
+    assert result.stderr.startswith(line) and result.stderr.count("\n") == 1
+    assert "rad/s" in result.stderr and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+#: A design (drawn by tests/strategies) whose continuous dual loop is stable, but not the
+#: sampled one: ZOH, a lightly damped second mode, a 1.65 kHz low-pass.
+SAMPLED_ONLY_UNSTABLE = {
+    "name": "r49",
+    "sample_time_s": 3e-05,
+    "plant": {
+        "gain": 1.309966896918216,
+        "modes": [
+            {"freq_hz": 970.4660604107834, "zeta": 0.00659060973609405},
+            {"freq_hz": 3042.5213625756837, "zeta": 0.0057196060219003916, "weight": 0.1006734},
+        ],
+    },
+    "damping": {"n": 5.850970564608654, "gamma": 1.0, "taming_l": 2.4323586074210954},
+    "tracking": {
+        "kp": 0.7342615677656146,
+        "wi_hz": 43.340321248385365,
+        "notches": [
+            {"freq_hz": 1488.623208855085, "q_num": 1.3230956837361336, "q_den": 1.1786614},
+            {"freq_hz": 2715.5426912093953, "q_num": 1.1647719488705548, "q_den": 0.5579899},
+        ],
+        "lowpass_hz": 1654.3129415740439,
+    },
+    "discretization": {"method": "zoh"},
+}
+
+
+def test_a_dual_loop_unstable_only_when_sampled_is_refused() -> None:
+    design = design_from(SAMPLED_ONLY_UNSTABLE)
+    analysis = analyze_design(design)
+    assert analysis.continuous.dual_loop.stable
+    assert not analysis.discrete["dual_loop"]["stable"]  # type: ignore[index]
+    with pytest.raises(
+        DesignError,
+        match=r"^sample_time_s: the sampled dual loop with the float controller is unstable "
+        r"\(pole at \|z\| = 1\.00",
+    ):
+        build_files(design)
+
+
+#: Distinct accepted random designs built completely (analysis, vectors, closed loop,
+#: limit cycles, every figure, the reports): about 1.5 s each.
+RANDOM_BUILDS = int(os.environ.get("NRCGEN_RANDOM_BUILDS", "8"))
+
+
+def test_random_designs_build_completely(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every stage of a build on designs nobody tuned by hand: the files the targets ask
+    for, a report.json that parses, every figure in report.html, and every figure's text
+    inside it and clear of the axes and of each other (tests/test_plots' layout check)."""
+    figures: list[svgplot.Figure] = []
+    real_svg = svgplot.Figure.svg
+
+    def keep(figure: svgplot.Figure) -> str:
+        figures.append(figure)
+        return real_svg(figure)
+
+    monkeypatch.setattr(svgplot.Figure, "svg", keep)
+    built: set[str] = set()
+    refused: list[str] = []
+
+    @settings(
+        max_examples=6 * RANDOM_BUILDS,
+        database=None,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(designs())
+    def check(data: dict[str, Any]) -> None:
+        key = json.dumps(data, sort_keys=True)
+        if key in built or len(built) >= RANDOM_BUILDS:
+            return
+        design = design_from(data)
+        figures.clear()
+        try:
+            files = build_files(design)
+        except (DesignError, QuantizationError) as exc:  # refused with its reason: not built
+            refused.append(str(exc).split(":")[0])
+            return
+        built.add(key)
+        report = json.loads(files["report/report.json"])
+        assert set(files) == {*report["build"]["files"], MARKER}
+        assert any(name.startswith("c/") for name in files) == ("c" in design.targets)
+        assert any(name.startswith("vhdl/") for name in files) == ("vhdl" in design.targets)
+        page = files["report/report.html"]
+        sections = len(design.section_names)  # one Bode plot each, two for C_t and C_d
+        assert page.count("<svg ") == len(figures) >= sections + 2 + 5
+        for figure in figures:
+            assert_text_layout(figure)
+
+    check()
+    assert len(built) == RANDOM_BUILDS, f"only {len(built)} built; refused: {refused}"

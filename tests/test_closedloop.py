@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -17,6 +18,7 @@ from nrcgen.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simula
 from nrcgen.errors import NrcgenError
 from nrcgen.program import OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
+from nrcgen.report import to_json
 from tests.conftest import ROOT, design_from, example_dict, example_with
 from tests.test_engine import _PlainBitTrue, _PlainFloat
 
@@ -440,3 +442,23 @@ def test_cubic_convolution_is_exact_for_quadratics_and_loses_fourth_order_gain()
 
     assert worst_gain_db(800.0) < 1.1e-4
     assert worst_gain_db(800.0) / worst_gain_db(400.0) == pytest.approx(16.0, rel=0.05)
+
+
+def test_a_sine_below_one_adc_code_measures_no_gain_and_still_reports() -> None:
+    """A reference far below the measured LSB (1/16 here): the ADC code never moves, the
+    measured gain is exactly 0 (-inf dB). It counts as outside every band and is null in
+    the report (no warning, and the JSON holds it), never inf."""
+    data = example_dict()
+    data["fixed_point"]["measured"] = {"signed": True, "word": 9, "integer": 5}
+    fixed = quantize(design_from(data))
+    assert float(fixed.input_formats["measured"].lsb) == 1 / 16
+    grid = [20.0, 100.0, 400.0]
+    result = cl.measured_bandwidths(fixed, ("bittrue",), grid, amplitude=0.005, skip=200)
+    row = result["bittrue"]
+    assert row["gain_db"] == [None, None, None] and row["phase_deg"] == [None, None, None]
+    assert row["peak_db"] is None
+    assert row["bandwidth_1db_hz"] == 0.0 and row["bandwidth_3db_hz"] == 0.0
+    json.loads(to_json(result))
+    # a sine that moves the code measures a finite gain at every point
+    moving = cl.measured_bandwidths(fixed, ("bittrue",), grid, amplitude=2.0, skip=200)
+    assert all(v is not None for v in moving["bittrue"]["gain_db"])

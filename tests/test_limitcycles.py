@@ -20,7 +20,8 @@ from nrcgen.limitcycles import (
     truncation_offset,
 )
 from nrcgen.quantize import FixedDesign, quantize
-from tests.conftest import design_from, example_dict, require_tool
+from nrcgen.report import to_json
+from tests.conftest import design_from, example_dict, example_with, require_tool
 
 EXAMPLES = ("p621_nrc", "textbook_nrc")
 
@@ -169,3 +170,20 @@ def test_inputs_of_other_formats_mean_the_same_values(measured: dict[str, Any]) 
     assert fast == limit_cycles(fixed, **kwargs, implementation="reference")
     for case in fast["open_loop"][:2]:
         assert case["reference_code"] * ref.lsb == case["measured_code"] * meas.lsb
+
+
+def test_an_accepted_unstable_inner_loop_has_no_dc_amplification() -> None:
+    """gamma_eff > 1 (DF1 with 8 coefficient fraction bits, accepted): the inner loop has
+    no DC gain, so amplification and the DC asymptote are null, not inf (which no JSON
+    holds), and the report still serializes."""
+    data = example_with(nrc_structure="df1")
+    data["fixed_point"]["coefficients"] = {"word": 10}
+    data["accept"] = {"unstable_inner_loop": True}
+    fixed = quantize(design_from(data))
+    assert fixed.gamma_effective > 1.0
+    offset = truncation_offset(fixed, samples=4000, window=500)
+    for mode in ("truncate", "round-half-even"):
+        assert offset[mode]["gamma_effective"] > 1.0
+        assert offset[mode]["amplification"] is None
+        assert offset[mode]["command_dc_asymptote_lsb"] is None
+    json.loads(to_json(offset))

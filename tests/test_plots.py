@@ -354,25 +354,31 @@ def test_text_outside_the_axes_is_in_the_figure_and_does_not_overlap(
     figures = _figures(monkeypatch, analysis, trace, tracking)
     assert len(figures) == len(expected_names(analysis))
     for figure in figures:
-        panels, own = figure.layout()
-        frames = [panel.frame() for panel in figure.panels]
-        texts = [text for _, panel_texts in panels for text in panel_texts] + own
-        assert {t.css for t in texts} >= {"xtick", "ytick", "xlabel", "ylabel", "suptitle"}
-        boxes: list[tuple[str, svgplot.Box]] = []
-        for text in texts:
-            box = text.box()
-            name = f"{figure.ident}: {text.css} {text.text!r}"
-            assert box.x0 >= 0 and box.y0 >= 0, name
-            assert box.x1 <= figure.width and box.y1 <= figure.height, name
-            for frame in frames:
-                assert box.overlap_area(frame) <= 1.0, f"{name} is inside an axes box"
-            for other_name, other in boxes:
-                assert box.overlap_area(other) <= 1.0, f"{name} overlaps {other_name}"
-            boxes.append((name, box))
-        # tick labels are readable: 9 pt
-        for _, panel_texts in panels:
-            ticks = [t for t in panel_texts if t.css in ("xtick", "ytick")]
-            assert all(t.size_pt == svgplot.FONT_PT for t in ticks), figure.ident
+        assert_text_layout(figure)
+
+
+def assert_text_layout(figure: svgplot.Figure) -> None:
+    """Tick labels, axis labels, offsets and titles of a figure lie inside it, outside
+    every axes box and clear of each other; tick labels at 9 pt."""
+    panels, own = figure.layout()
+    frames = [panel.frame() for panel in figure.panels]
+    texts = [text for _, panel_texts in panels for text in panel_texts] + own
+    assert {t.css for t in texts} >= {"xtick", "ytick", "xlabel", "ylabel", "suptitle"}
+    boxes: list[tuple[str, svgplot.Box]] = []
+    for text in texts:
+        box = text.box()
+        name = f"{figure.ident}: {text.css} {text.text!r}"
+        assert box.x0 >= 0 and box.y0 >= 0, name
+        assert box.x1 <= figure.width and box.y1 <= figure.height, name
+        for frame in frames:
+            assert box.overlap_area(frame) <= 1.0, f"{name} is inside an axes box"
+        for other_name, other in boxes:
+            assert box.overlap_area(other) <= 1.0, f"{name} overlaps {other_name}"
+        boxes.append((name, box))
+    # tick labels are readable: 9 pt
+    for _, panel_texts in panels:
+        ticks = [t for t in panel_texts if t.css in ("xtick", "ytick")]
+        assert all(t.size_pt == svgplot.FONT_PT for t in ticks), figure.ident
 
 
 def _labels(axes: ET.Element, css: str) -> list[tuple[str, float, float]]:
