@@ -70,18 +70,23 @@ def test_build_into_a_file_is_refused(tmp_path: Path) -> None:
         write_build({"a.txt": "1"}, blocker, "d")
 
 
-def test_refused_design_writes_nothing(tmp_path: Path) -> None:
-    bad = tmp_path / "bad.yaml"
-    data = (ROOT / "examples" / "p621_nrc.yaml").read_text()
-    bad.write_text(data.replace("error_budget_lsb: 1.0", "error_budget_lsb: 0.4"))
-    out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "nrcgen", "build", str(bad), "-o", str(out)],
+def _cli_build(design_file: Path, out: Path) -> subprocess.CompletedProcess[str]:
+    """``nrcgen build DESIGN -o OUT`` in a new process (exit code, stderr)."""
+    return subprocess.run(
+        [sys.executable, "-m", "nrcgen", "build", str(design_file), "-o", str(out)],
         cwd=ROOT,
         capture_output=True,
         text=True,
         check=False,
     )
+
+
+def test_refused_design_writes_nothing(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    data = (ROOT / "examples" / "p621_nrc.yaml").read_text()
+    bad.write_text(data.replace("error_budget_lsb: 1.0", "error_budget_lsb: 0.4"))
+    out = tmp_path / "out"
+    result = _cli_build(bad, out)
     assert result.returncode == 2
     assert result.stderr.startswith(f"nrcgen: error: {bad}: fixed_point.error_budget_lsb: 0.4 LSB")
     assert not out.exists()
@@ -114,13 +119,7 @@ def test_an_unstable_continuous_dual_loop_is_refused_before_anything_is_written(
     bad = tmp_path / "aggressive.yaml"
     bad.write_text(yaml.safe_dump(data, sort_keys=False))
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "nrcgen", "build", str(bad), "-o", str(out)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    result = _cli_build(bad, out)
     assert result.returncode == 2
     line = f"nrcgen: error: {bad}: tracking: the continuous dual loop is unstable (closed-loop"
     assert result.stderr.startswith(line) and result.stderr.count("\n") == 1
