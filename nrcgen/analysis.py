@@ -336,7 +336,9 @@ def track_pair(
     if slow in tracked or tracked[0] == tracked[1]:
         keep = tracked[1] if tracked[0] == slow else tracked[0]
         others = [i for i in range(poles.size) if i not in (slow, keep)]
-        tracked = [keep, min(others, key=lambda i: abs(poles[i] - poles[keep]))]
+        # the partner: the conjugate of a complex pole, the nearest other of a real one
+        partner = poles[keep].conjugate()
+        tracked = [keep, min(others, key=lambda i: abs(poles[i] - partner))]
     return poles[tracked]
 
 

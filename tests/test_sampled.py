@@ -365,3 +365,33 @@ def test_per_section_override_prewarps_a_notch_at_its_centre() -> None:
     assert warped.tracker[1].b == plain.tracker[1].b
     program = dict(build_program(design).coefficients)
     assert program["notch1_b0"] == pytest.approx(warped.tracker[2].b[0], rel=1e-15)
+
+
+#: A drawn design (tests/strategies) whose sampled inner loop has a pole at z = 0 nearer
+#: to its resonant pole than that pole's conjugate (T = 100 us, three modes).
+POLE_AT_ZERO_NEARBY = {
+    "name": "r92",
+    "sample_time_s": 0.0001,
+    "plant": {
+        "gain": 0.9420034000595843,
+        "modes": [
+            {"freq_hz": 866.8653952790681, "zeta": 0.02667016333398337},
+            {"freq_hz": 2785.251190795905, "zeta": 0.01663918644936642, "weight": 0.2330833},
+            {"freq_hz": 1093.6808266342553, "zeta": 0.01792574809753656, "weight": 0.0723203},
+        ],
+    },
+    "damping": {"n": 4.927421544465519, "k": 1.0615672936390115},
+    "tracking": {"kp": 0.2261229614539118},
+    "discretization": {"method": "tustin"},
+}
+
+
+def test_the_resonant_pair_is_a_conjugate_pair_when_a_real_pole_is_nearer() -> None:
+    """The continuation ends on the slow pole here; the pair is then the other branch and
+    its conjugate, not the nearest other pole (z = 0, whose ln z has no value)."""
+    design = design_from(POLE_AT_ZERO_NEARBY)
+    inner = sp.analyze_sampled(design, sp.discrete_controller(design))["inner_loop"]
+    upper, lower = (complex(*p) for p in inner["resonant_poles_z"])  # type: ignore[index]
+    assert abs(upper.imag) > 0.1
+    assert lower == upper.conjugate()
+    assert 0.0 < inner["resonant_damping_ratio"] < 1.0  # type: ignore[index, operator]
