@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import subprocess
@@ -164,6 +165,66 @@ def test_a_dual_loop_unstable_only_when_sampled_is_refused() -> None:
         r"\(pole at \|z\| = 1\.00",
     ):
         build_files(design)
+
+
+#: A drawn design (bench/build_scan.py --seed 55, design 5) whose float sampled dual loop
+#: is stable but not the one with 12-bit coefficients (the notch at 370 Hz, q 7.4/9.1).
+FIXED_ONLY_UNSTABLE = {
+    "name": "scan5",
+    "sample_time_s": 3e-05,
+    "plant": {
+        "gain": 1.2129075967759808,
+        "modes": [
+            {"freq_hz": 384.2572304230774, "zeta": 0.019969656214773434},
+            {
+                "freq_hz": 5933.4409838074325,
+                "zeta": 0.008246805651517902,
+                "weight": 0.04217445706235169,
+            },
+        ],
+    },
+    "damping": {"n": 5.028070326424736, "gamma": 0.321202534724303, "taming_l": 5.776165520545879},
+    "tracking": {
+        "kp": 0.3524295802165029,
+        "wi_hz": 27.767794511907358,
+        "notches": [
+            {"freq_hz": 369.6535573611371, "q_num": 7.3901154949217185, "q_den": 9.094910415989876},
+            {
+                "freq_hz": 3976.4994248691223,
+                "q_num": 2.3607589728211265,
+                "q_den": 1.2405549410972723,
+            },
+        ],
+    },
+    "discretization": {"method": "matched"},
+    "fixed_point": {
+        "reference": {"signed": True, "word": 31, "integer": 3},
+        "measured": {"signed": True, "word": 14, "integer": 5},
+        "command": {"signed": True, "word": 20, "integer": 6},
+        "coefficients": {"word": 12},
+        "signals": {"max_word": 40},
+        "rounding": "round-half-up",
+        "overflow": "saturate",
+        "error_budget_lsb": 1.0,
+        "nrc_structure": "split",
+    },
+}
+
+
+def test_a_dual_loop_unstable_only_with_the_fixed_point_controller_is_refused() -> None:
+    design = design_from(FIXED_ONLY_UNSTABLE)
+    analysis = analyze_design(design)
+    assert analysis.discrete["dual_loop"]["stable"]  # type: ignore[index]
+    assert not analysis.fixed_loops["dual_loop"]["stable"]  # type: ignore[index]
+    with pytest.raises(
+        DesignError,
+        match=r"^fixed_point: the sampled dual loop with the fixed-point controller is unstable",
+    ):
+        build_files(design)
+    # with more coefficient bits the same design builds
+    wider = copy.deepcopy(FIXED_ONLY_UNSTABLE)
+    wider["fixed_point"]["coefficients"] = {"word": 16}  # type: ignore[index]
+    assert analyze_design(design_from(wider)).fixed_loops["dual_loop"]["stable"]  # type: ignore[index]
 
 
 #: Distinct accepted random designs built completely (analysis, vectors, closed loop,
