@@ -24,9 +24,9 @@ import yaml
 from nrcgen import __version__, closedloop, html_report, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
-from nrcgen.errors import DesignError, NrcgenError
+from nrcgen.errors import NrcgenError
 from nrcgen.files import directory_lock
-from nrcgen.pipeline import DesignAnalysis, analyze_design
+from nrcgen.pipeline import analyze_design, refuse_unstable_dual_loop
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
 
@@ -128,40 +128,12 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
     return section, plot_data
 
 
-def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:
-    """A build needs a stable dual loop (continuous, sampled with the float controller and
-    with the fixed-point one): an unstable one has no steady state to simulate and would
-    not position anything. DesignError naming the first loop that is unstable and its
-    worst pole (``nrcgen analyze`` shows all of them)."""
-    continuous = analysis.continuous.dual_loop
-    if not continuous.stable:
-        worst = max((complex(*p) for p in continuous.poles_rad_s), key=lambda p: (p.real, p.imag))
-        raise DesignError(
-            "tracking: the continuous dual loop is unstable (closed-loop poles at "
-            f"s = {worst.real:.6g} ± {abs(worst.imag):.6g}j rad/s): the tracking controller "
-            "is too aggressive for this plant and damping (e.g. lower tracking.kp or "
-            "tracking.wi_hz); nrcgen analyze shows the loops"
-        )
-    for loops, what, field in (
-        (analysis.discrete, "with the float controller", "sample_time_s"),
-        (analysis.fixed_loops, "with the fixed-point controller", "fixed_point"),
-    ):
-        dual: Any = loops["dual_loop"]
-        if not dual["stable"]:
-            radius = max(abs(complex(*p)) for p in dual["poles_z"])
-            raise DesignError(
-                f"{field}: the sampled dual loop {what} is unstable (pole at |z| = "
-                f"{radius:.9g}) although the continuous one is stable; nrcgen analyze "
-                "shows the loops"
-            )
-
-
 def build_files(design: Design, progress: Progress | None = None) -> dict[str, str]:
     """Sources, vectors, expected codes, reports and the canonical design of one build."""
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze_design(design)
-    refuse_unstable_dual_loop(analysis)
+    refuse_unstable_dual_loop(analysis)  # analyze reports such a loop; a build refuses it
     fixed = analysis.fixed
     say("code generation")
     files = render(fixed)

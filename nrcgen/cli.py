@@ -14,7 +14,7 @@ from typing import Any
 
 from nrcgen import __version__, fastengine
 from nrcgen.analysis import Analysis
-from nrcgen.config import load_design
+from nrcgen.config import Design, load_design
 from nrcgen.engine import simulate_float
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.files import write_atomically
@@ -208,7 +208,7 @@ def format_sampled(title: str, loops: dict[str, Any]) -> str:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    design = load_design(args.design)
+    design = _load(args)
     result = analyze_design(design)
     if args.json:
         sys.stdout.write(to_json(result.to_dict()))
@@ -262,7 +262,7 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    design = load_design(args.design)
+    design = _load(args)
     fixed = quantize(design)
     if args.closed_loop:
         return _cmd_simulate_closed_loop(args, fixed)
@@ -286,24 +286,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress() -> Any:
-    """Step lines on stderr for a person at a terminal (steps that take over a second)."""
-    if not sys.stderr.isatty():
-        return None
-    return lambda message: print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
-
-
-def _say_waiting(message: str) -> None:
-    """A build, report or verify waiting for another one on its directory says so."""
+def _say(message: str) -> None:
+    """One step line on stderr (a wait for another command, or a build step)."""
     print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
+
+
+def _progress() -> Any:
+    """Step lines for a person at a terminal (steps that take over a second); a wait for
+    another build, report or verify on the same directory is said in any case."""
+    return _say if sys.stderr.isatty() else None
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from nrcgen.build import build_files, write_build
 
-    design = load_design(args.design)
+    design = _load(args)
     files = build_files(design, _progress())
-    target = write_build(files, Path(args.output), design.name, _say_waiting)
+    target = write_build(files, Path(args.output), design.name, _say)
     print(f"{target}: {len(files)} files", file=sys.stderr)
     return 0
 
@@ -311,10 +310,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from nrcgen.build import MARKER, REPORT_FILES, build_files, write_build
 
-    design = load_design(args.design)
+    design = _load(args)
     files = build_files(design, _progress())
     keep = {name: files[name] for name in (*REPORT_FILES, "design.yaml", MARKER)}
-    target = write_build(keep, Path(args.output), design.name, _say_waiting)
+    target = write_build(keep, Path(args.output), design.name, _say)
     print(f"{target}/report: report.json, report.md, report.html", file=sys.stderr)
     return 0
 
@@ -323,7 +322,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from nrcgen.verify import run_verification
 
     stimulus = Path(args.stimulus) if args.stimulus else None
-    result = run_verification(Path(args.build), stimulus, _say_waiting)
+    result = run_verification(Path(args.build), stimulus, _say)
     for target in result.results:
         print(target.summary())
     return 0 if result.passed else 1
@@ -384,16 +383,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _load(args: argparse.Namespace) -> Design:
+    """The command's design; errors after this name its file (see :func:`main`)."""
+    design = load_design(args.design)
+    args.loaded = True
+    return design
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args))
     except NrcgenError as exc:
         message = str(exc)
-        source = getattr(args, "design", None)
-        later = isinstance(exc, QuantizationError | DesignError)
-        if later and source and not message.startswith(source):
-            message = f"{source}: {message}"  # a later stage: name the design file too
+        later = getattr(args, "loaded", False)  # loading names the file itself
+        if later and isinstance(exc, QuantizationError | DesignError):
+            message = f"{args.design}: {message}"  # a later stage: name the design file too
         print(f"nrcgen: error: {message}", file=sys.stderr)
         return 2
 

@@ -2,16 +2,18 @@
 
 ``analyze_design`` is what ``nrcgen analyze --json`` prints; each part comes from its own
 stage module, this one only puts them together and refuses a quantized controller whose
-sampled inner loop is unstable (never emitted silently).
+sampled inner loop is unstable (never emitted silently). :func:`refuse_unstable_dual_loop`
+is the build's refusal of a dual loop without a steady state (``analyze`` reports one).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from nrcgen.analysis import Analysis, analyze
 from nrcgen.config import Design
-from nrcgen.errors import QuantizationError
+from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.gamma_matching import GammaMatching, analyze_gamma
 from nrcgen.quantize import FixedDesign, coefficient_effects, fixed_controller, quantize
 from nrcgen.sampled import analyze_sampled, discrete_controller, section_errors
@@ -52,3 +54,31 @@ def analyze_design(design: Design) -> DesignAnalysis:
         )
     effects = coefficient_effects(fixed, controller)
     return DesignAnalysis(continuous, discrete, gamma, fixed, loops, effects)
+
+
+def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:
+    """A build needs a stable dual loop (continuous, sampled with the float controller and
+    with the fixed-point one): an unstable one has no steady state to simulate and would
+    not position anything. DesignError naming the first loop that is unstable and its
+    worst pole (``nrcgen analyze`` shows all of them)."""
+    continuous = analysis.continuous.dual_loop
+    if not continuous.stable:
+        worst = max((complex(*p) for p in continuous.poles_rad_s), key=lambda p: (p.real, p.imag))
+        raise DesignError(
+            "tracking: the continuous dual loop is unstable (closed-loop poles at "
+            f"s = {worst.real:.6g} ± {abs(worst.imag):.6g}j rad/s): the tracking controller "
+            "is too aggressive for this plant and damping (e.g. lower tracking.kp or "
+            "tracking.wi_hz); nrcgen analyze shows the loops"
+        )
+    for loops, what, field in (
+        (analysis.discrete, "with the float controller", "sample_time_s"),
+        (analysis.fixed_loops, "with the fixed-point controller", "fixed_point"),
+    ):
+        dual: Any = loops["dual_loop"]
+        if not dual["stable"]:
+            radius = max(abs(complex(*p)) for p in dual["poles_z"])
+            raise DesignError(
+                f"{field}: the sampled dual loop {what} is unstable (pole at |z| = "
+                f"{radius:.9g}) although the continuous one is stable; nrcgen analyze "
+                "shows the loops"
+            )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -216,3 +217,21 @@ def test_simulate_closed_loop_errors(args: list[str], message: str) -> None:
     assert result.returncode == 2
     assert re.search(message, result.stderr), result.stderr
     assert len(result.stderr.splitlines()) == 1
+
+
+def test_a_design_error_names_the_file_once_however_it_is_spelled(tmp_path: Path) -> None:
+    """Loading names the file as it resolves it; a stage after loading gets the name the
+    user typed; neither is doubled ("./bad.yaml: bad.yaml: ...")."""
+    (tmp_path / "bad.yaml").write_text("name: x\nbogus: 1\n")
+    for command in ("analyze", "build"):
+        result = subprocess.run(
+            [sys.executable, "-m", "nrcgen", command, "./bad.yaml"],
+            cwd=tmp_path,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert result.returncode == 2
+        assert result.stderr.startswith("nrcgen: error: bad.yaml: bogus: unknown key 'bogus'")
+        assert result.stderr.count("bad.yaml") == 1
