@@ -15,10 +15,12 @@ library per sha256 of (generated sources, compiler, compiler version, flags); a 
 call with the same design reuses it, in this process without even touching the disk.
 
 The reference engine (:func:`nrcgen.engine.simulate_bittrue`, Python ints) stays the
-oracle: the fast engine computes the same command codes but counts no overflow or
-saturation events and records no traces. :func:`simulate` with ``engine="auto"`` uses the
-fast engine only when a compiler exists, the design fits the generated C, and neither
-traces nor events are asked for; otherwise it runs the reference engine.
+oracle. The batch kernel computes the command codes only; the loop kernels
+(:func:`loop_bittrue`, :func:`loop_float`) compile the same C observed at every node
+(events, traces, rounding residues) and step the plant, with :mod:`nrcgen.loops` as their
+Python reference. :func:`simulate` with ``engine="auto"`` uses the batch kernel, or the
+observed one when traces or events are asked for, where a compiler exists and the design
+fits the generated C; otherwise the reference engine.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__, cache, memo
+from nrcgen import __version__, cache, loops, memo
 from nrcgen.codegen import _environment, build_context
 from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
 from nrcgen.errors import NrcgenError
@@ -636,3 +638,20 @@ def loop_float(
         active={},
         adc_saturated=int(adc[0]),
     )
+
+
+def bittrue_loop(
+    fixed: FixedDesign, samples: int, implementation: str, what: str = "this design"
+) -> Callable[..., LoopRun]:
+    """:func:`loop_bittrue` or its Python reference :func:`nrcgen.loops.loop_bittrue` (the
+    same arguments and results), as :func:`use_fast` chooses for ``samples`` samples."""
+    fast = use_fast(implementation, lambda: loop_possible(fixed, samples), what)
+    return loop_bittrue if fast else loops.loop_bittrue
+
+
+def float_loop(
+    fixed: FixedDesign, implementation: str, what: str = "this design"
+) -> Callable[..., LoopRun]:
+    """:func:`loop_float` or its Python reference :func:`nrcgen.loops.loop_float`."""
+    fast = use_fast(implementation, lambda: fast_possible(fixed), what)
+    return loop_float if fast else loops.loop_float

@@ -30,12 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import closedloop, fastengine, loops
+from nrcgen import fastengine
 from nrcgen.closedloop import simulate_closed_loop
-from nrcgen.engine import (
-    rounding_shifts,
-)
-from nrcgen.fixedpoint import Rounding
+from nrcgen.engine import rounding_shifts
+from nrcgen.fixedpoint import Overflow, Rounding, requantize
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign, quantize
 
@@ -98,33 +96,15 @@ def classify(
     }
 
 
-def _bittrue_loop(fixed: FixedDesign, samples: int, implementation: str) -> Any:
-    """The bit-true loop to run: the C kernel or its Python reference (same results)."""
-    fast = fastengine.use_fast(
-        implementation, lambda: fastengine.loop_possible(fixed, samples), "this design"
-    )
-    return fastengine.loop_bittrue if fast else loops.loop_bittrue
-
-
-def _float_loop(fixed: FixedDesign, implementation: str) -> Any:
-    """The float loop to run: the C kernel or its Python reference (same results)."""
-    fast = fastengine.use_fast(
-        implementation, lambda: fastengine.fast_possible(fixed), "this design"
-    )
-    return fastengine.loop_float if fast else loops.loop_float
-
-
 def run_open_loop(
     fixed: FixedDesign,
     reference: Sequence[int],
     measured: Sequence[int],
     implementation: str = "auto",
-    keep_states: int | None = None,
 ) -> tuple[np.ndarray, list[int]]:
-    """(state per sample, command codes) of the controller alone; ``keep_states``: only the
-    last that many states."""
-    loop = _bittrue_loop(fixed, len(reference), implementation)
-    run = loop(fixed, reference, measured, trace=True, trace_last=keep_states)
+    """(state per sample, command codes) of the controller alone."""
+    loop = fastengine.bittrue_loop(fixed, len(reference), implementation)
+    run = loop(fixed, reference, measured, trace=True)
     assert run.trace is not None
     return run.trace, run.command.tolist()
 
@@ -152,7 +132,6 @@ def run_closed_loop(
     dither_lsb: int = 0,
     seed: int = DITHER_SEED,
     implementation: str = "auto",
-    keep_states: int | None = None,
 ) -> CycleRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
@@ -160,26 +139,17 @@ def run_closed_loop(
     (the tracker sees zero error: the damping loop alone). ``dither_lsb``: uniform integer
     noise in [-d, d] added to the ADC code (a seeded generator, one draw per sample).
     ``implementation``: ``reference`` (Python), ``fast`` (the C loop kernel), ``auto``.
-    ``keep_states``: keep only the last that many states (None: all).
     """
     noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
-    loop = _bittrue_loop(fixed, len(reference), implementation)
-    run = loop(
-        fixed,
-        reference,
-        dither=noise,
-        inner_only=inner_only,
-        trace=keep_states != 0,
-        trace_last=keep_states,
-    )
+    loop = fastengine.bittrue_loop(fixed, len(reference), implementation)
+    run = loop(fixed, reference, dither=noise, inner_only=inner_only, trace=True)
     count = max(len(reference), 1)
     shifts = rounding_shifts(fixed)
     observed = len(reference) > 0  # nothing is observed in 0 samples
     means = {k: v / 2.0 ** shifts[k] / count for k, v in run.residue_sum.items() if observed}
     active = {k: v for k, v in run.active.items() if observed}
-    width = len(fixed.nodes) + len(INPUTS)
-    states = run.trace if run.trace is not None else np.zeros((0, width), dtype=np.int64)
-    return CycleRun(states, run.command.tolist(), means, active)
+    assert run.trace is not None
+    return CycleRun(run.trace, run.command.tolist(), means, active)
 
 
 def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
@@ -231,7 +201,7 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    loop = _float_loop(fixed, implementation)
+    loop = fastengine.float_loop(fixed, implementation)
     run = loop(
         fixed, None, samples=samples, direct=True, inner_only=inner_only, saturate=False, bias=bias
     )
@@ -320,7 +290,9 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        floating = float(_float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        floating = (
+            float(fastengine.float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        )
         found = classify(states, command, window, max_period, names)
         deviation = {"float_deviation_lsb": found["command_last"] - floating}
         return {"input": label} | codes | found | deviation
@@ -337,8 +309,10 @@ def limit_cycles(
     meas = fixed.input_formats["measured"]
 
     def measured_codes(codes: list[int]) -> list[int]:  # the same values, measured format
-        values = np.asarray(codes, dtype=float) * float(ref.lsb)
-        return closedloop.to_codes(values, meas)[0].tolist()
+        return [
+            requantize(c, ref.frac, meas, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)[0]
+            for c in codes
+        ]
 
     for level in levels:
         code = round(level * ref.raw_max)

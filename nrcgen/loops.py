@@ -21,7 +21,7 @@ import numpy as np
 
 from nrcgen.engine import BitTrueStepper, FloatStepper, rounding_shifts
 from nrcgen.errors import NrcgenError
-from nrcgen.fixedpoint import FxFormat, Rounding, shift_round
+from nrcgen.fixedpoint import FxFormat, Overflow, Rounding, requantize
 from nrcgen.plant import PlantRows, ZohPlant, plant_rows
 from nrcgen.program import OUTPUT
 from nrcgen.quantize import FixedDesign
@@ -54,8 +54,9 @@ class LoopRun:
 def as_reference_code(code: int, measured: FxFormat, reference: FxFormat) -> int:
     """The reference code of a measured code's value (nearest, ties to even, when the
     reference LSB is coarser), saturated to the reference format: r = y in value."""
-    rescaled = shift_round(code, measured.frac - reference.frac, Rounding.ROUND_HALF_EVEN)
-    return min(max(rescaled, reference.raw_min), reference.raw_max)
+    return requantize(code, measured.frac, reference, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)[
+        0
+    ]
 
 
 class _Adc:

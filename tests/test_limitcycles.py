@@ -82,7 +82,7 @@ def test_closed_loop_runner_matches_simulate_closed_loop() -> None:
     fixed = _fixed("p621_nrc")
     reference = [0.05] * 300 + [0.0] * 300
     codes = [round(r * 2.0 ** fixed.input_formats["reference"].frac) for r in reference]
-    ours = run_closed_loop(fixed, codes)
+    ours = run_closed_loop(fixed, codes, implementation="reference")  # the C runs theirs
     theirs = simulate_closed_loop(fixed, np.array(reference))
     assert theirs.command_codes is not None
     assert ours.command == theirs.command_codes.tolist()
