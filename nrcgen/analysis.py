@@ -270,10 +270,8 @@ def _pairs(values: Array) -> list[list[float]]:
     return [[float(p.real), float(p.imag)] for p in ordered]
 
 
-def inner_loop_ss(
-    design: Design, pade_order: int, plant: Plant | None = None, k: float | None = None
-) -> StateSpace:
-    return models.plant_ss(plant or design.plant, pade_order).feedback(models.nrc_ss(design, k))
+def inner_loop_ss(design: Design, pade_order: int, plant: Plant | None = None) -> StateSpace:
+    return models.plant_ss(plant or design.plant, pade_order).feedback(models.nrc_ss(design))
 
 
 def _match_pair(cost: Array) -> list[int]:
@@ -306,7 +304,8 @@ def track_pair(
     ambiguous (another pole nearly as close), so a pole sweeping past the pair cannot
     steal its identity. Once the pair has split on the real axis one branch can end as
     the slow near-integrator pole (the pole nearest ``slow_point``: s = 0 or z = 1); the
-    pair is then the other branch and the pole nearest to it (Eq. ICL Poles: p_1 = 0).
+    pair is then the other branch and its partner: its conjugate, or for a real branch the
+    pole nearest to it (Eq. ICL Poles: p_1 = 0).
     """
     poles = poles_at(0.0)
     pair = [
@@ -342,9 +341,7 @@ def track_pair(
     return poles[tracked]
 
 
-def resonant_pair(
-    design: Design, pade_order: int, plant: Plant | None = None, steps: int = TRACK_STEPS
-) -> Array:
+def resonant_pair(design: Design, pade_order: int, plant: Plant | None = None) -> Array:
     """The two inner-loop poles that come from the first plant mode (the paper's p_{2,3}),
     by continuation of the NRC gain from 0 (open loop: the first mode's pair) to k."""
     plant = plant or design.plant
@@ -357,7 +354,6 @@ def resonant_pair(
         design.k,
         target,
         0.0,
-        steps,
     )
 
 

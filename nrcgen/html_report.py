@@ -13,7 +13,7 @@ from typing import Any
 from markupsafe import Markup
 
 from nrcgen.codegen import _environment
-from nrcgen.plots import TRACKING_COLUMNS, plot_caption, svg_size
+from nrcgen.plots import TRACKING_COLUMNS, plot_caption
 from nrcgen.report import cell, limit_cycle_tables, round_floats, show
 from nrcgen.svgplot import SVG_NAMESPACE
 
@@ -110,13 +110,10 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
     }
     for name, svg in plots.items():
         group, caption = plot_caption(name)
-        width, height = svg_size(svg)
         figures[group].append(
             {
                 "name": name,
                 "caption": caption,
-                "width": width,
-                "height": height,
                 # in HTML the <svg> element is in the SVG namespace without xmlns
                 "svg": Markup(svg.replace(f' xmlns="{SVG_NAMESPACE}"', "", 1).rstrip("\n")),
             }

@@ -15,22 +15,19 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
-_entries: dict[tuple[int, str, Hashable], tuple[weakref.ref[Any], Any]] = {}
+#: per owner id: a weak reference to the owner and its answers by (kind, extra)
+_entries: dict[int, tuple[weakref.ref[Any], dict[tuple[str, Hashable], Any]]] = {}
 
 
 def per_object(kind: str, owner: Any, extra: Hashable, compute: Callable[[], T]) -> T:
     """``compute()`` once per (``owner`` object, ``kind``, ``extra``)."""
-    key = (id(owner), kind, extra)
-    entry = _entries.get(key)
-    if entry is not None and entry[0]() is owner:
-        return entry[1]
-    value = compute()
-    if not any(k[0] == id(owner) for k in _entries):
-        weakref.finalize(owner, _forget, id(owner))
-    _entries[key] = (weakref.ref(owner), value)
-    return value
-
-
-def _forget(object_id: int) -> None:
-    for key in [k for k in _entries if k[0] == object_id]:
-        del _entries[key]
+    entry = _entries.get(id(owner))
+    if entry is None or entry[0]() is not owner:
+        entry = (weakref.ref(owner), {})
+        _entries[id(owner)] = entry
+        weakref.finalize(owner, _entries.pop, id(owner), None)
+    answers = entry[1]
+    key = (kind, extra)
+    if key not in answers:
+        answers[key] = compute()
+    return answers[key]

@@ -12,16 +12,15 @@ each shows; :func:`nrcgen.html_report.render_html` puts them into report.html.
 from __future__ import annotations
 
 import cmath
-import functools
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from nrcgen import vectors
+from nrcgen import memo, vectors
 from nrcgen.analysis import loop_responses
 from nrcgen.config import Design
 from nrcgen.engine import simulate_bittrue, simulate_float
@@ -292,8 +291,11 @@ def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[st
     """``freq_hz`` and the loop functions (G, C_t, C_d, G_d, L, T_yr, S_yn, PS_yd,
     T_xr_prime, S_xn) of the ``continuous`` design (exact delay), the sampled loop with
     the ``float`` discrete controller and with the ``fixed`` (quantized) controller."""
+    if freq_hz is None:  # the loop plots' grid: both draw it, computed once per analysis
+        grid = frequency_grid_hz(analysis.fixed.design)
+        return memo.per_object("loop data", analysis, None, lambda: loop_data(analysis, grid))
     design = analysis.fixed.design
-    f = frequency_grid_hz(design) if freq_hz is None else np.asarray(freq_hz)
+    f = np.asarray(freq_hz)
     w = 2.0 * math.pi * f
     return {
         "freq_hz": f,
@@ -303,11 +305,10 @@ def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[st
     }
 
 
-def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
-    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed.
-    ``data``: :func:`loop_data` of the analysis when the caller has it already."""
+def inner_loop_magnitude_plot(analysis: DesignAnalysis) -> str:
+    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed."""
     design = analysis.fixed.design
-    data = loop_data(analysis) if data is None else data
+    data = loop_data(analysis)
     f = data["freq_hz"]
     fig, cells = _figure("inner_loop_magnitude", 8.0, 6.5, 2, top=0.65, height_ratios=[3, 1.4])
     top, bottom = _shared_x(fig, [row[0] for row in cells])
@@ -499,11 +500,11 @@ DUAL_LOOP_PANELS = (
 )
 
 
-def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
+def dual_loop_plot(analysis: DesignAnalysis) -> str:
     """|T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| (paper Figs. 16-18) and |L|: continuous,
-    sampled float and sampled fixed point. ``data``: as for inner_loop_magnitude_plot."""
+    sampled float and sampled fixed point."""
     design = analysis.fixed.design
-    data = loop_data(analysis) if data is None else data
+    data = loop_data(analysis)
     f = data["freq_hz"]
     fig, cells = _figure("dual_loop", 10.0, 10.0, 3, 2, top=0.6, hgap=0.38, wgap=0.8)
     axes = _shared_x(fig, [cell for row in cells for cell in row])
@@ -872,45 +873,28 @@ def tracking_error_plot(tracking: Mapping[str, Any]) -> str:
 # All plots
 
 
-def plot_makers(
-    analysis: DesignAnalysis,
-    error_trace: dict[str, Any] | None = None,
-    tracking: dict[str, Any] | None = None,
-) -> dict[str, Callable[[], str]]:
-    """Every plot as name -> a function drawing it (SVG), in report order; plots whose data
-    is None are left out. Nothing is drawn until a function is called."""
-    loops: list[Any] = []
-
-    def shared_loops() -> Any:  # both loop plots draw it: computed once
-        if not loops:
-            loops.append(loop_data(analysis))
-        return loops[0]
-
-    makers: dict[str, Callable[[], str]] = {
-        "dual_loop": lambda: dual_loop_plot(analysis, shared_loops()),
-        "inner_loop_magnitude": lambda: inner_loop_magnitude_plot(analysis, shared_loops()),
-        "inner_loop_poles": lambda: inner_loop_poles_plot(analysis),
-        "gamma_matching": lambda: gamma_plot(analysis),
-    }
-    for name in section_names(analysis):
-        makers[f"bode_{name}"] = functools.partial(section_bode_plot, analysis, name)
-    if error_trace is not None:
-        makers["command_error"] = functools.partial(command_error_plot, analysis, error_trace)
-    if tracking is not None:
-        if tracking.get("traces") and tracking.get("frequencies_hz"):
-            makers["tracking"] = functools.partial(tracking_plot, tracking)
-        if tracking.get("table") and tracking_error_columns(tracking["table"]):
-            makers["tracking_error"] = functools.partial(tracking_error_plot, tracking)
-    return makers
-
-
 def all_plots(
     analysis: DesignAnalysis,
     error_trace: dict[str, Any] | None = None,
     tracking: dict[str, Any] | None = None,
 ) -> dict[str, str]:
     """Every plot (name -> SVG) in report order; those whose data is None are skipped."""
-    return {name: make() for name, make in plot_makers(analysis, error_trace, tracking).items()}
+    plots = {
+        "dual_loop": dual_loop_plot(analysis),
+        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis),
+        "inner_loop_poles": inner_loop_poles_plot(analysis),
+        "gamma_matching": gamma_plot(analysis),
+    }
+    for name in section_names(analysis):
+        plots[f"bode_{name}"] = section_bode_plot(analysis, name)
+    if error_trace is not None:
+        plots["command_error"] = command_error_plot(analysis, error_trace)
+    if tracking is not None:
+        if tracking.get("traces") and tracking.get("frequencies_hz"):
+            plots["tracking"] = tracking_plot(tracking)
+        if tracking.get("table") and tracking_error_columns(tracking["table"]):
+            plots["tracking_error"] = tracking_error_plot(tracking)
+    return plots
 
 
 CAPTIONS = {

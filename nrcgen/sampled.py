@@ -398,24 +398,19 @@ def _check_times(design: Design, controller: DiscreteController) -> None:
         )
 
 
-def resonant_pair_z(
-    design: Design,
-    plant: DiscreteSystem,
-    damping: DiscreteSystem,
-    steps: int = analysis.TRACK_STEPS,
-) -> Array:
+def resonant_pair_z(design: Design, plant: DiscreteSystem, damping: DiscreteSystem) -> Array:
     """The two sampled inner-loop poles that come from the first plant mode.
 
     Continuation as in :func:`nrcgen.analysis.resonant_pair`: the damping cascade is scaled
     by kappa from 0 (open loop: the pair is e^{p_1 T} and its conjugate) to 1, following the
     pair by assignment and halving the step while a match is ambiguous. If one branch ends
-    as the slow pole (nearest z = 1), the pair is the other branch and the pole nearest it.
+    as the slow pole (nearest z = 1), the pair is the other branch and its conjugate.
     """
     mode = design.plant.modes[0]
     w1, zeta1 = mode.omega_rad_s, mode.zeta
     target = cmath.exp(complex(-zeta1 * w1, w1 * math.sqrt(1.0 - zeta1**2)) * design.sample_time_s)
     return analysis.track_pair(
-        lambda kappa: plant.feedback(damping.scaled(kappa)).poles(), 1.0, target, 1.0, steps
+        lambda kappa: plant.feedback(damping.scaled(kappa)).poles(), 1.0, target, 1.0
     )
 
 

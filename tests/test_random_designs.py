@@ -291,8 +291,9 @@ class Tally:
 #: Found by this test: a rounded node whose format has more fraction bits than its
 #: accumulator (a short coefficient feeding a node that a fine command LSB needs fine) has
 #: shift < 0. The model shifts left exactly (fixedpoint.shift_round); the C and VHDL
-#: templates only handle shift > 0 and drop the left shift. Such designs are skipped for
-#: the targets (counted) until the templates handle it; test_known_issue_... pins it.
+#: templates dropped the left shift. Fixed (the shift is folded in): such designs are
+#: verified like the rest and counted, so a run shows the case is exercised; the
+#: regression test below pins one.
 KNOWN_ISSUE = "rounded node finer than its accumulator (fixed: the shift is folded in)"
 KNOWN_ISSUE_DESIGN: dict[str, Any] = {
     "name": "rand",
