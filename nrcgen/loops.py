@@ -68,8 +68,8 @@ class _Adc:
         self.saturated = 0
 
     def code(self, y: float, dither: int = 0) -> int:
-        scaled = y * self.scale
-        if not math.isfinite(y) or not math.isfinite(scaled):
+        scaled = y * self.scale  # y is finite (_position); its scaling may not be
+        if not math.isfinite(scaled):
             raise NrcgenError("closed loop: the plant output is not finite")
         code = round(scaled) + dither
         if code > self.high or code < self.low:

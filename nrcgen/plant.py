@@ -62,8 +62,7 @@ class ZohPlant:
     before computing u[k].
     """
 
-    def __init__(self, plant: SampledPlant | PlantRows) -> None:
-        rows = plant if isinstance(plant, PlantRows) else PlantRows.of(plant)
+    def __init__(self, rows: PlantRows) -> None:
         starts = rows.row_start
         self._rows = [
             (

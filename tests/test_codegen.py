@@ -13,7 +13,7 @@ from nrcgen import cache, codegen, fastengine
 from nrcgen.codegen import build_context, comment_text, design_hash, render
 from nrcgen.errors import QuantizationError
 from nrcgen.quantize import quantize
-from tests.conftest import design_from, example_dict
+from tests.conftest import design_from, example_dict, require_tool
 
 
 def _fixed(**changes: object):
@@ -124,6 +124,7 @@ def test_an_unsigned_32_bit_port_is_refused() -> None:
     fixed = quantize(design_from(data))
     with pytest.raises(QuantizationError, match=r"^fixed_point\.reference: an unsigned port"):
         render(fixed)
+    require_tool("cc")  # without one fast_possible is False anyway
     assert not fastengine.fast_possible(fixed)  # so the fast engine falls back, not wraps
 
 
