@@ -138,7 +138,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     say("code generation")
     files = render(fixed)
     reference, measured = vectors.stimulus(fixed)
-    trace = plots.error_trace(fixed)  # bit-true and float runs on these vectors
+    trace = vectors.error_trace(fixed)  # the bit-true and float runs on the vectors
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")

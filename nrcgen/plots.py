@@ -20,14 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import memo, vectors
+from nrcgen import memo
 from nrcgen.analysis import loop_responses
 from nrcgen.config import Design
-from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.gamma_matching import width_sweep
 from nrcgen.models import StateSpace
 from nrcgen.pipeline import DesignAnalysis
-from nrcgen.quantize import FixedDesign, fixed_controller
+from nrcgen.quantize import fixed_controller
 from nrcgen.sampled import (
     DiscreteController,
     DiscreteSystem,
@@ -668,33 +667,6 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
 
 # ---------------------------------------------------------------------------------------
 # 5. u_fixed - u_float on the test vectors
-
-
-def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any]:
-    """u_fixed - u_float (command units) on :func:`nrcgen.vectors.stimulus`.
-
-    Keys: ``time_s`` and ``error`` (arrays), ``bound`` (the proven bound, command units),
-    ``lsb`` (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts),
-    and the two runs it compares: ``codes`` (bit-true command codes, what
-    ``vectors/expected.txt`` holds) and ``float`` (float-engine command values).
-    """
-    built = vectors.build_stimulus(fixed, samples)
-    bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
-    floating = simulate_float(fixed, built.reference, built.measured).command
-    lsb = float(fixed.command_format.lsb)
-    error = np.asarray(bittrue, dtype=float) * lsb - np.asarray(floating, dtype=float)
-    t = fixed.design.sample_time_s
-    return {
-        "time_s": np.arange(error.size) * t,
-        "error": error,
-        "bound": fixed.error_bound_command,
-        "lsb": lsb,
-        "segments": [
-            {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
-        ],
-        "codes": bittrue,
-        "float": floating,
-    }
 
 
 def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> str:

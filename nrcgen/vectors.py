@@ -21,12 +21,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from nrcgen import memo
-from nrcgen.engine import simulate_bittrue
+from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
 
@@ -523,6 +523,33 @@ def _sign(value: float, tolerance: float) -> int:
 
 # ---------------------------------------------------------------------------------------
 # Coverage and the vector files
+
+
+def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any]:
+    """The stream's two runs and u_fixed - u_float (command units) on :func:`stimulus`.
+
+    Keys: ``codes`` (bit-true command codes: what ``vectors/expected.txt`` holds) and
+    ``float`` (float-engine command values), ``time_s`` and ``error`` (arrays), ``bound``
+    (the proven bound, command units), ``lsb`` (one command LSB), ``segments`` (name,
+    start_s, stop_s of the stimulus parts).
+    """
+    built = build_stimulus(fixed, samples)
+    bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
+    floating = simulate_float(fixed, built.reference, built.measured).command
+    lsb = float(fixed.command_format.lsb)
+    error = np.asarray(bittrue, dtype=float) * lsb - np.asarray(floating, dtype=float)
+    t = fixed.design.sample_time_s
+    return {
+        "time_s": np.arange(error.size) * t,
+        "error": error,
+        "bound": fixed.error_bound_command,
+        "lsb": lsb,
+        "segments": [
+            {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
+        ],
+        "codes": bittrue,
+        "float": floating,
+    }
 
 
 def coverage(

@@ -59,7 +59,7 @@ def analysis() -> DesignAnalysis:
 
 @pytest.fixture(scope="module")
 def trace(analysis: DesignAnalysis) -> dict[str, Any]:
-    return plots.error_trace(analysis.fixed)
+    return vectors.error_trace(analysis.fixed)
 
 
 @pytest.fixture(scope="module")
@@ -226,24 +226,6 @@ def test_tracking_error_plot_reads_the_closed_loop_table_format() -> None:
     ]
 
 
-def test_error_trace_stays_within_the_proven_bound(
-    analysis: DesignAnalysis, trace: dict[str, Any]
-) -> None:
-    fixed = analysis.fixed
-    reference, _ = vectors.stimulus(fixed)
-    error = np.asarray(trace["error"])
-    assert error.size == len(reference)
-    assert trace["bound"] == fixed.error_bound_command
-    assert trace["lsb"] == float(fixed.command_format.lsb)
-    assert np.all(np.abs(error) <= fixed.error_bound_command)
-    assert np.max(np.abs(error)) > 0.25 * trace["lsb"]  # rounding does happen
-    dt = np.diff(trace["time_s"])
-    assert np.allclose(dt, fixed.design.sample_time_s, rtol=1e-12)
-    segments = trace["segments"]
-    assert segments[0]["start_s"] == 0.0
-    assert math.isclose(segments[-1]["stop_s"], error.size * fixed.design.sample_time_s)
-
-
 def test_bode_fixed_curve_is_the_quantized_sections(analysis: DesignAnalysis) -> None:
     design = analysis.fixed.design
     quantized = fixed_controller(analysis.fixed)
@@ -350,7 +332,7 @@ def test_text_outside_the_axes_is_in_the_figure_and_does_not_overlap(
     titles lie inside the image, outside every axes box and clear of each other (boxes
     from DejaVu Sans's advance widths, what the browser renders with)."""
     analysis = analyze_design(design_from(example_dict(example)))
-    trace = plots.error_trace(analysis.fixed)
+    trace = vectors.error_trace(analysis.fixed)
     figures = _figures(monkeypatch, analysis, trace, tracking)
     assert len(figures) == len(expected_names(analysis))
     for figure in figures:

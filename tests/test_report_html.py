@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from nrcgen import html_report, plots, svgplot
+from nrcgen import html_report, plots, svgplot, vectors
 from nrcgen.pipeline import DesignAnalysis, analyze_design
 from nrcgen.report import render_markdown, round_floats
 from tests.conftest import design_from, example_build, example_dict, require_tool
@@ -150,7 +150,7 @@ def full_report(report: dict[str, Any]) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def every_plot(analysis: DesignAnalysis) -> dict[str, str]:
-    return plots.all_plots(analysis, plots.error_trace(analysis.fixed), synthetic_tracking())
+    return plots.all_plots(analysis, vectors.error_trace(analysis.fixed), synthetic_tracking())
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -22,6 +23,7 @@ from nrcgen.vectors import (
     _impulse_responses,
     build_stimulus,
     coverage,
+    error_trace,
     format_expected,
     format_vectors,
     input_limits,
@@ -274,3 +276,19 @@ def test_clamped_window_is_the_best_sign_sequence(seed: int) -> None:
     window = vectors._clamped_window(fixed, responses, clamp, integrator)  # type: ignore[arg-type]
     assert len(window) == length
     assert objective([choices.index(signs) for signs in window]) == pytest.approx(best, abs=1e-12)
+
+
+def test_error_trace_stays_within_the_proven_bound(fixed: FixedDesign) -> None:
+    trace = error_trace(fixed)
+    reference, _ = stimulus(fixed)
+    error = np.asarray(trace["error"])
+    assert error.size == len(reference)
+    assert trace["bound"] == fixed.error_bound_command
+    assert trace["lsb"] == float(fixed.command_format.lsb)
+    assert np.all(np.abs(error) <= fixed.error_bound_command)
+    assert np.max(np.abs(error)) > 0.25 * trace["lsb"]  # rounding does happen
+    dt = np.diff(trace["time_s"])
+    assert np.allclose(dt, fixed.design.sample_time_s, rtol=1e-12)
+    segments = trace["segments"]
+    assert segments[0]["start_s"] == 0.0
+    assert math.isclose(segments[-1]["stop_s"], error.size * fixed.design.sample_time_s)
