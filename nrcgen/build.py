@@ -93,25 +93,19 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
     }
 
 
-def _in_band(frequencies_hz: tuple[float, ...], sample_time_s: float) -> list[float]:
-    """The frequencies a sampled sine can measure: below 0.45 fs (as the analyses' grids;
-    at Nyquist the reference phasor vanishes, above it the sine aliases)."""
-    return [f for f in frequencies_hz if f < 0.45 / sample_time_s]
-
-
 def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, Any]]:
     """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces."""
     t = fixed.design.sample_time_s
     settle = closedloop.settle_samples(fixed)  # the same transient for every run
     table = closedloop.tracking_table(
-        fixed, _in_band(closedloop.TABLE_FREQUENCIES_HZ, t), skip=settle
+        fixed, closedloop.measurable(closedloop.TABLE_FREQUENCIES_HZ, t), skip=settle
     )
     bandwidths = closedloop.measured_bandwidths(
-        fixed, ("float", "bittrue"), np.array(_in_band(FRF_GRID_HZ, t)), skip=settle
+        fixed, ("float", "bittrue"), np.array(closedloop.measurable(FRF_GRID_HZ, t)), skip=settle
     )
     traces = {}
     amplitude = closedloop.default_amplitude(fixed)
-    trace_frequencies = _in_band(TRACE_FREQUENCIES_HZ, t)
+    trace_frequencies = closedloop.measurable(TRACE_FREQUENCIES_HZ, t)
     for frequency in trace_frequencies:
         window = max(int(round(3.0 / (frequency * t))), 10)
         spec = f"sine:{frequency:g}:{amplitude!r}"

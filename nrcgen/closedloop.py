@@ -771,6 +771,16 @@ def band_exit_from_points(
     return math.exp(x0 + frac * (x1 - x0))
 
 
+#: Sines a sampled loop can measure lie below this fraction of the sample rate: at Nyquist
+#: the reference phasor vanishes, above it the sine aliases (the analyses' grids stop there).
+MEASURABLE_FRACTION_FS = 0.45
+
+
+def measurable(frequencies_hz: Sequence[float], sample_time_s: float) -> list[float]:
+    """The frequencies a sampled sine can measure: below MEASURABLE_FRACTION_FS of fs."""
+    return [f for f in frequencies_hz if f < MEASURABLE_FRACTION_FS / sample_time_s]
+
+
 def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
     """10 points per decade from 10 Hz to 1.3 x the analytic +-3 dB bandwidth, plus points at
     +-0.5, +-1.5, +-2.5 and +-4 % around each analytic band exit of each engine's loop (none
@@ -781,8 +791,8 @@ def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
             value = analytic_bandwidth_hz(fixed, band, engine)
             if value:
                 exits.append(value)
-    top = 1.3 * max(exits) if exits else 0.45 / fixed.design.sample_time_s
-    top = min(top, 0.45 / fixed.design.sample_time_s)
+    highest = MEASURABLE_FRACTION_FS / fixed.design.sample_time_s
+    top = min(1.3 * max(exits) if exits else highest, highest)
     coarse = np.geomspace(10.0, top, max(2, round(10 * math.log10(top / 10.0)) + 1))
     offsets = (-0.04, -0.025, -0.015, -0.005, 0.005, 0.015, 0.025, 0.04)
     cluster = [e * (1.0 + offset) for e in exits for offset in offsets]
