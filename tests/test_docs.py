@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
+import pytest
 from pydantic import BaseModel
 
 from nrcgen.config import Design, FormatSpec, _inner_model
@@ -33,14 +38,67 @@ def test_every_schema_key_is_documented() -> None:
     assert not missing, f"undocumented design keys: {missing}"
 
 
+def _shared_schema() -> Path | None:
+    """``shared/design-schema.yaml`` beside this checkout, or beside the repository it was
+    cloned from (a CI clone lives elsewhere; its origin is the project's checkout)."""
+    places = [ROOT.parent]
+    try:
+        origin = subprocess.run(
+            ["git", "-C", str(ROOT), "config", "--get", "remote.origin.url"],
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=30,
+        ).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        origin = ""
+    if origin and "://" not in origin and Path(origin).is_dir():
+        places.append(Path(origin).resolve().parent)
+    for place in places:
+        schema = place / "shared" / "design-schema.yaml"
+        if schema.is_file():
+            return schema
+    return None
+
+
 def test_every_key_of_the_shared_schema_is_accepted() -> None:
-    """The shipped p621 example is the schema file's content: it must validate unchanged."""
+    """The shipped p621 example is the schema file's content: it must validate unchanged.
+    Without the shared schema this is a skip, with its reason; in CI it is a failure."""
     from nrcgen.config import load_design
 
-    schema = ROOT.parent / "shared" / "design-schema.yaml"
+    schema = _shared_schema()
+    if schema is None:
+        reason = f"shared/design-schema.yaml not found beside {ROOT} or its git origin"
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{reason} (required in CI)")
+        pytest.skip(reason)
     example = ROOT / "examples" / "p621_nrc.yaml"
-    if schema.exists():
-        assert load_design(schema) == load_design(example)
+    assert load_design(schema) == load_design(example)
+
+
+def _ci_tools() -> dict[str, str]:
+    """The TOOLS table of .ci/run: {tool: Debian package}."""
+    text = (ROOT / ".ci" / "run").read_text()
+    table = re.search(r"^TOOLS=\(\n(?P<rows>.*?)^\)", text, re.MULTILINE | re.DOTALL)
+    assert table, ".ci/run has no TOOLS=( ... ) table"
+    rows = re.findall(r'^\s*"(\S+) (\S+)"\s*$', table["rows"], re.MULTILINE)
+    return dict(rows)
+
+
+def test_ci_installs_every_tool_a_test_requires() -> None:
+    """Every tool a test in tests/ asks for with require_tool is in .ci/run's TOOLS table,
+    which installs the missing ones with apt-get (66 tests failed on a new machine when it
+    did not)."""
+    required = set()
+    for path in sorted((ROOT / "tests").glob("*.py")):
+        required.update(re.findall(r"require_tool\(\s*[\"']([^\"']+)[\"']", path.read_text()))
+    assert {"cc", "ghdl", "chromium"} <= required  # the scan finds what is there
+    tools = _ci_tools()
+    missing = sorted(required - set(tools))
+    assert not missing, f"tests require {missing}, which .ci/run does not install"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'apt-get install -y -qq --no-install-recommends "${missing[@]}"' in ci
+    assert ci.index("apt-get install") < ci.index("python3 -m pytest")
 
 
 def test_readme_starts_with_install_and_test_commands() -> None:
@@ -50,3 +108,14 @@ def test_readme_starts_with_install_and_test_commands() -> None:
     assert "bash .ci/run" in text
     ci = (ROOT / ".ci" / "run").read_text()
     assert "python3 -m pytest" in ci
+
+
+@pytest.mark.parametrize("ci", ["true", ""])
+def test_a_missing_shared_schema_is_a_skip_locally_and_a_failure_in_ci(
+    ci: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sys.modules[__name__], "_shared_schema", lambda: None)
+    monkeypatch.setenv("CI", ci)
+    outcome = pytest.fail.Exception if ci else pytest.skip.Exception
+    with pytest.raises(outcome, match="shared/design-schema.yaml not found"):
+        test_every_key_of_the_shared_schema_is_accepted()

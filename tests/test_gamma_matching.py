@@ -8,7 +8,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import scipy.signal
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from nrcgen import gamma_matching as gm
@@ -132,8 +132,7 @@ def test_directed_rounding_never_exceeds_gamma(
     data["sample_time_s"] = ts
     data["fixed_point"] = {"coefficients": {"word": word}}
     data["accept"] = {"unstable_inner_loop": True}
-    if n * 739.0 >= 0.5 / ts:
-        return
+    assume(n * 739.0 < 0.5 / ts)  # the NRC corner below Nyquist (else refused at validation)
     design = design_from(data)
     fmt = gm.coefficient_format(design.k, word)
     raw, k_q = gm.directed_gain(design, fmt)

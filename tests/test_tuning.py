@@ -11,14 +11,19 @@ from nrcgen import analysis, tuning
 from tests.conftest import one_mode_design
 
 
-@pytest.mark.parametrize("nu", [0.9, 1.33, 2.0, 3.0])
+@pytest.mark.parametrize("nu", [0.7, 0.9, 1.33, 2.0, 3.0])
 def test_n_range_edges_have_exactly_60_degrees(nu: float) -> None:
     n_range = tuning.n_range_for_phase_margin(nu, 60.0)
     assert n_range is not None
     lo, hi = n_range
     assert tuning.ideal_phase_margin_deg(hi, nu) == pytest.approx(60.0, abs=1e-9)
-    if lo > 0:
+    if nu * nu < 0.5:  # 1 - 2 nu^2 > 0: a lower edge above n = 0 (nu = 0.7: n = 0.054)
+        assert lo > 0
         assert tuning.ideal_phase_margin_deg(lo, nu) == pytest.approx(60.0, abs=1e-9)
+        assert tuning.ideal_phase_margin_deg(lo * 0.99, nu) < 60.0
+    else:  # the denominator of tan PM is negative near n = 0: PM > 90 deg there
+        assert lo == 0.0
+        assert tuning.ideal_phase_margin_deg(1e-6, nu) > 90.0
     for n in np.linspace(max(lo, 1e-3) * 1.001, hi * 0.999, 7):
         assert tuning.ideal_phase_margin_deg(n, nu) >= 60.0
     assert tuning.ideal_phase_margin_deg(hi * 1.01, nu) < 60.0

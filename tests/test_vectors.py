@@ -149,9 +149,10 @@ def test_each_worst_case_window_drives_its_node(fixed) -> None:
     result = simulate_bittrue(fixed, built.reference, built.measured, trace=True)
     assert result.traces is not None
     ceiling = _clamp_ceiling(fixed)
-    for segment in built.segments:
-        if not segment.name.startswith("worst_case:"):
-            continue
+    windows = [s for s in built.segments if s.name.startswith("worst_case:")]
+    assert [s.name.split(":", 1)[1] for s in windows] == worst_case_nodes(fixed)
+    assert windows, "no worst-case window"
+    for segment in windows:
         name = segment.name.split(":", 1)[1]
         node = fixed.node(name)
         peak = abs(result.traces[name][segment.stop - 1]) * float(node.fmt.lsb)
