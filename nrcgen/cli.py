@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from nrcgen import __version__, fastengine
+from nrcgen import __version__, fastengine, numbers
 from nrcgen.analysis import Analysis
 from nrcgen.config import Design, load_design
 from nrcgen.engine import simulate_float
@@ -21,118 +21,115 @@ from nrcgen.files import write_atomically
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.report import to_json
+from nrcgen.report import damping_rows, margin_targets, to_json
 from nrcgen.stimulus import read_stimulus
+from nrcgen.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.vectors import format_expected
 
 
-def _fmt(value: object, unit: str = "", digits: int = 4) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.{digits}g}{unit}"
-    return f"{value}{unit}"
-
-
-def _loop_state(loop: dict[str, object]) -> str:
+def _state(loop: dict[str, Any]) -> str:
     if loop.get("marginal"):
         return "marginal"
     return "stable" if loop["stable"] else "UNSTABLE"
 
 
+def _at(where: float | None) -> str:
+    return f" at {numbers.hz(where)} Hz" if where else ""
+
+
+def _margins(outer: dict[str, Any]) -> tuple[str, str]:
+    """'5.65 dB at 744.7 Hz (paper's target >= 6 dB: not met)' and the PM's likewise."""
+    gm_target, pm_target = margin_targets(outer)
+    return (
+        f"{numbers.db(outer['gain_margin_db'])} dB{_at(outer.get('gain_margin_hz'))} ({gm_target})",
+        f"{numbers.deg(outer['phase_margin_deg'])} deg{_at(outer.get('crossover_hz'))}"
+        f" ({pm_target})",
+    )
+
+
 def format_analysis(result: Analysis) -> str:
-    """A readable summary of the continuous analysis for a person."""
-    inner, outer, dual, tune = result.inner_loop, result.outer_loop, result.dual_loop, result.tuning
+    """A readable summary of the continuous analysis for a person (figures rounded by
+    :mod:`nrcgen.numbers`)."""
+    inner, outer, dual = result.inner_loop, result.outer_loop, result.dual_loop
+    tune: dict[str, Any] = result.tuning
+    data: dict[str, Any] = result.to_dict()
     if inner.marginal:
         inner_state = "marginal (pole at s = 0: gamma = 1)"
     else:
         inner_state = "stable" if inner.stable else "UNSTABLE"
+    poles = ", ".join(
+        f"{numbers.hz(re)}{'-' if im < 0 else '+'}{numbers.hz(abs(im))}j rad/s"
+        for re, im in inner.resonant_poles_rad_s
+    )
     rows = [
         ("design", result.design),
-        ("sample time", _fmt(result.sample_time_s * 1e6, " us")),
-        ("gamma = k |G(0)|", _fmt(result.gamma, digits=8)),
-        ("k", _fmt(result.k, digits=8)),
+        ("sample time", f"{numbers.seconds(result.sample_time_s * 1e6)} us"),
+        ("gamma = k |G(0)|", numbers.gamma(result.gamma)),
+        ("k", numbers.nrc_gain(result.k, result.gamma)),
         ("", ""),
         ("inner loop G_d = G/(1 + G C_d)", inner_state),
-        (
-            "  resonant pair damping ratio",
-            _fmt(inner.resonant_damping_ratio)
-            + ("  (completely damped)" if inner.resonant_completely_damped else ""),
-        ),
-        (
-            "  resonant poles",
-            ", ".join(f"{re:.1f}{im:+.1f}j rad/s" for re, im in inner.resonant_poles_rad_s),
-        ),
-        (
-            "  complete damping needs n >=",
-            _fmt(inner.complete_damping_n_min)
-            + f"  (n = {_fmt(tune['n'])}: rule "
-            + ("met)" if inner.complete_damping_rule_met else "NOT met)"),
-        ),
+        ("  resonant pair damping ratio", numbers.damping(inner.resonant_damping_ratio)),
+        ("  resonant poles", poles),
+    ]
+    # the paper's rule is the ideal one-mode condition; beside it, what the real loop does
+    for case, rule, n, met, zeta, complete, state in damping_rows(data["inner_loop"], tune["n"]):
+        what = "complete damping" if case == "nominal" else case
+        rows.append((f"  {what}, ideal one-mode rule", f"{rule}: {met} (n = {n})"))
+        rows.append(
+            (
+                f"  {what}, this plant",
+                ("completely damped" if complete == "yes" else "not completely damped")
+                + f" (zeta_d = {zeta}), {state}",
+            )
+        )
+    gain_margin, phase_margin = _margins(data["outer_loop"])
+    rows += [
         (
             "  DC gain g/(1 - gamma)",
-            _fmt(inner.dc_gain) if inner.dc_gain is not None else "infinite (gamma = 1)",
+            numbers.figure(inner.dc_gain) if inner.dc_gain is not None else "infinite (gamma = 1)",
         ),
         (
             "  slow pole",
-            _fmt(inner.slow_pole_hz, " Hz")
+            f"{numbers.hz(inner.slow_pole_hz)} Hz"
             + (
-                f", time constant {_fmt(inner.slow_pole_time_constant_s, ' s')}"
+                f", time constant {numbers.seconds(inner.slow_pole_time_constant_s)} s"
                 if inner.slow_pole_time_constant_s
                 else ""
             ),
         ),
         (
             "  delay Pade order (poles)",
-            f"{inner.delay_pade_order}"
-            f"  (phase error {inner.delay_pade_phase_error_deg:.2g} deg in the loop band)",
+            f"{inner.delay_pade_order}  (phase error "
+            f"{numbers.deg(inner.delay_pade_phase_error_deg)} deg in the loop band)",
         ),
-    ]
-    for load in inner.load_robustness:
-        rows.append(
-            (
-                f"  load eta = {load['eta']:g}",
-                f"zeta_d = {_fmt(load['resonant_damping_ratio'])}, rule n >= "
-                f"{_fmt(load['rule_n_min'])} {'met' if load['rule_met'] else 'NOT met'}, "
-                f"{_loop_state(load)}",
-            )
-        )
-    rows += [
         ("", ""),
         ("outer loop L = C_t G_d", "stable" if outer.stable else "UNSTABLE"),
-        (
-            "  gain margin",
-            _fmt(outer.gain_margin_db, " dB")
-            + (f" at {_fmt(outer.gain_margin_hz, ' Hz')}" if outer.gain_margin_hz else ""),
-        ),
-        (
-            "  phase margin",
-            _fmt(outer.phase_margin_deg, " deg")
-            + (f" at {_fmt(outer.crossover_hz, ' Hz')}" if outer.crossover_hz else ""),
-        ),
+        ("  gain margin", gain_margin),
+        ("  phase margin", phase_margin),
         ("", ""),
         ("dual loop T_yr", "stable" if dual.stable else "UNSTABLE"),
-        ("  bandwidth +-1 dB", _fmt(dual.bandwidth_1db_hz, " Hz")),
-        ("  bandwidth +-3 dB", _fmt(dual.bandwidth_3db_hz, " Hz")),
-        ("  peak |T_yr|", f"{_fmt(dual.peak_db, ' dB')} at {_fmt(dual.peak_hz, ' Hz')}"),
-        ("  peak |S_yn|", _fmt(dual.sensitivity_peak_db, " dB")),
+        ("  bandwidth +-1 dB", f"{numbers.hz(dual.bandwidth_1db_hz)} Hz"),
+        ("  bandwidth +-3 dB", f"{numbers.hz(dual.bandwidth_3db_hz)} Hz"),
+        ("  peak |T_yr|", f"{numbers.db(dual.peak_db)} dB{_at(dual.peak_hz)}"),
+        ("  peak |S_yn|", f"{numbers.db(dual.sensitivity_peak_db)} dB"),
     ]
     if "nu" in tune:
         n_range = tune["n_range_pm60"]
-        rows.append(("  nu = f1/f_crossover", _fmt(tune["nu"])))
+        rows.append(("  nu = f1/f_crossover", numbers.figure(tune["nu"])))
         rows.append(
             (
-                "  ideal-loop n range for PM >= 60",
-                f"{_fmt(n_range[0])} .. {_fmt(n_range[1])}" if n_range else "none",
+                f"  ideal-loop n range for PM >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)}",
+                f"{numbers.figure(n_range[0])} .. {numbers.figure(n_range[1])}"
+                if n_range
+                else "none",
             )
         )
     if "kp_loop" in tune:
         rows.append(
             (
-                f"  kp for {_fmt(tune['target_bandwidth_hz'], ' Hz')} crossover",
-                f"{_fmt(tune['kp_loop'])} (paper's 1/|G_d|: {_fmt(tune['kp_paper'])})",
+                f"  kp for {numbers.hz(tune['target_bandwidth_hz'])} Hz crossover",
+                f"{numbers.figure(tune['kp_loop'])} "
+                f"(paper's 1/|G_d|: {numbers.figure(tune['kp_paper'])})",
             )
         )
     width = max(len(label) for label, _ in rows)
@@ -147,14 +144,16 @@ def format_gamma(gamma: GammaMatching) -> str:
     lines = [
         "",
         "gamma ~ 1 in fixed point (NRC all-pass, directed rounding)",
-        f"  gamma requested / effective      {gamma.gamma_requested:.10g} / "
-        f"{gamma.gamma_effective:.10g}  (1 - gamma_eff = {gamma.one_minus_gamma_effective:.3g})",
-        f"  k -> k_q                         {gamma.k:.10g} -> {gamma.k_quantized:.10g} "
-        f"(raw {gamma.k_quantized_raw}, {fmt['label']})",
+        f"  gamma requested / effective      {numbers.gamma(gamma.gamma_requested)} / "
+        f"{numbers.gamma(gamma.gamma_effective)}  "
+        f"(1 - gamma_eff = {numbers.ratio(gamma.one_minus_gamma_effective)})",
+        f"  k -> k_q                         {numbers.coefficient(gamma.k, fmt)} -> "
+        f"{numbers.coefficient(gamma.k_quantized, fmt)} "
+        f"(code {gamma.k_quantized_raw}, {fmt['label']})",
         f"  rounding                         {gamma.directed_rounding}",
         f"  sampled inner loop               {sampled}"
-        f", slow pole {gamma.inner_loop['slow_pole_hz']:.4g} Hz",
-        f"  plant DC-gain error tolerated    {gamma.plant_dc_gain_error_tolerated:.3g}",
+        f", slow pole {numbers.hz(gamma.inner_loop['slow_pole_hz'])} Hz",
+        f"  plant DC-gain error tolerated    {numbers.ratio(gamma.plant_dc_gain_error_tolerated)}",
         "  DF1 round-to-nearest unstable at "
         + (
             ", ".join(str(b) for b in unstable_df1) + " fraction bits"
@@ -171,15 +170,16 @@ def format_fixed(fixed: FixedDesign) -> str:
         "",
         f"fixed point ({fixed.rounding.value}, {fixed.overflow}; "
         f"NRC {fixed.program.nrc_structure})",
-        f"  |u_fixed - u_float| <= {fixed.error_bound_command_lsb:.4f} command LSB "
-        f"(budget {fixed.design.fixed_point.error_budget_lsb:g})",
+        f"  |u_fixed - u_float| <= {numbers.lsb(fixed.error_bound_command_lsb)} command LSB "
+        f"(budget {numbers.lsb(fixed.design.fixed_point.error_budget_lsb)})",
     ]
     width = max(len(n.name) for n in fixed.nodes)
     for node in fixed.nodes:
         kind = "rounded" if node.rounded else "exact"
         lines.append(
             f"  {node.name:<{width}}  {node.fmt.label:<10} |x| <= "
-            f"{node.range_bound:<10.5g} {kind}, accumulator {node.accumulator_bits} bits"
+            f"{numbers.figure(node.range_bound):<10} {kind}, "
+            f"accumulator {node.accumulator_bits} bits"
         )
     return "\n".join(lines) + "\n"
 
@@ -187,20 +187,19 @@ def format_fixed(fixed: FixedDesign) -> str:
 def format_sampled(title: str, loops: dict[str, Any]) -> str:
     """Sampled-loop margins and bandwidths (float discrete or quantized controller)."""
     inner, outer, dual = loops["inner_loop"], loops["outer_loop"], loops["dual_loop"]
-    state = "stable" if inner["stable"] else ("marginal" if inner.get("marginal") else "UNSTABLE")
+    gain_margin, phase_margin = _margins(outer)
     return (
         "\n".join(
             [
                 "",
                 title,
-                f"  inner loop {state}, slow pole {_fmt(inner['slow_pole_hz'], ' Hz')}, "
-                f"resonant damping ratio {_fmt(inner['resonant_damping_ratio'])}",
-                f"  outer loop {'stable' if outer['stable'] else 'UNSTABLE'}: GM "
-                f"{_fmt(outer['gain_margin_db'], ' dB')}, "
-                f"PM {_fmt(outer['phase_margin_deg'], ' deg')} "
-                f"at {_fmt(outer['crossover_hz'], ' Hz')}",
-                f"  dual loop: +-1 dB {_fmt(dual['bandwidth_1db_hz'], ' Hz')}, +-3 dB "
-                f"{_fmt(dual['bandwidth_3db_hz'], ' Hz')}, peak {_fmt(dual['peak_db'], ' dB')}",
+                f"  inner loop {_state(inner)}, slow pole {numbers.hz(inner['slow_pole_hz'])} Hz, "
+                f"resonant damping ratio {numbers.damping(inner['resonant_damping_ratio'])}",
+                f"  outer loop {'stable' if outer['stable'] else 'UNSTABLE'}",
+                f"    GM {gain_margin}",
+                f"    PM {phase_margin}",
+                f"  dual loop: +-1 dB {numbers.hz(dual['bandwidth_1db_hz'])} Hz, +-3 dB "
+                f"{numbers.hz(dual['bandwidth_3db_hz'])} Hz, peak {numbers.db(dual['peak_db'])} dB",
             ]
         )
         + "\n"

@@ -1,8 +1,9 @@
 """report.html: the tables of report.md and the figures in one self-contained page.
 
 No script and no external resource (it reads offline); the figures are the inline SVG of
-:mod:`nrcgen.plots`; every number is a rounded value of report.json
-(:func:`nrcgen.report.round_floats`), so each is reproducible from the command that made it.
+:mod:`nrcgen.plots`; every number is a value of report.json
+(:func:`nrcgen.report.round_floats`) rounded for reading by :mod:`nrcgen.numbers`, so each
+is reproducible from the command that made it.
 """
 
 from __future__ import annotations
@@ -12,14 +13,28 @@ from typing import Any
 
 from markupsafe import Markup
 
-from nrcgen.codegen import _environment
+from nrcgen import numbers
 from nrcgen.plots import TRACKING_COLUMNS, plot_caption
-from nrcgen.report import cell, limit_cycle_tables, round_floats, show
+from nrcgen.report import (
+    DAMPING_RULE_NOTE,
+    PAPER_TARGETS,
+    cell,
+    damping_rows,
+    limit_cycle_tables,
+    loop_rows,
+    report_environment,
+    round_floats,
+    show,
+)
 from nrcgen.svgplot import SVG_NAMESPACE
 
 
 def _rows(items: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> list[list[str]]:
-    return [[cell(_get(item, column)) for column in columns] for item in items]
+    """Cells by each column's report.json key (its last dotted part names the quantity)."""
+    return [
+        [cell(_get(item, column), column.rsplit(".", 1)[-1]) for column in columns]
+        for item in items
+    ]
 
 
 def _get(item: Mapping[str, Any], dotted: str) -> Any:
@@ -27,18 +42,6 @@ def _get(item: Mapping[str, Any], dotted: str) -> Any:
     for part in dotted.split("."):
         value = value.get(part) if isinstance(value, Mapping) else None
     return value
-
-
-def _loop_row(label: str, loops: Mapping[str, Any]) -> list[str]:
-    outer, dual = loops["outer_loop"], loops["dual_loop"]
-    return [
-        label,
-        *(
-            show(outer.get(k))
-            for k in ("stable", "gain_margin_db", "phase_margin_deg", "crossover_hz")
-        ),
-        *(show(dual.get(k)) for k in ("bandwidth_1db_hz", "bandwidth_3db_hz", "peak_db")),
-    ]
 
 
 def _verification(data: Any) -> dict[str, Any] | None:
@@ -75,7 +78,7 @@ def _measured_error(data: Any) -> list[str] | None:
     if not isinstance(data, Mapping):
         return None
     keys = ("max_lsb", "max", "rms_lsb", "rms", "sqnr_db", "measured_over_bound", "samples")
-    return [show(data.get(key)) for key in keys]
+    return [cell(data.get(key), key) for key in keys]
 
 
 def _bandwidths(data: Any) -> list[list[str]] | None:
@@ -84,7 +87,7 @@ def _bandwidths(data: Any) -> list[list[str]] | None:
         return None
     keys = ("bandwidth_1db_hz", "bandwidth_3db_hz", "analytic_1db_hz", "analytic_3db_hz", "peak_db")
     return [
-        [str(engine)] + [show(values.get(key)) for key in keys]
+        [str(engine)] + [cell(values.get(key), key) for key in keys]
         for engine, values in data.items()
         if isinstance(values, Mapping)
     ]
@@ -101,7 +104,8 @@ def _tracking(data: Any) -> dict[str, Any] | None:
 
 
 def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[str, Any]:
-    """Everything report.html.j2 prints, as strings (numbers: report.json's rounded values)."""
+    """Everything report.html.j2 prints, as strings (numbers: report.json's values rounded
+    by :mod:`nrcgen.numbers`)."""
     r: Any = round_floats(dict(report))
     fixed, discrete = r["fixed"], r["discrete"]
     build = r.get("build")
@@ -123,31 +127,27 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "design": r["design"],
         "version": show(_get(r, "build.version")),
         "design_hash": show(_get(r, "build.design_hash")),
-        "sample_time_s": show(r["sample_time_s"]),
-        "gamma": show(r["gamma"]),
-        "k": show(r["k"]),
-        "loops": [
-            _loop_row("continuous", r),
-            _loop_row("sampled, float controller", discrete),
-            _loop_row("sampled, fixed-point controller", fixed),
-        ],
+        "sample_time_s": numbers.seconds(r["sample_time_s"]),
+        "gamma": numbers.gamma(r["gamma"]),
+        "k": numbers.nrc_gain(r["k"], r["gamma"]),
+        "loops": loop_rows(r),
+        "targets": PAPER_TARGETS,
+        "damping": damping_rows(inner_c, r["tuning"]["n"]),
+        "damping_rule": DAMPING_RULE_NOTE,
         "inner": {
-            "damping_continuous": show(inner_c.get("resonant_damping_ratio")),
-            "damping_sampled": show(inner_d.get("resonant_damping_ratio")),
-            "slow_pole_hz": show(inner_f.get("slow_pole_hz")),
-            "time_constant_s": show(inner_f.get("time_constant_s")),
+            "damping_continuous": numbers.damping(inner_c.get("resonant_damping_ratio")),
+            "damping_sampled": numbers.damping(inner_d.get("resonant_damping_ratio")),
+            "slow_pole_hz": numbers.hz(inner_f.get("slow_pole_hz")),
+            "time_constant_s": numbers.seconds(inner_f.get("time_constant_s")),
         },
         "gamma_summary": [
-            show(fixed.get(k))
-            for k in (
-                "gamma_requested",
-                "gamma_effective",
-                "one_minus_gamma_effective",
-                "k",
-                "k_quantized",
-                "k_quantized_raw",
-                "nrc_structure",
-            )
+            numbers.gamma(fixed.get("gamma_requested")),
+            numbers.gamma(fixed.get("gamma_effective")),
+            numbers.ratio(fixed.get("one_minus_gamma_effective")),
+            numbers.coefficient(fixed.get("k"), fixed["k_format"]),
+            numbers.coefficient(fixed.get("k_quantized"), fixed["k_format"]),
+            numbers.count(fixed.get("k_quantized_raw")),
+            show(fixed.get("nrc_structure")),
         ],
         "gamma_table": _rows(
             fixed["gamma_table"],
@@ -161,7 +161,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         ),
         "rounding": show(fixed["rounding"]),
         "overflow": show(fixed["overflow"]),
-        "error_bound_lsb": show(fixed["error_bound_command_lsb"]),
+        "error_bound_lsb": numbers.lsb(fixed["error_bound_command_lsb"]),
         "nodes": _rows(
             fixed["nodes"],
             (
@@ -174,10 +174,17 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
                 "accumulator_bits",
             ),
         ),
-        "coefficients": _rows(
-            fixed["coefficients"],
-            ("name", "value", "quantized", "raw", "format.word", "format.integer"),
-        ),
+        "coefficients": [
+            [
+                show(c["name"]),
+                numbers.coefficient(c["value"], c["format"]),
+                numbers.coefficient(c["quantized"], c["format"]),
+                numbers.count(c["raw"]),
+                numbers.count(c["format"]["word"]),
+                numbers.count(c["format"]["integer"]),
+            ]
+            for c in fixed["coefficients"]
+        ],
         "sections": _rows(
             discrete.get("sections", []),
             (
@@ -194,7 +201,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         else {
             "latency_cycles": show(build.get("latency_cycles")),
             "cycles_per_sample": show(build.get("cycles_per_sample")),
-            "clock_hz": show(build.get("clock_hz")),
+            "clock_hz": numbers.hz(build.get("clock_hz")),
             "vector_samples": show(build.get("vector_samples")),
             "targets": ", ".join(show(t) for t in build.get("targets", [])),
             "files": [show(f) for f in build.get("files", [])],
@@ -217,6 +224,5 @@ def render_html(report: dict[str, Any], plots: dict[str, str]) -> str:
     figures' text is the page's, found by the browser's search and copied as text. The
     figures' ids carry their plot name (:class:`~nrcgen.svgplot.Figure`), so they stay
     unique in the page."""
-    return (
-        _environment().get_template("report/report.html.j2").render(r=html_context(report, plots))
-    )
+    template = report_environment().get_template("report/report.html.j2")
+    return template.render(r=html_context(report, plots))

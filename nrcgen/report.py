@@ -1,7 +1,9 @@
 """Reports: deterministic JSON and the Markdown summary of a build (report/ of a build).
 
-Every number in report.md is taken from the same rounded values that report.json holds,
-so each is reproducible from the command that made it.
+Every number in report.md is report.json's value rounded for a person by the rule of
+:mod:`nrcgen.numbers`, so each is reproducible from the command that made it. The words
+shared by report.md, report.html and ``nrcgen analyze`` (the loops beside the paper's
+margin targets, the complete-damping rule beside what the real loop does) are made here.
 """
 
 from __future__ import annotations
@@ -11,11 +13,12 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from nrcgen.codegen import _environment
+import jinja2
 
-#: Significant digits of floats in JSON output: keeps output stable across BLAS builds
-#: (eigenvalues differ in the last bits) while far finer than any engineering use.
-JSON_DIGITS = 10
+from nrcgen import numbers
+from nrcgen.codegen import _environment
+from nrcgen.numbers import JSON_DIGITS, for_key, show
+from nrcgen.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
 
 
 def round_floats(value: object, digits: int = JSON_DIGITS) -> object:
@@ -36,32 +39,148 @@ def to_json(data: object) -> str:
     return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
 
 
-def show(value: Any) -> str:
-    """A report value as text, in report.md and report.html alike: None '-', bools
-    yes/no, else str."""
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    return str(value)
+def report_environment() -> jinja2.Environment:
+    """The template environment with the figure filters of :mod:`nrcgen.numbers`: the one
+    place they are registered, for report.md and report.html."""
+    env = _environment()
+    env.filters.update(numbers.FILTERS)
+    return env
 
 
 def render_markdown(report: dict[str, Any]) -> str:
-    """report.md: the tables of report.json for a person (values as report.json has them)."""
+    """report.md: the tables of report.json for a person (its values, rounded by
+    :mod:`nrcgen.numbers`)."""
     data: Any = round_floats(report)
-    env = _environment()
-    env.filters["show"] = show
-    tables = {"limit_cycles": limit_cycle_tables(data.get("limit_cycles"))}
-    return env.get_template("report/report.md.j2").render(r=data, tables=tables)
+    tables = {
+        "loops": loop_rows(data),
+        "targets": PAPER_TARGETS,
+        "damping": damping_rows(data["inner_loop"], data["tuning"]["n"]),
+        "damping_rule": DAMPING_RULE_NOTE,
+        "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
+    }
+    return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
 
-def cell(value: Any) -> str:
-    """A table cell: :func:`show`, a mapping as 'key: value, ...' (e.g. event counts)."""
-    if isinstance(value, Mapping):
-        return ", ".join(f"{k}: {show(v)}" for k, v in value.items()) or "-"
-    if isinstance(value, list):
-        return ", ".join(show(v) for v in value) or "-"
-    return show(value)
+def cell(value: Any, key: str = "") -> str:
+    """A table cell: the value by its report.json key (:func:`nrcgen.numbers.for_key`), a
+    mapping as 'key: value, ...' (e.g. event counts)."""
+    return for_key(key, value)
+
+
+#: The paper's margin targets as the reports name them (constants: nrcgen.tuning).
+PAPER_TARGETS = (
+    f"paper's targets GM >= {numbers.figure(PAPER_GAIN_MARGIN_DB)} dB, "
+    f"PM >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)} deg (Sec. IV-A-1)"
+)
+
+
+def margin_verdict(value: float | None, target: float, stable: bool) -> str:
+    """'met' or 'not met' for a margin against a target (an unstable loop meets none; no
+    crossing: nothing to compare)."""
+    if not stable:
+        return "not met (loop unstable)"
+    if value is None:
+        return "no crossing"
+    return "met" if value >= target else "not met"
+
+
+def margin_verdicts(outer: Mapping[str, Any]) -> tuple[str, str]:
+    """The verdicts of an outer loop's GM and PM against the paper's targets."""
+    stable = bool(outer["stable"])
+    return (
+        margin_verdict(outer.get("gain_margin_db"), PAPER_GAIN_MARGIN_DB, stable),
+        margin_verdict(outer.get("phase_margin_deg"), PAPER_PHASE_MARGIN_DEG, stable),
+    )
+
+
+def margin_targets(outer: Mapping[str, Any]) -> tuple[str, str]:
+    """(GM, PM) against the paper's targets: "paper's target >= 6 dB: not met"."""
+    gm, pm = margin_verdicts(outer)
+    return (
+        f"paper's target >= {numbers.figure(PAPER_GAIN_MARGIN_DB)} dB: {gm}",
+        f"paper's target >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)} deg: {pm}",
+    )
+
+
+def loop_rows(data: Mapping[str, Any]) -> list[list[str]]:
+    """The loops table of report.md and report.html: per loop (continuous, sampled with the
+    float and with the fixed-point controller) stability, margins, bandwidths, the peak of
+    |T_yr| and the margins against the paper's targets."""
+    rows = []
+    for label, loops in (
+        ("continuous", data),
+        ("sampled, float controller", data["discrete"]),
+        ("sampled, fixed-point controller", data["fixed"]),
+    ):
+        outer, dual = loops["outer_loop"], loops["dual_loop"]
+        gm, pm = margin_verdicts(outer)
+        rows.append(
+            [
+                label,
+                show(outer["stable"]),
+                numbers.db(outer.get("gain_margin_db")),
+                numbers.deg(outer.get("phase_margin_deg")),
+                numbers.hz(outer.get("crossover_hz")),
+                numbers.hz(dual.get("bandwidth_1db_hz")),
+                numbers.hz(dual.get("bandwidth_3db_hz")),
+                numbers.db(dual.get("peak_db")),
+                f"GM {gm}, PM {pm}",
+            ]
+        )
+    return rows
+
+
+#: What the complete-damping rows mean, for the reports.
+DAMPING_RULE_NOTE = (
+    "The rule n >= 2(sqrt2 + zeta) (paper Sec. III-A-3; with a load factor eta on the first "
+    "mode, n >= 2 eta (sqrt2 + zeta), Sec. III-B) is the condition for the ideal one-mode "
+    "plant (no delay, gamma = 1); zeta_d is what the real loop does: the damping ratio of "
+    "the resonant pair of G_d on this plant (continuous, delay as Pade)."
+)
+
+
+def _state(loop: Mapping[str, Any]) -> str:
+    if loop.get("marginal"):
+        return "marginal"
+    return "stable" if loop.get("stable") else "UNSTABLE"
+
+
+def damping_rows(inner: Mapping[str, Any], n: object) -> list[list[str]]:
+    """The complete-damping rule beside the real loop, nominal and per load factor eta:
+    [case, ideal one-mode rule, n, rule met, zeta_d on this plant, completely damped there,
+    inner-loop state]. The rule can be met while the real pair is not completely damped."""
+
+    def row(case: str, rule: str, n_min: Any, met: Any, loop: Mapping[str, Any]) -> list[str]:
+        return [
+            case,
+            f"{rule} = {numbers.figure(n_min)}",
+            numbers.figure(n),
+            "met" if met else "not met",
+            numbers.damping(loop.get("resonant_damping_ratio")),
+            show(bool(loop.get("resonant_completely_damped"))),
+            _state(loop),
+        ]
+
+    rows = [
+        row(
+            "nominal",
+            "n >= 2(sqrt2 + zeta)",
+            inner["complete_damping_n_min"],
+            inner["complete_damping_rule_met"],
+            inner,
+        )
+    ]
+    for load in inner.get("load_robustness", []):
+        rows.append(
+            row(
+                f"load eta = {numbers.figure(load['eta'])}",
+                "n >= 2 eta (sqrt2 + zeta)",
+                load["rule_n_min"],
+                load["rule_met"],
+                load,
+            )
+        )
+    return rows
 
 
 def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
@@ -71,10 +190,11 @@ def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
         return None
     columns = ("kind", "period", "amplitude_lsb", "command_last", "float_deviation_lsb", "moving")
     runs = [
-        ["controller alone", show(case.get("input"))] + [cell(case.get(c)) for c in columns]
+        ["controller alone", show(case.get("input"))] + [cell(case.get(c), c) for c in columns]
         for case in data.get("open_loop", [])
     ] + [
-        ["closed loop", f"r = {show(case.get('reference'))}"] + [cell(case.get(c)) for c in columns]
+        ["closed loop", f"r = {show(case.get('reference'))}"]
+        + [cell(case.get(c), c) for c in columns]
         for case in data.get("closed_loop", [])
     ]
     offset = data.get("truncation_offset")
@@ -91,11 +211,11 @@ def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
         )
         for mode in ("truncate", "round-half-even"):
             if isinstance(offset.get(mode), Mapping):
-                rows.append([mode] + [show(offset[mode].get(k)) for k in keys])
+                rows.append([mode] + [cell(offset[mode].get(k), k) for k in keys])
         rows.append(
             ["truncate - half-even", "", "", "", ""]
             + [
-                show(offset.get(k))
+                cell(offset.get(k), k)
                 for k in (
                     "measured_difference_lsb",
                     "predicted_difference_lsb",
@@ -110,7 +230,9 @@ def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
         "max_period": show(data.get("max_period")),
         "runs": runs,
         "offset": rows,
-        "dither_lsb": show(offset.get("dither_lsb")) if isinstance(offset, Mapping) else "-",
+        "dither_lsb": cell(offset.get("dither_lsb"), "dither_lsb")
+        if isinstance(offset, Mapping)
+        else "-",
         "offset_window": show(offset.get("window")) if isinstance(offset, Mapping) else "-",
         "offset_samples": show(offset.get("samples")) if isinstance(offset, Mapping) else "-",
     }

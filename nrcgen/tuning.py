@@ -15,6 +15,12 @@ import numpy as np
 from nrcgen import models
 from nrcgen.config import Design
 
+#: The paper's robustness targets for the outer loop L = C_t G_d (Sec. IV-A-1,
+#: "Proportional Gain": GM >= 6 dB, PM >= 60 deg). The reports show them beside the margins;
+#: nrcgen does not require them.
+PAPER_GAIN_MARGIN_DB = 6.0
+PAPER_PHASE_MARGIN_DEG = 60.0
+
 
 def inner_loop_response(design: Design, omega_rad_s: float) -> complex:
     """G_d(jw) = G/(1 + G C_d) with the exact delay."""
@@ -44,7 +50,9 @@ def ideal_phase_margin_deg(n: float, nu: float) -> float:
     return 90.0 + math.degrees(math.atan2(wb, n)) - math.degrees(math.atan2(n * wb, 2.0 - wb * wb))
 
 
-def n_range_for_phase_margin(nu: float, pm_deg: float = 60.0) -> tuple[float, float] | None:
+def n_range_for_phase_margin(
+    nu: float, pm_deg: float = PAPER_PHASE_MARGIN_DEG
+) -> tuple[float, float] | None:
     """The interval of n > 0 with PM >= pm_deg on the ideal loop, or None if there is none.
 
     PM >= pm (0 < pm < 90) <=> t nu^2 n^2 - 2 nu^3 n + t (1 - 2 nu^2) <= 0, t = tan pm
