@@ -598,3 +598,39 @@ def test_the_rule_and_the_real_loop_are_both_said(name: str, damping: dict[str, 
         assert "| " + " | ".join(cells) + " | " in md
         assert "<td>" + "</td><td>".join(cells) + "</td>" in html.unescape(page)
     assert "ideal one-mode plant" in md and "ideal one-mode plant" in page
+
+
+def test_the_example_says_the_figures_its_plant_gives() -> None:
+    """examples/p621_nrc.yaml and the README quote the example's margins and bandwidths
+    beside the paper's: they are those of `nrcgen analyze` (sampled loop and continuous)."""
+    from tests.conftest import ROOT
+
+    analysis = analyze_design(design_from(example_dict()))
+    sampled: Any = analysis.fixed_loops
+    discrete: Any = analysis.discrete
+    assert numbers.db(sampled["outer_loop"]["gain_margin_db"]) == numbers.db(
+        discrete["outer_loop"]["gain_margin_db"]
+    )
+    gm, pm = sampled["outer_loop"]["gain_margin_db"], sampled["outer_loop"]["phase_margin_deg"]
+    bw1, bw3 = sampled["dual_loop"]["bandwidth_1db_hz"], sampled["dual_loop"]["bandwidth_3db_hz"]
+    c_outer, c_dual = analysis.continuous.outer_loop, analysis.continuous.dual_loop
+    yaml_text = re.sub(r"\n\s*#\s*", " ", (ROOT / "examples" / "p621_nrc.yaml").read_text())
+    assert (
+        f"GM {numbers.db(gm)} dB (paper 6 dB), PM {numbers.deg(pm)} deg (paper 59 deg), "
+        f"+-1 dB {numbers.hz(bw1)} Hz (paper 845 Hz), +-3 dB {numbers.hz(bw3)} Hz "
+        "(paper 895 Hz)"
+    ) in yaml_text
+    assert (
+        f"the continuous loop: GM {numbers.db(c_outer.gain_margin_db)} dB, PM "
+        f"{numbers.deg(c_outer.phase_margin_deg)} deg at {numbers.hz(c_outer.crossover_hz)} Hz, "
+        f"+-1 dB {numbers.hz(c_dual.bandwidth_1db_hz)} Hz, +-3 dB "
+        f"{numbers.hz(c_dual.bandwidth_3db_hz)} Hz"
+    ) in yaml_text
+    assert f"crosses over at {numbers.hz(sampled['outer_loop']['crossover_hz'])} Hz" in yaml_text
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (
+        f"GM {numbers.db(gm)} dB, PM {numbers.deg(pm)}°, ±1/±3 dB bandwidths "
+        f"{numbers.hz(bw1)}/{numbers.hz(bw3)} Hz against the paper's 6 dB, 59°, 845/895 Hz"
+    ) in readme
+    zeta_d = numbers.damping(analysis.continuous.inner_loop.resonant_damping_ratio)
+    assert f"zeta_d = {zeta_d})" in yaml_text and f"ζ_d = {zeta_d})" in readme
