@@ -3,17 +3,16 @@
 :func:`build_files` is pure (``{relative path: text}``); :func:`write_build` moves a
 complete build into place: it writes into a temporary directory inside the output
 directory and renames it over the previous build, so an error or an interruption leaves
-the previous output intact and nothing half-written. It only ever replaces a directory
-that an earlier nrcgen build made (its ``.nrcgen-build`` marker says so).
+the previous output intact and nothing half-written; :func:`write_report` does the same
+for OUT/NAME/report only. It replaces OUT/NAME only when its ``.nrcgen-build`` marker
+names the design and it holds a build's files only, and removes or restores nothing else
+but the temporary directories the journal of :mod:`nrcgen._outdir` proves its own.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import re
-import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -21,16 +20,15 @@ from typing import Any
 import numpy as np
 import yaml
 
-from nrcgen import __version__, closedloop, html_report, limitcycles, plots, vectors
+from nrcgen import __version__, _outdir, closedloop, html_report, limitcycles, plots, vectors
 from nrcgen.codegen import build_context, design_hash, render
 from nrcgen.config import Design
 from nrcgen.errors import NrcgenError
-from nrcgen.files import directory_lock
 from nrcgen.pipeline import analyze_design, refuse_unstable_dual_loop
 from nrcgen.quantize import FixedDesign
 from nrcgen.report import render_markdown, to_json
 
-MARKER = ".nrcgen-build"
+MARKER = _outdir.MARKER
 REPORT_FILES = ("report/report.json", "report/report.md", "report/report.html")
 
 
@@ -186,182 +184,119 @@ def _foreign_paths(target: Path, files: dict[str, str]) -> list[str]:
     return foreign
 
 
-#: Leftovers of a build killed where no cleanup runs (SIGKILL), as
-#: :func:`write_build` names them: ``.NAME.XXXXXXXX`` (staging) and ``.NAME.old.XXXXXXXX``
-#: (the previous build moved aside), XXXXXXXX being :func:`tempfile.mkdtemp`'s letters.
-_LEFTOVER = re.compile(r"\.(?P<name>[^./]+)\.(?P<old>old\.)?[a-z0-9_]{8}")
-#: What ``.NAME.old.XXXXXXXX/NAME`` is renamed to before its removal: a half-removed
-#: previous build is then never mistaken for one that can be put back.
-_DISCARDED = ".nrcgen-discarded"
-
-
-def _is_ours(directory: Path) -> bool:
-    """A real directory that is empty or holds the build marker (which :func:`write_build`
-    writes first and :func:`_remove_ours` removes last)."""
-    if directory.is_symlink() or not directory.is_dir():
-        return False
-    return _is_build(directory) or not any(directory.iterdir())
-
-
-def _is_build(directory: Path) -> bool:
-    """A real directory holding the build marker (a regular file)."""
-    marker = directory / MARKER
-    return (
-        directory.is_dir()
-        and not directory.is_symlink()
-        and marker.is_file()
-        and not marker.is_symlink()
-    )
-
-
-def _remove_ours(directory: Path) -> None:
-    """Remove a directory :func:`write_build` made, its marker last: interrupted, it
-    leaves a directory still recognisably ours (empty or marked)."""
-    try:
-        for entry in directory.iterdir():
-            if entry.name == MARKER:
-                continue
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink()
-        (directory / MARKER).unlink(missing_ok=True)
-        directory.rmdir()
-    except OSError:
-        shutil.rmtree(directory, ignore_errors=True)
-
-
-def _discard_previous(previous: Path, name: str) -> None:
-    """Remove ``previous`` (a ``.NAME.old.XXXXXXXX`` directory and the build in it). The
-    build is first renamed to ``.nrcgen-discarded``: interrupted, the removal never leaves
-    a half-removed build under its own name."""
-    if (previous / name).is_dir():
-        (previous / name).rename(previous / _DISCARDED)
-    shutil.rmtree(previous / _DISCARDED, ignore_errors=True)
-    previous.rmdir()
-
-
-def _recover(out_dir: Path) -> None:
-    """Clean up after builds into out_dir that were killed: call only with out_dir locked
-    (then no live build has a staging or old directory there).
-
-    A previous build stranded in ``.NAME.old.XXXXXXXX/NAME`` (killed between the two
-    renames) goes back to out_dir/NAME when that is missing, whichever design is being
-    built now; stale staging and old directories are removed. Only directories named as
-    write_build names them and holding only what it puts there are touched: a staging
-    directory that is empty or holds the marker; an old directory that is empty, holds a
-    ``.nrcgen-discarded`` directory, or holds exactly NAME with its marker (then removed
-    only once out_dir/NAME is an nrcgen build again). Best effort: on an error the
-    directory is left as it is."""
-    try:
-        leftovers = [
-            (match, entry)
-            for entry in out_dir.iterdir()
-            if (match := _LEFTOVER.fullmatch(entry.name)) is not None
-            and entry.is_dir()
-            and not entry.is_symlink()
-        ]
-    except OSError:
+def _check_replaceable(target: Path, name: str, files: dict[str, str]) -> None:
+    """out_dir/NAME may be replaced: missing, or a real directory whose marker names the
+    design and that holds only a build's files."""
+    if not (target.is_symlink() or target.exists()):
         return
-    olds = []
-    for match, entry in leftovers:
-        try:
-            if match["old"]:
-                olds.append((entry.stat().st_mtime_ns, match["name"], entry))
-            elif _is_ours(entry):
-                _remove_ours(entry)
-        except OSError:
-            continue
-    for _, name, previous in sorted(olds, reverse=True):  # the newest first
-        try:
-            contents = [entry.name for entry in previous.iterdir()]
-            build, target = previous / name, out_dir / name
-            if contents == [name] and _is_build(build):
-                if not target.exists() and not target.is_symlink():
-                    build.rename(target)
-                    previous.rmdir()
-                elif _is_build(target):
-                    _discard_previous(previous, name)
-            elif contents == [] or (
-                contents == [_DISCARDED]
-                and (previous / _DISCARDED).is_dir()
-                and not (previous / _DISCARDED).is_symlink()
-            ):
-                _discard_previous(previous, name)
-        except OSError:
-            continue
-
-
-def write_build(
-    files: dict[str, str], out_dir: Path, name: str, waiting: Progress | None = None
-) -> Path:
-    """Write ``files`` as out_dir/name atomically; returns the build directory.
-
-    The files go into a staging directory ``out_dir/.NAME.XXXXXXXX`` (the marker first);
-    the previous build is renamed to ``.NAME.old.XXXXXXXX/NAME``, the staging directory to
-    out_dir/NAME, and the previous build is removed. An exception undoes all of that. The
-    whole sequence, with the checks before it, runs under an exclusive lock on out_dir
-    (:func:`nrcgen.files.directory_lock`): concurrent builds into one directory take turns,
-    and under the lock the leftovers of a killed build (SIGKILL) are stale, so :func:`_recover` puts
-    a stranded previous build back and removes them first. Without a lock (Windows) there
-    is no such recovery. ``waiting``: told when the lock is held by another build."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise NrcgenError(f"{out_dir}: cannot build there: it is a file, not a directory")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
-    with directory_lock(out_dir, waiting) as locked:
-        if locked:
-            _recover(out_dir)
-        return _write_locked(files, out_dir, name)
-
-
-def _write_locked(files: dict[str, str], out_dir: Path, name: str) -> Path:
-    """:func:`write_build` once out_dir exists and is locked."""
-    target = out_dir / name
-    if target.exists() and not (target / MARKER).is_file():
+    if not _outdir.is_real_dir(target) or not _outdir.marker_names(
+        _outdir.read_marker(target), name
+    ):
         raise NrcgenError(
             f"{target}: exists and was not made by nrcgen build; refusing to replace it"
         )
-    foreign = _foreign_paths(target, files) if target.is_dir() else []
+    foreign = _foreign_paths(target, files)
     if foreign:
         more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
         raise NrcgenError(
             f"{target}: holds {foreign[0]!r}{more}, which nrcgen build did not make; "
             "refusing to replace it (move it out of the build directory)"
         )
+
+
+def write_build(
+    files: dict[str, str],
+    out_dir: Path,
+    name: str,
+    waiting: Progress | None = None,
+    notes: Progress | None = None,
+) -> Path:
+    """Write ``files`` as out_dir/name atomically; returns the build directory.
+
+    out_dir/NAME is replaced only when its marker names the design and it holds nothing a
+    build did not make; the files go into a staging directory beside it, which is renamed
+    into place (:func:`nrcgen._outdir.replace`: journaled, so that a killed build's
+    directories are told from a user's by proof, not by name). The whole sequence runs
+    under an exclusive lock on out_dir (:func:`nrcgen.files.directory_lock`): concurrent
+    builds take turns, and a killed build's leftovers are dealt with first. ``waiting``:
+    told when the lock is held by another command; ``notes``: told what was left alone or
+    put back after a killed build."""
+    out_dir = Path(out_dir)
+    with _outdir.locked(out_dir, waiting, notes) as journal:
+        if not _outdir.marker_names(files.get(MARKER), name):
+            raise ValueError(f"files must hold a {MARKER} marker naming {name!r}")
+        target = out_dir / name
+        _check_replaceable(target, name, files)
+        return _outdir.replace(out_dir, journal, "", name, files, files[MARKER])
+
+
+def write_report(
+    files: dict[str, str],
+    out_dir: Path,
+    name: str,
+    waiting: Progress | None = None,
+    notes: Progress | None = None,
+) -> Path:
+    """Write the report files of a build (``files``: :func:`build_files`) as
+    out_dir/name/report, atomically, touching nothing else of out_dir/name; returns the
+    report directory.
+
+    Without out_dir/name the report comes with its design.yaml and marker (a build
+    without sources, which a build replaces). Else out_dir/name must be an nrcgen build of
+    the design, and a present report/ may hold only report files. A ``verification``
+    recorded in the old report.json is kept when the build's marker is this one (same
+    nrcgen, same design: the sources it checked are this report's); otherwise it is
+    dropped, and ``notes`` is told."""
+    out_dir = Path(out_dir)
+    with _outdir.locked(out_dir, waiting, notes) as journal:
+        build = out_dir / name
+        if not (build.is_symlink() or build.exists()):
+            keep = {path: files[path] for path in (*REPORT_FILES, "design.yaml", MARKER)}
+            _outdir.replace(out_dir, journal, "", name, keep, files[MARKER])
+            return build / "report"
+        if not _outdir.is_real_dir(build) or not _outdir.marker_names(
+            _outdir.read_marker(build), name
+        ):
+            raise NrcgenError(
+                f"{build}: exists and was not made by nrcgen; refusing to write its report there"
+            )
+        target = build / "report"
+        names = [PurePosixPath(path).name for path in REPORT_FILES]
+        report = {PurePosixPath(path).name: files[path] for path in REPORT_FILES}
+        if target.is_symlink() or target.exists():
+            if not _outdir.is_real_dir(target):
+                raise NrcgenError(
+                    f"{target}: exists and was not made by nrcgen; refusing to replace it"
+                )
+            present, folders = _outdir.listing(target)
+            foreign = [p for p in present if p not in names] + folders
+            if foreign:
+                raise NrcgenError(
+                    f"{target}: holds {foreign[0]!r}, which nrcgen did not make; "
+                    "refusing to replace it (move it out of the report directory)"
+                )
+            report["report.json"] = _kept_verification(
+                build, target, report["report.json"], files[MARKER], notes
+            )
+        return _outdir.replace(out_dir, journal, name, "report", report, None)
+
+
+def _kept_verification(
+    build: Path, report_dir: Path, new_json: str, marker: str, notes: Progress | None
+) -> str:
+    """The new report.json, with the old one's recorded verification when it still holds."""
     try:
-        staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=out_dir))
-        staging.chmod(0o755)  # mkdtemp makes it private; a build is an ordinary directory
-    except OSError as exc:
-        raise NrcgenError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
-    previous: Path | None = None
-    try:
-        # the marker first: a killed build's staging directory is recognisably ours
-        for relative in sorted(files, key=lambda relative: relative != MARKER):
-            path = staging / relative
-            if staging.resolve() not in path.resolve().parents:
-                raise NrcgenError(f"{relative}: refusing to write outside {out_dir}")
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(files[relative], encoding="utf-8")
-        if target.exists():
-            previous = Path(tempfile.mkdtemp(prefix=f".{name}.old.", dir=out_dir))
-            target.replace(previous / name)
-        staging.replace(target)
-        if previous is not None:
-            try:
-                _discard_previous(previous, name)
-            except OSError:
-                shutil.rmtree(previous, ignore_errors=True)
-    except BaseException as exc:
-        _remove_ours(staging)
-        if previous is not None:  # stopped between the two renames: put the old one back
-            if not target.exists() and (previous / name).exists():
-                (previous / name).replace(target)
-            shutil.rmtree(previous, ignore_errors=True)
-        if isinstance(exc, OSError):
-            raise NrcgenError(f"{target}: cannot write: {exc.strerror or exc}") from None
-        raise
-    return target
+        old = json.loads((report_dir / "report.json").read_text(encoding="utf-8"))
+        recorded = old["verification"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return new_json
+    if _outdir.read_marker(build) != marker:
+        if notes is not None:
+            notes(
+                f"{report_dir}/report.json: the recorded verification is dropped: it "
+                f"checked the sources of another build than this report's (see {MARKER})"
+            )
+        return new_json
+    data = json.loads(new_json)
+    data["verification"] = recorded
+    return to_json(data)

@@ -302,20 +302,24 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
     design = _load(args)
     files = build_files(design, _progress())
-    target = write_build(files, Path(args.output), design.name, _say)
+    target = write_build(files, Path(args.output), design.name, _say, _note)
     print(f"{target}: {len(files)} files", file=sys.stderr)
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from nrcgen.build import MARKER, REPORT_FILES, build_files, write_build
+    from nrcgen.build import build_files, write_report
 
     design = _load(args)
     files = build_files(design, _progress())
-    keep = {name: files[name] for name in (*REPORT_FILES, "design.yaml", MARKER)}
-    target = write_build(keep, Path(args.output), design.name, _say)
-    print(f"{target}/report: report.json, report.md, report.html", file=sys.stderr)
+    target = write_report(files, Path(args.output), design.name, _say, _note)
+    print(f"{target}: report.json, report.md, report.html", file=sys.stderr)
     return 0
+
+
+def _note(message: str) -> None:
+    """What a build or report left alone, kept or put back (one line on stderr)."""
+    print(f"nrcgen: note: {message}", file=sys.stderr, flush=True)
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:

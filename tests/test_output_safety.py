@@ -6,10 +6,11 @@ replacing OUT/NAME wholesale would lose it, so the build refuses, names the file
 leaves everything as it was. A build's own files are those it writes now and those the
 earlier build's report.json lists (a design whose targets changed may drop some).
 
-A build killed outright (SIGKILL: no cleanup runs) leaves the previous build and its own
-temporary directories; the next build into OUT, of any design, puts a stranded previous
-build back and removes the leftovers, never those of a build still running (builds into
-one OUT take turns: a flock on OUT) nor a user's lookalike.
+A build killed outright (SIGKILL: no cleanup runs) leaves the previous build, its own
+temporary directories and the journal OUT/.nrcgen-journal that names them; the next build
+into OUT, of any design, puts a stranded previous build back and removes the leftovers,
+never those of a build still running (builds into one OUT take turns: a flock on OUT) nor
+a user's lookalike (tests/test_data_safety.py has many more).
 
 The writer is tested with small synthetic file sets, in child processes where a real
 signal or a second process matters; two pairs of real ``nrcgen build`` subprocesses check
@@ -31,6 +32,7 @@ from typing import Any
 import pytest
 import yaml
 
+from nrcgen._outdir import JOURNAL
 from nrcgen.build import MARKER, build_files, write_build
 from nrcgen.errors import NrcgenError
 from tests.conftest import ROOT, design_from, example_build, example_dict
@@ -38,8 +40,8 @@ from tests.conftest import ROOT, design_from, example_build, example_dict
 NAME = "demo"
 
 
-def _files(version: str, extra: dict[str, str] | None = None) -> dict[str, str]:
-    """A small build: a marker, a report listing the files, sources in subfolders."""
+def _files(version: str, extra: dict[str, str] | None = None, name: str = NAME) -> dict[str, str]:
+    """A small build of ``name``: a marker, a report listing the files, sources."""
     files = {
         "c/demo.c": f"/* {version} */\n",
         "c/demo.h": f"/* {version} header */\n",
@@ -49,7 +51,7 @@ def _files(version: str, extra: dict[str, str] | None = None) -> dict[str, str]:
     }
     listed = sorted([*files, "report/report.json"])
     files["report/report.json"] = json.dumps({"build": {"files": listed}}) + "\n"
-    files[MARKER] = f"nrcgen test build of demo ({version})\n"
+    files[MARKER] = f"nrcgen test build of {name} ({version})\n"
     return files
 
 
@@ -117,7 +119,7 @@ def test_own_files_are_replaced_even_when_edited_or_dropped(tmp_path: Path) -> N
 
 def test_files_next_to_the_build_are_untouched(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    write_build(_files("other"), out, "other_design")
+    write_build(_files("other", name="other_design"), out, "other_design")
     (out / "README.txt").write_text("the user's\n")
     (out / "data").mkdir()
     (out / "data" / "plant.csv").write_text("1,2\n")
@@ -241,7 +243,7 @@ def slow(self, *args, **kwargs):
     return original(self, *args, **kwargs)
 Path.write_text = slow
 files = {f"part/{i:03d}.txt": "v2\\n" for i in range(200)}
-files[MARKER] = "v2\\n"
+files[MARKER] = "nrcgen test build of demo (v2)\\n"
 print("writing", flush=True)
 write_build(files, Path(sys.argv[1]), "demo")
 """
@@ -363,8 +365,8 @@ write_build(files, out, name)
 print("done", flush=True)
 """
 
-STAGING = re.compile(rf"\.{NAME}\.[a-z0-9_]{{8}}")
-OLD = re.compile(rf"\.{NAME}\.old\.[a-z0-9_]{{8}}")
+STAGING = re.compile(rf"\.{NAME}\.nrcgen-new-[0-9a-f]{{16}}")
+OLD = re.compile(rf"\.{NAME}\.nrcgen-old-[0-9a-f]{{16}}")
 
 
 def _writer(mode: str, out: Path, files: dict[str, str], name: str = NAME) -> Any:
@@ -414,6 +416,7 @@ def test_sigkill_while_writing_then_the_next_build_cleans_up(tmp_path: Path) -> 
     assert process.returncode == -signal.SIGKILL
     assert _snapshot(out / NAME) == before
     assert (staging / MARKER).is_file()  # the killed build's leftover, marked first
+    assert (out / JOURNAL).is_file()
     write_build(_files("v3"), out, NAME)
     assert _tree(out / NAME) == _files("v3")
     assert _names(out) == [NAME]
@@ -428,10 +431,10 @@ def _killed_between_the_renames(out: Path) -> tuple[dict[str, Any], Path]:
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == -signal.SIGKILL, stderr
     assert not (out / NAME).exists()
-    [old] = _matching(out, OLD)
-    assert _names(old) == [NAME]
-    assert _snapshot(old / NAME) == before
+    [old] = _matching(out, OLD)  # the previous build itself, moved aside
+    assert _snapshot(old) == before
     assert len(_matching(out, STAGING)) == 1  # the complete new build, never moved in
+    assert (out / JOURNAL).is_file()  # what proves both are nrcgen's
     return before, old
 
 
@@ -448,7 +451,7 @@ def test_sigkill_between_the_renames_then_another_design_restores(tmp_path: Path
     where it was (same bytes, same mtimes) and removes the rest of the leftovers."""
     out = tmp_path / "out"
     before, _ = _killed_between_the_renames(out)
-    other = _files("other")
+    other = _files("other", name="other")
     write_build(other, out, "other")
     assert _snapshot(out / NAME) == before
     assert _tree(out / "other") == other
@@ -457,14 +460,18 @@ def test_sigkill_between_the_renames_then_another_design_restores(tmp_path: Path
 
 def test_a_restored_build_gets_the_usual_checks(tmp_path: Path) -> None:
     """A stranded previous build is put back before the checks: a user's file in it makes
-    the build refuse, and the file is back where the user left it."""
+    the build refuse, and the file is back where the user left it. (The killed build
+    makes a notes.txt of its own, so it took the user's for one of its files and moved
+    the build aside; the journal lists it among the previous build's paths.)"""
     out = tmp_path / "out"
     target = write_build(_files("v1"), out, NAME)
     (target / "notes.txt").write_text("my work\n")
     before = _snapshot(target)
-    old = out / f".{NAME}.old.abcd_123"
-    old.mkdir()
-    target.rename(old / NAME)  # what a build killed between its renames leaves
+    killed = _files("k", {"notes.txt": "theirs\n"})
+    process = _writer("kill-between-renames", out, killed)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGKILL, stderr
+    assert not target.exists()
     with pytest.raises(NrcgenError, match=f"^{target}: holds 'notes.txt'.*did not make"):
         write_build(_files("v2"), out, NAME)
     assert _snapshot(target) == before
@@ -479,7 +486,7 @@ def test_a_live_build_is_waited_for_not_cleaned_up(tmp_path: Path, name: str) ->
     write_build(_files("v1"), out, NAME)
     process = _writer("stall", out, _files("theirs"))
     _wait_staged(process, out, 3)  # then it stalls for a second
-    ours = _files("ours")
+    ours = _files("ours", name=name)
     write_build(ours, out, name)
     stdout, stderr = process.communicate(timeout=60)
     assert (process.returncode, stdout) == (0, "ready\ndone\n"), stderr
@@ -513,8 +520,9 @@ def test_the_lock_is_a_flock_on_out_itself(tmp_path: Path) -> None:
 
 
 def test_lookalikes_of_leftovers_are_never_touched(tmp_path: Path) -> None:
-    """Only directories named exactly as a build names its leftovers, holding only what a
-    build puts there, are removed or restored; a user's lookalike is left alone."""
+    """Directories named as leftovers were named before the journal, holding what a build
+    put there or not, are neither removed nor restored: no journal names them (more
+    look-alikes, and every command, in tests/test_data_safety.py)."""
     out = tmp_path / "out"
     write_build(_files("v1"), out, NAME)
     staged, previous = tmp_path / "staged", tmp_path / "previous"  # to link to
@@ -542,11 +550,11 @@ def test_lookalikes_of_leftovers_are_never_touched(tmp_path: Path) -> None:
     before = _snapshot(tmp_path)
     user = {path: state for path, state in before.items() if not path.startswith(f"out/{NAME}")}
     write_build(_files("v2"), out, NAME)
-    write_build(_files("x"), out, "other")
+    write_build(_files("x", name="other"), out, "other")
     after = _snapshot(tmp_path)
     assert {path: after.get(path) for path in user} == user
     (out / NAME).rename(tmp_path / "moved")  # OUT/demo missing: still nothing restored
-    write_build(_files("x"), out, "other")
+    write_build(_files("x", name="other"), out, "other")
     after = _snapshot(tmp_path)
     assert {path: after.get(path) for path in user} == user
     assert not (out / NAME).exists()
