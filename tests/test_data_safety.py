@@ -35,9 +35,9 @@ SOURCE = ROOT / "examples" / f"{NAME}.yaml"
 NEW = re.compile(rf"\.{NAME}\.nrcgen-new-[0-9a-f]{{16}}")
 OLD = re.compile(rf"\.{NAME}\.nrcgen-old-[0-9a-f]{{16}}")
 
-#: ``nrcgen COMMAND SOURCE -o OUT`` in a process that SIGKILLs itself: "writing" once two
-#: files of the new tree are written, "renames" once the present tree is moved aside (the
-#: new one is about to be renamed into place).
+#: ``nrcgen COMMAND SOURCE -o OUT`` in a process that SIGKILLs itself: "writing" as it is
+#: about to write the second file of the new tree, "renames" once the present tree is moved
+#: aside (the new one is about to be renamed into place).
 KILLED = """
 import os, signal, sys
 from pathlib import Path
