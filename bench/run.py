@@ -127,23 +127,31 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 
 _RUSAGE_WRAPPER = (
     "import resource, subprocess, sys, time\n"
+    "cmd, io = sys.argv[1:], {}\n"
+    "if cmd[0] == '--io':\n"
+    "    io = {'stdin': open(cmd[1], 'rb'), 'stdout': open(cmd[2], 'wb')}\n"
+    "    cmd = cmd[3:]\n"
     "t0 = time.perf_counter()\n"
-    "code = subprocess.run(sys.argv[1:]).returncode\n"
+    "code = subprocess.run(cmd, **io).returncode\n"
     "wall = time.perf_counter() - t0\n"
     "peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss\n"
     "print(f'@@rusage {wall:.6f} {peak} {code}')\n"
 )
 
 
-def run_child(cmd: list[str], cwd: Path) -> tuple[float, float, int, str]:
+def run_child(
+    cmd: list[str], cwd: Path, stdin: Path | None = None, stdout: Path | None = None
+) -> tuple[float, float, int, str]:
     """(wall s, peak RSS MiB, exit code, output) of one child process.
 
     The child is started by a small wrapper process that reports getrusage(RUSAGE_CHILDREN):
     on Linux ru_maxrss survives exec, so a child forked straight from this (large) process
-    would report at least this process's RSS.
+    would report at least this process's RSS. ``stdin``/``stdout``: files the child reads
+    and writes instead of the pipe (both or neither).
     """
+    io = ["--io", str(stdin), str(stdout)] if stdin is not None and stdout is not None else []
     done = subprocess.run(
-        [sys.executable, "-c", _RUSAGE_WRAPPER, *cmd],
+        [sys.executable, "-c", _RUSAGE_WRAPPER, *io, *cmd],
         cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -316,6 +324,50 @@ def build_verify_closed_loop(work: Path) -> list[tuple[str, float, float, str]]:
             "the same loop in Python (BitTrueStepper + ZohPlant), identical results",
         )
     )
+    return rows
+
+
+SIMULATE_SAMPLES = (300_000, 3_000_000)
+
+
+def simulate_cost(fixed: FixedDesign, work: Path) -> list[tuple[int, float, float, float, float]]:
+    """Per record length of :data:`SIMULATE_SAMPLES`: (samples, ``nrcgen simulate`` wall s
+    and peak RSS MiB, the emitted C harness's wall s and peak RSS MiB) on one text file
+    (the build vectors tiled), each a child process; their outputs must be identical."""
+    cc = fastengine.compiler()
+    name = fixed.design.name
+    c_dir = work / "simulate-c"
+    c_dir.mkdir()
+    for rel, text in render(fixed).items():
+        if rel.startswith("c/"):
+            (c_dir / Path(rel).name).write_text(text, encoding="utf-8")
+    harness = c_dir / "harness"
+    subprocess.run(
+        [cc, "-std=c99", "-O2", "-o", str(harness), f"{name}_main.c", f"{name}.c"],
+        cwd=c_dir,
+        check=True,
+    )
+    rows = []
+    for n in SIMULATE_SAMPLES:
+        ref, meas = tiled(fixed, n)
+        stimulus = work / f"simulate-{n}.txt"
+        stimulus.write_text(vectors.format_vectors(ref.tolist(), meas.tolist()), encoding="utf-8")
+        del ref, meas
+        ours, theirs = work / f"simulate-{n}.out", work / f"harness-{n}.out"
+        cmd = [sys.executable, "-m", "nrcgen", "simulate", str(EXAMPLE)]
+        wall, rss, code, text = run_child(
+            [*cmd, "--stimulus", str(stimulus), "--output", str(ours)], ROOT
+        )
+        if code != 0:
+            raise RuntimeError(f"nrcgen simulate failed: {text}")
+        c_wall, c_rss, code, text = run_child([str(harness)], c_dir, stimulus, theirs)
+        if code != 0:
+            raise RuntimeError(f"the C harness failed: {text}")
+        if ours.read_bytes() != theirs.read_bytes():
+            raise RuntimeError(f"nrcgen simulate and the C harness differ on {n} samples")
+        rows.append((n, wall, rss, c_wall, c_rss))
+        for path in (stimulus, ours, theirs):
+            path.unlink()
     return rows
 
 
@@ -500,6 +552,30 @@ def main(argv: list[str] | None = None) -> int:
         )
         t_loop = best_of(lambda: simulate_closed_loop(fixed, ref_values, "bittrue"), 1)
         print(f"     (in this process: closed loop {t_loop:.2f} s)")
+
+        print("\n2b. nrcgen simulate on a text stimulus file (child processes, same file)")
+        print(
+            f"   {'samples':>10} {'simulate s':>10} {'MiB':>6} {'C harness s':>11} {'MiB':>6}"
+            f" {'C / simulate':>12}"
+        )
+        streamed = simulate_cost(fixed, work)
+        for n, wall, rss, c_wall, c_rss in streamed:
+            print(
+                f"   {n:>10,} {wall:>10.2f} {rss:>6.0f} {c_wall:>11.2f} {c_rss:>6.1f}"
+                f" {c_wall / wall:>12.3f}"
+            )
+        small, big = streamed[0], streamed[-1]
+        print("   (the C harness: c/NAME.c + c/NAME_main.c, cc -std=c99 -O2; outputs identical)")
+        print("   goals:")
+        print(
+            f"     speed >= 0.2 of the C harness    : {big[3] / big[1]:8.3f}      "
+            f"{goal(big[3] / big[1] >= 0.2)}"
+        )
+        print(f"     peak RSS <= 150 MiB ({big[0]:,})  : {big[2]:8.0f} MiB  {goal(big[2] <= 150)}")
+        print(
+            f"     peak RSS constant in the length  : {small[2]:.0f} -> {big[2]:.0f} MiB  "
+            f"{goal(big[2] <= 1.1 * small[2] + 5)}"
+        )
 
     print("\n3a. Samples/s versus record length (build vectors tiled)")
     print(f"   {'samples':>10} {'reference':>12} {'fast':>14} {'fast/ref':>9}")

@@ -12,18 +12,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from nrcgen import __version__, fastengine
 from nrcgen.analysis import Analysis
 from nrcgen.config import Design, load_design
-from nrcgen.engine import simulate_float
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
-from nrcgen.files import write_atomically
+from nrcgen.files import atomic_output, check_output
 from nrcgen.gamma_matching import GammaMatching
 from nrcgen.pipeline import analyze_design
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.report import to_json
-from nrcgen.stimulus import read_stimulus
-from nrcgen.vectors import format_expected
+from nrcgen.stimulus import CommandWriter, iter_stimulus
 
 
 def _fmt(value: object, unit: str = "", digits: int = 4) -> str:
@@ -224,32 +224,50 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def _closed_loop_text(result: Any, engine: str) -> str:
-    """Columns: time_s reference measured position command (physical units)."""
-    rows = ["# time_s reference measured position command  (" + engine + ")\n"]
-    for row in zip(
-        result.time_s,
-        result.reference,
-        result.measured,
-        result.position,
-        result.command,
-        strict=True,
-    ):
-        rows.append(" ".join(repr(float(v)) for v in row) + "\n")
-    return "".join(rows)
+def _closed_loop_rows(result: Any, start: int, stop: int) -> bytes:
+    """Rows ``start:stop`` of the closed-loop output: time_s reference measured position
+    command (physical units, ``repr`` of each double)."""
+    columns = [
+        np.asarray(column[start:stop], dtype=np.float64).tolist()
+        for column in (
+            result.time_s,
+            result.reference,
+            result.measured,
+            result.position,
+            result.command,
+        )
+    ]
+    rows = "".join(" ".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
+    return rows.encode("ascii")
+
+
+_ROWS_PER_WRITE = 65536
 
 
 def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> int:
-    from nrcgen.closedloop import reference_signal, simulate_closed_loop
+    from nrcgen.closedloop import MAX_SAMPLES, reference_signal, simulate_closed_loop
 
     if args.reference is None or args.duration is None:
         raise NrcgenError("simulate --closed-loop: needs --reference SPEC and --duration SECONDS")
-    if not args.duration > 0:
+    if not args.duration > 0:  # NaN too
         raise NrcgenError(f"simulate --closed-loop: --duration must be > 0, not {args.duration}")
-    reference = reference_signal(args.reference, args.duration, fixed.design.sample_time_s)
+    ts = fixed.design.sample_time_s
+    if not args.duration / ts <= MAX_SAMPLES:
+        raise NrcgenError(
+            f"simulate --closed-loop: --duration must be at most {MAX_SAMPLES * ts:g} s "
+            f"({MAX_SAMPLES:,} samples of {ts:g} s), not {args.duration:g}"
+        )
+    output = Path(args.output) if args.output else None
+    if output is not None:
+        check_output(output)
+    reference = reference_signal(args.reference, args.duration, ts)
     result = simulate_closed_loop(fixed, reference, engine=args.engine)
-    if args.output:
-        write_atomically(Path(args.output), _closed_loop_text(result, args.engine))
+    if output is not None:
+        with atomic_output(output) as stream:
+            header = f"# time_s reference measured position command  ({args.engine})\n"
+            stream.write(header.encode("ascii"))
+            for start in range(0, len(reference), _ROWS_PER_WRITE):
+                stream.write(_closed_loop_rows(result, start, start + _ROWS_PER_WRITE))
     error = result.measured - result.reference
     events = ", ".join(f"{name} {count}" for name, count in sorted(result.events.items()) if count)
     print(
@@ -270,17 +288,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise NrcgenError("simulate: needs --stimulus FILE and --output FILE (or --closed-loop)")
     if args.engine == "continuous":
         raise NrcgenError("simulate: --engine continuous needs --closed-loop")
-    reference, measured = read_stimulus(Path(args.stimulus), fixed)
-    if args.engine == "bittrue":
-        result = fastengine.simulate(fixed, reference, measured, events=True)
-        text = format_expected(result.command)
-    else:
-        result = simulate_float(fixed, reference, measured)
-        text = "".join(f"{value!r}\n" for value in map(float, result.command))
-    write_atomically(Path(args.output), text)
-    events = ", ".join(f"{name} {count}" for name, count in sorted(result.overflows.items()))
+    output = Path(args.output)
+    check_output(output)  # before any work: a device, FIFO, directory or symlink is refused
+    codes = args.engine == "bittrue"
+    stream = (fastengine.BitTrueStream if codes else fastengine.FloatStream)(fixed)
+    with atomic_output(output) as handle:
+        writer = CommandWriter.for_path(output, handle, fixed, codes)
+        for reference, measured in iter_stimulus(Path(args.stimulus), fixed):
+            writer.write(stream.run(reference, measured))
+        writer.close()
+    events = ", ".join(f"{name} {count}" for name, count in sorted(stream.events.items()))
     print(
-        f"{len(reference)} samples ({args.engine}); overflow/saturation events: {events or 'none'}",
+        f"{stream.samples} samples ({args.engine}); overflow/saturation events: {events or 'none'}",
         file=sys.stderr,
     )
     return 0
@@ -341,10 +360,12 @@ def build_parser() -> argparse.ArgumentParser:
     analyze_cmd.set_defaults(run=_cmd_analyze)
     simulate_cmd = commands.add_parser("simulate", help="run the fixed-point controller")
     simulate_cmd.add_argument("design", help="design.yaml")
-    simulate_cmd.add_argument("--stimulus", help="lines 'reference measured' of raw input codes")
+    simulate_cmd.add_argument(
+        "--stimulus", help="lines 'reference measured' of raw input codes, or an (N, 2) .npy"
+    )
     simulate_cmd.add_argument(
         "--output",
-        help="raw command codes (bittrue) or command values (float); "
+        help="raw command codes (bittrue) or command values (float), text or .npy; "
         "with --closed-loop: time, reference, measured, position, command",
     )
     simulate_cmd.add_argument(

@@ -35,6 +35,7 @@ from nrcgen import analysis, fastengine, loops, memo
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
 from nrcgen.errors import NrcgenError
+from nrcgen.files import open_regular
 from nrcgen.fixedpoint import FxFormat
 from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.quantize import FixedDesign, fixed_controller
@@ -58,6 +59,13 @@ TABLE_FREQUENCIES_HZ = (1.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 700.0, 800.0
 TABLE_MIN_WINDOW_S = 0.1
 FRF_MIN_WINDOW_S = 0.02
 REFERENCE_KINDS = ("chirp", "file", "sine", "step")
+#: The longest closed-loop record in samples (300 s at 30 us): the loop keeps every
+#: sample's reference, position, codes and command (about 80 bytes per sample with
+#: ``nrcgen simulate``'s output, under 1 GB and a minute here at this length), so a longer
+#: duration or reference file is refused, not left to run out of memory.
+MAX_SAMPLES = 10_000_000
+#: A reference file's size limit: MAX_SAMPLES values of up to 24 characters and a newline.
+_MAX_REFERENCE_BYTES = 25 * MAX_SAMPLES
 
 
 # ---------------------------------------------------------------------------------------
@@ -359,7 +367,14 @@ def _frequency(spec: str, name: str, text: str, nyquist: float, zero_ok: bool) -
 def _read_reference_file(spec: str, path_text: str) -> Array:
     path = Path(path_text)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open_regular(path) as handle:
+            data = handle.read(_MAX_REFERENCE_BYTES + 1)
+        if len(data) > _MAX_REFERENCE_BYTES:
+            raise NrcgenError(
+                f"reference {spec!r}: {path_text} is over {_MAX_REFERENCE_BYTES:,} bytes "
+                f"(at most {MAX_SAMPLES:,} values are used)"
+            )
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc)
         raise NrcgenError(f"reference {spec!r}: cannot read {path_text}: {reason}") from None
@@ -381,6 +396,11 @@ def _read_reference_file(spec: str, path_text: str) -> Array:
                 f"reference {spec!r}: line {number}: values must be finite, not {fields[0]!r}"
             )
         values.append(value)
+        if len(values) > MAX_SAMPLES:
+            raise NrcgenError(
+                f"reference {spec!r}: {path_text} holds more than {MAX_SAMPLES:,} values "
+                "(the longest closed-loop record)"
+            )
     if not values:
         raise NrcgenError(f"reference {spec!r}: {path_text} holds no values")
     return np.array(values)
@@ -423,6 +443,11 @@ def reference_signal(spec: str, duration_s: float | None, sample_time_s: float) 
         span = float(duration_s)
         if not (math.isfinite(duration_s) and duration_s > 0.0):
             raise NrcgenError(f"reference {spec!r}: duration_s must be > 0, not {duration_s!r}")
+        if duration_s / sample_time_s > MAX_SAMPLES:
+            raise NrcgenError(
+                f"reference {spec!r}: duration_s must be at most {MAX_SAMPLES * sample_time_s:g}"
+                f" ({MAX_SAMPLES:,} samples of {sample_time_s:g} s), not {duration_s:g}"
+            )
         count = math.floor(duration_s / sample_time_s + 1e-9)
         if count < 1:
             raise NrcgenError(

@@ -195,6 +195,10 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "label": fixed.fmt(n).label,
                 "word": fixed.fmt(n).word,
                 "msb": fixed.fmt(n).word - 1,
+                "raw_min": fixed.fmt(n).raw_min,
+                "raw_max": fixed.fmt(n).raw_max,
+                "c_min": _c_int(fixed.fmt(n).raw_min),
+                "c_max": _c_int(fixed.fmt(n).raw_max),
             }
             for n in INPUTS
         ],

@@ -41,7 +41,14 @@ import numpy as np
 
 from nrcgen import __version__, cache, loops, memo
 from nrcgen.codegen import _environment, build_context
-from nrcgen.engine import SimulationResult, float_plan, rounding_shifts, simulate_bittrue
+from nrcgen.engine import (
+    BitTrueStepper,
+    FloatStepper,
+    SimulationResult,
+    float_plan,
+    rounding_shifts,
+    simulate_bittrue,
+)
 from nrcgen.errors import NrcgenError
 from nrcgen.loops import LoopRun, float_loop_samples
 from nrcgen.plant import PlantRows, plant_rows
@@ -182,6 +189,13 @@ def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
         loop = getattr(lib, f"{name}_loop")
         loop.argtypes = _LOOP_ARGTYPES
         loop.restype = ctypes.c_int
+        getattr(lib, f"{name}_state_size").restype = ctypes.c_int64
+        getattr(lib, f"{name}_state_size").argtypes = []
+        getattr(lib, f"{name}_observe_init").argtypes = [ctypes.c_void_p]
+        getattr(lib, f"{name}_observe_init").restype = None
+        observe = getattr(lib, f"{name}_observe")
+        observe.argtypes = [ctypes.c_int64, pointer, pointer, ctypes.c_void_p, pointer, _I64]
+        observe.restype = None
 
     files = memo.per_object("kernel sources", fixed, None, lambda: sources(fixed))
     return _load(files, name, cc, configure), name
@@ -566,36 +580,8 @@ def loop_float(
     n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)
     ref = None if reference is None else _codes(fixed, "reference", reference)
     meas = None if measured is None else _codes(fixed, "measured", measured)
-    plan = float_plan(fixed)
-    names = [*INPUTS, *(q.name for q in fixed.nodes)]
     keep = _Arrays()
-    starts = [0]
-    term_signal, term_delay, term_gain = [], [], []
-    for _signal, terms, _clamp in plan:
-        for signal, delay, gain in terms:
-            term_signal.append(signal)
-            term_delay.append(delay)
-            term_gain.append(gain)
-        starts.append(len(term_signal))
-    node_bias = [0.0] * len(plan)
-    for i, (signal, _terms, _clamp) in enumerate(plan):
-        node_bias[i] = float((bias or {}).get(names[signal], 0.0))
-    schedule = _Schedule(
-        len(names),
-        len(plan),
-        keep.i64([signal for signal, _, _ in plan]),
-        keep.i64(starts),
-        keep.i64(term_signal or [0]),
-        keep.i64(term_delay or [0]),
-        keep.f64(term_gain or [0.0]),
-        keep.f64(node_bias),
-        keep.i32([clamp is not None for _, _, clamp in plan]),
-        keep.f64([0.0 if clamp is None else clamp for _, _, clamp in plan]),
-        names.index(OUTPUT),
-        keep.f64(np.zeros(len(names))),
-        keep.f64(np.zeros(len(names))),
-        keep.f64(np.zeros(len(names))),
-    )
+    schedule = _float_schedule(fixed, bias, keep)
     rows = plant if plant is not None else plant_rows(fixed.design)
     plant_struct = _plant_struct(rows, keep)
     flags = (_SATURATE if saturate else 0) | (0 if meas is not None else _PLANT)
@@ -638,6 +624,200 @@ def loop_float(
         active={},
         adc_saturated=int(adc[0]),
     )
+
+
+def _float_schedule(fixed: FixedDesign, bias: dict[str, float] | None, keep: _Arrays) -> _Schedule:
+    """The float kernel's schedule of ``fixed`` (its state zero), arrays kept in ``keep``.
+    The kernel advances the state in place: a second call continues the first."""
+    plan = float_plan(fixed)
+    names = [*INPUTS, *(q.name for q in fixed.nodes)]
+    starts = [0]
+    term_signal, term_delay, term_gain = [], [], []
+    for _signal, terms, _clamp in plan:
+        for signal, delay, gain in terms:
+            term_signal.append(signal)
+            term_delay.append(delay)
+            term_gain.append(gain)
+        starts.append(len(term_signal))
+    node_bias = [0.0] * len(plan)
+    for i, (signal, _terms, _clamp) in enumerate(plan):
+        node_bias[i] = float((bias or {}).get(names[signal], 0.0))
+    schedule = _Schedule(
+        len(names),
+        len(plan),
+        keep.i64([signal for signal, _, _ in plan]),
+        keep.i64(starts),
+        keep.i64(term_signal or [0]),
+        keep.i64(term_delay or [0]),
+        keep.f64(term_gain or [0.0]),
+        keep.f64(node_bias),
+        keep.i32([clamp is not None for _, _, clamp in plan]),
+        keep.f64([0.0 if clamp is None else clamp for _, _, clamp in plan]),
+        names.index(OUTPUT),
+        keep.f64(np.zeros(len(names))),
+        keep.f64(np.zeros(len(names))),
+        keep.f64(np.zeros(len(names))),
+    )
+    return schedule
+
+
+def _checked_codes(fixed: FixedDesign, name: str, codes: Sequence[int] | np.ndarray) -> list[int]:
+    """Codes as Python ints, each in its input format (as the reference engine checks)."""
+    array = np.asarray(codes)
+    if array.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional")
+    values = array.tolist()
+    fmt = fixed.input_formats[name]
+    if values:
+        low, high = min(values), max(values)
+        if low < fmt.raw_min or high > fmt.raw_max:
+            bad = low if low < fmt.raw_min else high
+            raise ValueError(f"{name} code {bad} is outside {fmt.label}")
+    return [int(v) for v in values]
+
+
+class BitTrueStream:
+    """The bit-true engine over the consecutive chunks of one record: each :meth:`run`
+    continues from the state the previous one left, and :attr:`events` counts the overflow
+    and saturation events of the whole record per node. The chunks of a record give
+    exactly ``simulate(fixed, record, events=True)`` (command codes and events), in memory
+    for one chunk.
+
+    ``implementation``: the observed C kernel (``{name}_observe``, its state in a buffer
+    this object owns) where :func:`fast_possible`, or the reference engine's
+    :class:`~nrcgen.engine.BitTrueStepper` (see :func:`use_fast`)."""
+
+    def __init__(self, fixed: FixedDesign, implementation: str = "auto") -> None:
+        self._fixed = fixed
+        self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
+        self.samples = 0
+        self._names = [q.name for q in fixed.nodes]
+        if self.fast:
+            lib, name = kernel(fixed)
+            self._observe = getattr(lib, f"{name}_observe")
+            size = int(getattr(lib, f"{name}_state_size")())
+            self._state = np.zeros(size // 8 + 1, dtype=np.int64)  # 8-byte aligned
+            getattr(lib, f"{name}_observe_init")(self._state.ctypes.data)
+            self._events = np.zeros(len(self._names), dtype=np.int64)
+        else:
+            self._stepper = BitTrueStepper(fixed)
+
+    def run(
+        self, reference: Sequence[int] | np.ndarray, measured: Sequence[int] | np.ndarray
+    ) -> np.ndarray:
+        """The command codes of the next chunk: int32 (C kernel) or int64, or object for
+        codes beyond 64 bits (reference engine)."""
+        if len(reference) != len(measured):
+            raise ValueError("reference and measured must have the same length")
+        if self.fast:
+            ref, meas = (
+                _codes(self._fixed, n, c)
+                for n, c in zip(INPUTS, (reference, measured), strict=True)
+            )
+            command = np.empty(ref.size, dtype=np.int32)
+            self._observe(
+                ref.size, ref, meas, self._state.ctypes.data, command, _pointer(self._events, _I64)
+            )
+        else:
+            ref_list, meas_list = (
+                _checked_codes(self._fixed, n, c)
+                for n, c in zip(INPUTS, (reference, measured), strict=True)
+            )
+            step = self._stepper.step
+            out = [step(r, y, False) for r, y in zip(ref_list, meas_list, strict=True)]
+            command = _int_array(out)
+        self.samples += len(command)
+        return command
+
+    @property
+    def events(self) -> dict[str, int]:
+        """Overflow and saturation events so far, per node (nodes with none left out)."""
+        if self.fast:
+            counts = dict(zip(self._names, (int(v) for v in self._events), strict=True))
+        else:
+            counts = self._stepper.events
+        return {name: count for name, count in counts.items() if count}
+
+
+def _int_array(values: list[int]) -> np.ndarray:
+    """int64, or object where a value does not fit 64 bits."""
+    try:
+        return np.array(values, dtype=np.int64)
+    except OverflowError:
+        return np.array(values, dtype=object)
+
+
+class FloatStream:
+    """The float engine over the consecutive chunks of one record (as :class:`BitTrueStream`):
+    the chunks give exactly ``simulate_float(fixed, record)`` (command values and the
+    command's saturation count). The C float kernel where :func:`fast_possible` (its
+    schedule's state kept in this object), else :class:`~nrcgen.engine.FloatStepper`."""
+
+    def __init__(self, fixed: FixedDesign, implementation: str = "auto") -> None:
+        self._fixed = fixed
+        self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
+        self.samples = 0
+        if self.fast:
+            self._kernel = getattr(float_kernel(), _FLOAT_KERNEL)
+            self._keep = _Arrays()
+            self._schedule = _float_schedule(fixed, None, self._keep)
+            self._saturations = np.zeros(1, dtype=np.int64)
+            self._adc = np.zeros(1, dtype=np.int64)
+        else:
+            self._stepper = FloatStepper(fixed)
+
+    def run(
+        self, reference: Sequence[int] | np.ndarray, measured: Sequence[int] | np.ndarray
+    ) -> np.ndarray:
+        """The command values (float64) of the next chunk."""
+        if len(reference) != len(measured):
+            raise ValueError("reference and measured must have the same length")
+        fixed = self._fixed
+        if self.fast:
+            ref, meas = (
+                _codes(fixed, n, c) for n, c in zip(INPUTS, (reference, measured), strict=True)
+            )
+            meas_fmt, ref_fmt = fixed.input_formats["measured"], fixed.input_formats["reference"]
+            cmd = fixed.command_format
+            command = np.empty(ref.size)
+            self._kernel(
+                ref.size,
+                _SATURATE,
+                _pointer(ref, _I32),
+                _pointer(meas, _I32),
+                ctypes.byref(self._schedule),
+                float(ref_fmt.lsb),
+                float(meas_fmt.lsb),
+                float(cmd.min_value),
+                float(cmd.max_value),
+                None,
+                1.0,
+                meas_fmt.raw_min,
+                meas_fmt.raw_max,
+                None,
+                None,
+                _pointer(command, _F64),
+                _pointer(self._saturations, _I64),
+                _pointer(self._adc, _I64),
+            )
+        else:
+            ref_list, meas_list = (
+                _checked_codes(fixed, n, c)
+                for n, c in zip(INPUTS, (reference, measured), strict=True)
+            )
+            step = self._stepper.step
+            command = np.array(
+                [step(r, y, False) for r, y in zip(ref_list, meas_list, strict=True)],
+                dtype=np.float64,
+            )
+        self.samples += command.size
+        return command
+
+    @property
+    def events(self) -> dict[str, int]:
+        """The command's saturations so far (``{"command": n}``, empty when none)."""
+        count = int(self._saturations[0]) if self.fast else self._stepper.events[OUTPUT]
+        return {OUTPUT: count} if count else {}
 
 
 def bittrue_loop(

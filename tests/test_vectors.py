@@ -13,10 +13,10 @@ import pytest
 
 import nrcgen
 from nrcgen import vectors
-from nrcgen.cli import read_stimulus
 from nrcgen.engine import simulate_bittrue
 from nrcgen.program import INPUTS
 from nrcgen.quantize import FixedDesign, linear_model, quantize
+from nrcgen.stimulus import read_stimulus
 from nrcgen.vectors import (
     DEFAULT_SAMPLES,
     SMALL_CODES,
