@@ -2,35 +2,128 @@
  * Generated file: do not edit; change the design and run `nrcgen build` again.
  * P-621.1CD stage, E-712 amplifier, NRC + PI with two notches
  */
-/* Test harness: stdin lines "reference measured" (raw codes; blank lines and # comments
- * skipped), stdout one raw command code per line: the formats of `nrcgen simulate`. */
+/* Test harness: stdin a stimulus file, stdout one raw command code per line: the formats of
+ * `nrcgen simulate`, read by the same grammar (nrcgen/stimulus.py). Lines end with LF (any
+ * length); '#' starts a comment to the end of the line; then one final CR is dropped; a line
+ * is blank (spaces and tabs) or "reference measured": two ASCII decimal codes ([+-]?[0-9]+)
+ * separated by spaces or tabs, each in its input format's raw range. Anything else: a
+ * message "line N: ..." on stderr and exit status 2 (the codes of the lines before it are
+ * already written). */
+#include <stdint.h>
 #include <stdio.h>
-#include <stdlib.h>
 
 #include "p621_nrc.h"
 
+/* A code's magnitude stops growing past this (every format's codes are far below it). */
+#define NRCGEN_BIG INT64_C(1000000000000)
+
+static unsigned long nrcgen_line = 1;
+
+static int nrcgen_refuse(const char *what)
+{
+    fprintf(stderr, "line %lu: %s\n", nrcgen_line, what);
+    return 2;
+}
+
 int main(void)
 {
-    char line[256];
-    unsigned long number = 0;
+    static unsigned char buffer[65536];
+    static const int64_t low[2] = { -INT64_C(524288), -INT64_C(524288) };
+    static const int64_t high[2] = { INT64_C(524287), INT64_C(524287) };
+    static const char *const range[2] = {
+        "reference code must be in -524288..524287 (<±20,4>)",
+        "measured code must be in -524288..524287 (<±20,4>)",
+    };
+    static const char *const syntax = "expected two integer codes 'reference measured'";
+    size_t size = 0;
+    size_t at = 0;
+    int codes = 0;       /* codes complete on this line */
+    int in_code = 0;     /* inside a code */
+    int digits = 0;      /* the code has a digit */
+    int negative = 0;
+    int comment = 0;     /* inside a comment */
+    int cr = 0;          /* a CR seen: only LF, '#' or the end may follow */
+    int64_t magnitude = 0;
+    int64_t code[2];
     p621_nrc_state_t state;
     p621_nrc_init(&state);
-    while (fgets(line, sizeof line, stdin) != NULL) {
-        long reference;
-        long measured;
-        char *p = line;
-        number++;
-        while (*p == ' ' || *p == '\t') {
-            p++;
+    for (;;) {
+        int c;
+        if (at == size) {
+            size = fread(buffer, 1, sizeof buffer, stdin);
+            at = 0;
         }
-        if (*p == '#' || *p == '\n' || *p == '\r' || *p == '\0') {
+        c = size == 0 ? EOF : buffer[at++];
+        if (comment && c != '\n' && c != EOF) {
             continue;
         }
-        if (sscanf(p, "%ld %ld", &reference, &measured) != 2) {
-            fprintf(stderr, "line %lu: expected 'reference measured'\n", number);
-            return 2;
+        if (cr && c != '\n' && c != '#' && c != EOF) {
+            return nrcgen_refuse(syntax);
         }
-        printf("%ld\n", (long)p621_nrc_step(&state, (int32_t)reference, (int32_t)measured));
+        if (c >= '0' && c <= '9') {
+            if (!in_code) {
+                if (codes == 2) {
+                    return nrcgen_refuse(syntax);
+                }
+                in_code = 1;
+                negative = 0;
+                magnitude = 0;
+            }
+            if (magnitude <= NRCGEN_BIG) {
+                magnitude = magnitude * 10 + (c - '0');
+            }
+            digits = 1;
+            continue;
+        }
+        if (c == '+' || c == '-') {
+            if (in_code || codes == 2) {
+                return nrcgen_refuse(syntax);
+            }
+            in_code = 1;
+            negative = c == '-';
+            magnitude = 0;
+            digits = 0;
+            continue;
+        }
+        if (c != ' ' && c != '\t' && c != '\r' && c != '#' && c != '\n' && c != EOF) {
+            return nrcgen_refuse(syntax);
+        }
+        if (in_code) {  /* a blank, CR, '#', LF or the end closes the code */
+            if (digits == 0) {
+                return nrcgen_refuse(syntax);
+            }
+            code[codes++] = negative ? -magnitude : magnitude;
+            in_code = 0;
+        }
+        if (c == '\r') {
+            cr = 1;
+        } else if (c == '#') {
+            cr = 0;
+            comment = 1;
+        } else if (c == '\n' || c == EOF) {
+            if (codes == 1) {
+                return nrcgen_refuse(syntax);
+            }
+            if (codes == 2) {
+                int i;
+                for (i = 0; i < 2; i++) {
+                    if (code[i] < low[i] || code[i] > high[i]) {
+                        return nrcgen_refuse(range[i]);
+                    }
+                }
+                printf("%ld\n", (long)p621_nrc_step(&state, (int32_t)code[0], (int32_t)code[1]));
+            }
+            if (c == EOF) {
+                break;
+            }
+            nrcgen_line++;
+            codes = 0;
+            comment = 0;
+            cr = 0;
+        }
     }
-    return 0;
+    if (ferror(stdin)) {
+        return nrcgen_refuse("cannot read stdin");
+    }
+    return fflush(stdout) == 0 ? 0 : 1;
 }
