@@ -271,7 +271,8 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
     events = ", ".join(f"{name} {count}" for name, count in sorted(result.events.items()) if count)
     print(
         f"{len(reference)} samples closed loop ({args.engine}); max |y - r| = "
-        f"{float(max(abs(error))):.6g}, rms {float((error**2).mean() ** 0.5):.6g}; "
+        f"{numbers.figure(float(max(abs(error))))}, "
+        f"rms {numbers.figure(float((error**2).mean() ** 0.5))}; "
         f"overflow/saturation events: {events or 'none'}",
         file=sys.stderr,
     )
