@@ -12,8 +12,10 @@ Hz and seconds at the file's edge; the ``*_rad_s`` properties give rad/s for the
 from __future__ import annotations
 
 import math
+import os
 import re
 import reprlib
+import stat
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -50,6 +52,44 @@ WORD_MIN, WORD_MAX = 2, 64
 #: |1 - gamma| below this is gamma = 1 (k given as 1/g in decimal rarely hits 1 exactly).
 GAMMA_ONE_TOLERANCE = 1e-12
 
+# Limits that keep every computation finite and bounded (docs/design-file.md, "Limits").
+#: sample_time_s, s: 1 us (1 MHz) .. 1 s. The build's closed-loop runs hold seconds of
+#: signal (the 1 Hz row of the tracking table: 4 s, 4 million samples at 1 us), and the
+#: VHDL needs a clock cycle per node in every sample; above 1 s Nyquist (0.5 Hz) nears the
+#: analysis grid's lowest frequency (1 mHz).
+SAMPLE_TIME_MIN_S, SAMPLE_TIME_MAX_S = 1e-6, 1.0
+#: Every frequency of the design is at least this fraction of Nyquist: a section a million
+#: times slower than the sample rate has poles within 3e-6 of z = 1, beyond what a
+#: coefficient word resolves.
+FREQUENCY_MIN_FRACTION = 1e-6
+#: The NRC corner n f_1 is at least this fraction of Nyquist: the gamma table compares the
+#: direct form from 8 fraction bits, where a lower corner's pole rounds to z = 1.
+NRC_CORNER_MIN_FRACTION = 1e-3
+#: plant.gain, tracking.kp and |plant.modes[].weight|.
+GAIN_MIN, GAIN_MAX = 1e-6, 1e6
+#: The dimensionless ratios damping.n, damping.taming_l and the notches' q_num, q_den.
+RATIO_MIN, RATIO_MAX = 1e-3, 1e3
+#: Smallest damping ratio of a mode (a quality factor of 500,000).
+ZETA_MIN = 1e-6
+#: gamma = k |G(0)|: at least GAMMA_MIN; above 1 only with accept.unstable_inner_loop, and
+#: at most GAMMA_MAX_ACCEPTED then.
+GAMMA_MIN, GAMMA_MAX_ACCEPTED = 1e-6, 10.0
+#: The mode weights must sum to at least this fraction of their magnitudes (the residues
+#: are divided by the sum so that G(0) = gain).
+WEIGHT_SUM_MIN_FRACTION = 1e-6
+#: Samples of plant.delay_s: the sampled plant holds one state per sample of delay (and the
+#: build's continuous loop, 16 times oversampled, sixteen).
+MAX_DELAY_SAMPLES = 32
+#: Modes of the plant, notches of the tracker, loaded-plant cases.
+MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA = 32, 16, 16
+#: Sections a design can have: pi, the notches, lowpass, nrc, nrc_taming.
+MAX_SECTIONS = MAX_NOTCHES + 4
+#: Smallest load case eta (the first mode at eta f_1: a load of 1/eta^2 - 1 = 99 times the
+#: moving mass).
+LOAD_ETA_MIN = 0.1
+#: vhdl.clock_hz, Hz.
+CLOCK_MIN_HZ, CLOCK_MAX_HZ = 1e3, 1e10
+
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
@@ -67,6 +107,29 @@ def _positive(value: float | None) -> float | None:
     return value
 
 
+def _in_range(low: float, high: float) -> Any:
+    """A validator: ``value`` (or None) in [low, high]."""
+
+    def check(value: float | None) -> float | None:
+        if value is not None and not low <= value <= high:
+            raise ValueError(f"must be in [{low:g}, {high:g}], not {value!r}")
+        return value
+
+    return check
+
+
+def _at_most(count: int, what: str) -> BeforeValidator:
+    """Refuse a list (or mapping) of more than ``count`` entries before its entries are
+    validated."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple | dict) and len(value) > count:
+            raise ValueError(f"must have at most {count} {what}, not {len(value)}")
+        return value
+
+    return BeforeValidator(check)
+
+
 class Mode(_Section):
     """One second-order mode w * wm^2 / (s^2 + 2 zeta wm s + wm^2)."""
 
@@ -81,6 +144,8 @@ class Mode(_Section):
     def _zeta(cls, value: float) -> float:
         if not 0.0 < value < 1.0:
             raise ValueError(f"must be in (0, 1), not {value!r}")
+        if value < ZETA_MIN:
+            raise ValueError(f"must be in [{ZETA_MIN:g}, 1), not {value!r}")
         return value
 
     @field_validator("weight")
@@ -88,6 +153,8 @@ class Mode(_Section):
     def _weight(cls, value: float) -> float:
         if value == 0.0:
             raise ValueError(f"must be nonzero (omit the mode instead), not {value!r}")
+        if not GAIN_MIN <= abs(value) <= GAIN_MAX:
+            raise ValueError(f"must be in [{GAIN_MIN:g}, {GAIN_MAX:g}] in magnitude, not {value!r}")
         return value
 
     @property
@@ -99,11 +166,12 @@ class Plant(_Section):
     """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau)."""
 
     gain: Finite
-    modes: Annotated[tuple[Mode, ...], ListOf, Field(min_length=1)]
+    modes: Annotated[tuple[Mode, ...], ListOf, _at_most(MAX_MODES, "modes"), Field(min_length=1)]
     actuator_hz: Finite | None = None
     delay_s: Finite = 0.0
 
     _gain = field_validator("gain")(_positive)
+    _gain_range = field_validator("gain")(_in_range(GAIN_MIN, GAIN_MAX))
     _actuator = field_validator("actuator_hz")(_positive)
 
     @field_validator("delay_s")
@@ -135,6 +203,7 @@ class Damping(_Section):
     _k = field_validator("k")(_positive)
     _gamma = field_validator("gamma")(_positive)
     _taming = field_validator("taming_l")(_positive)
+    _ratios = field_validator("n", "taming_l")(_in_range(RATIO_MIN, RATIO_MAX))
 
 
 class Notch(_Section):
@@ -145,6 +214,7 @@ class Notch(_Section):
     q_den: Finite
 
     _checks = field_validator("freq_hz", "q_num", "q_den")(_positive)
+    _q = field_validator("q_num", "q_den")(_in_range(RATIO_MIN, RATIO_MAX))
 
     @property
     def omega_rad_s(self) -> float:
@@ -156,11 +226,12 @@ class Tracking(_Section):
 
     kp: Finite
     wi_hz: Finite = 0.0
-    notches: Annotated[tuple[Notch, ...], ListOf] = ()
+    notches: Annotated[tuple[Notch, ...], ListOf, _at_most(MAX_NOTCHES, "notches")] = ()
     lowpass_hz: Finite | None = None
     integrator_limit: Finite | None = None
 
     _kp = field_validator("kp")(_positive)
+    _kp_range = field_validator("kp")(_in_range(GAIN_MIN, GAIN_MAX))
     _lowpass = field_validator("lowpass_hz")(_positive)
     _limit = field_validator("integrator_limit")(_positive)
 
@@ -192,7 +263,9 @@ class SectionDiscretization(_Section):
 class Discretization(_Section):
     method: Method = "tustin"
     prewarp_hz: Finite | None = None
-    sections: dict[str, SectionDiscretization] = Field(default_factory=dict)
+    sections: Annotated[dict[str, SectionDiscretization], _at_most(MAX_SECTIONS, "sections")] = (
+        Field(default_factory=dict)
+    )
 
     _prewarp = field_validator("prewarp_hz")(_positive)
 
@@ -205,6 +278,17 @@ class FormatSpec(_Section):
     integer: int
 
     _word = field_validator("word")(_word_length)
+
+    @field_validator("signed")
+    @classmethod
+    def _signed(cls, value: bool) -> bool:
+        if value is not True:
+            raise ValueError(
+                "must be true (the generated ports and arithmetic are two's complement; "
+                "for an offset-binary ADC or DAC, convert outside the controller core by "
+                f"inverting the MSB), not {value!r}"
+            )
+        return value
 
     @field_validator("integer")
     @classmethod
@@ -264,6 +348,7 @@ class Vhdl(_Section):
     clock_hz: Finite = 40.0e6
 
     _clock = field_validator("clock_hz")(_positive)
+    _clock_range = field_validator("clock_hz")(_in_range(CLOCK_MIN_HZ, CLOCK_MAX_HZ))
 
 
 class Accept(_Section):
@@ -277,7 +362,7 @@ class AnalysisOptions(_Section):
     """Options of the continuous analysis (extension)."""
 
     pade_order: int | None = None
-    load_eta: Annotated[tuple[Finite, ...], ListOf] = (0.75, 0.5)
+    load_eta: Annotated[tuple[Finite, ...], ListOf, _at_most(MAX_LOAD_ETA, "values")] = (0.75, 0.5)
     target_bandwidth_hz: Finite | None = None
 
     _target = field_validator("target_bandwidth_hz")(_positive)
@@ -295,6 +380,8 @@ class AnalysisOptions(_Section):
         for eta in value:
             if not 0.0 < eta <= 1.0:
                 raise ValueError(f"every value must be in (0, 1], not {eta!r}")
+            if eta < LOAD_ETA_MIN:
+                raise ValueError(f"every value must be in [{LOAD_ETA_MIN:g}, 1], not {eta!r}")
         return value
 
 
@@ -315,6 +402,7 @@ class Design(_Section):
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
 
     _ts = field_validator("sample_time_s")(_positive)
+    _ts_range = field_validator("sample_time_s")(_in_range(SAMPLE_TIME_MIN_S, SAMPLE_TIME_MAX_S))
 
     @field_validator("name")
     @classmethod
@@ -395,23 +483,43 @@ class Design(_Section):
 
 #: Aliases a design file may use; a "billion laughs" file needs many more.
 MAX_YAML_ALIASES = 50
-#: Values (scalars, lists, mappings) a file may expand to through its aliases: a design
-#: has about a hundred, while 50 aliases nested two by two would make 2**25.
+#: Values (scalars, lists, mappings) a file may hold, counted while it is parsed, and may
+#: expand to through its aliases: a design has about a hundred, while 50 aliases nested
+#: two by two would make 2**25.
 MAX_YAML_VALUES = 10_000
+#: Bytes of a design file, checked before it is parsed (a design is a few kilobytes).
+MAX_FILE_BYTES = 1 << 20
 
 _FLOAT_TAG = "tag:yaml.org,2002:float"
+_INT_TAG = "tag:yaml.org,2002:int"
+_BOOL_TAG = "tag:yaml.org,2002:bool"
+#: Plain scalars that YAML 1.1 (PyYAML's resolver) reads as numbers or booleans but YAML
+#: 1.2 does not, or reads otherwise: refused rather than guessed.
+_YAML11_TAG = "tag:nrcgen,2026:yaml11"
 _YAML12_FLOAT = re.compile(
-    r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-    |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    r"""^(?:[-+]?[0-9]+\.[0-9]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9]+[eE][-+]?[0-9]+
+    |[-+]?\.[0-9]+(?:[eE][-+]?[0-9]+)?
     |[-+]?\.(?:inf|Inf|INF)
     |\.(?:nan|NaN|NAN))$""",
+    re.VERBOSE,
+)
+_YAML12_INT = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+_YAML12_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_YAML11_BOOL = re.compile(r"^(?:yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF)$")
+_YAML11_NUMBER = re.compile(
+    r"""^(?=[^0-9]*[0-9])(?:[-+]?0[0-9_]+(?:\.[0-9_]*)?(?:[eE][-+]?[0-9_]+)?
+    |[-+]?0[xXoObB][0-9a-fA-F_]*
+    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?
+    |[-+]?[0-9_]*_[0-9_]*(?:\.[0-9_]*)?(?:[eE][-+]?[0-9_]+)?
+    |[-+]?[0-9]*\.[0-9_]*_[0-9_]*(?:[eE][-+]?[0-9_]+)?
+    |[-+]?[0-9.]+[eE][-+]?[0-9]*_[0-9_]*)$""",
     re.VERBOSE,
 )
 
 
 class _AliasLimitError(yaml.YAMLError):
-    """Raised by the loader when a file uses more than MAX_YAML_ALIASES aliases."""
+    """Raised by the loader when a file has too many aliases or values."""
 
 
 def _expansion_problem(root: yaml.Node) -> str | None:
@@ -449,19 +557,103 @@ def _expansion_problem(root: yaml.Node) -> str | None:
     return None
 
 
-class _DesignLoader(yaml.SafeLoader):
-    """SafeLoader (no object construction) with YAML 1.2 floats and an alias limit.
+def _yaml11_reading(text: str) -> Any:
+    """What PyYAML's YAML 1.1 loader makes of a plain scalar (None if it cannot say)."""
+    if len(text) > 40:
+        return None
+    try:
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError):
+        return None
 
-    PyYAML's YAML 1.1 resolver reads ``40.0e6`` or ``1e-5`` as strings; engineers write
-    them as numbers. Aliases are counted so that an alias bomb fails fast.
+
+def _yaml11_message(text: str) -> str:
+    """Why a YAML 1.1 scalar is refused, and how to write it in YAML 1.2."""
+    old = _yaml11_reading(text)
+    shown = _show.repr(text)
+    if _YAML11_BOOL.match(text):
+        word = "true" if old else "false"
+        return (
+            f"{shown} is not a YAML 1.2 boolean (YAML 1.1 reads it as {word}): write "
+            f"{word}, or quote it for text"
+        )
+    bare = text.replace("_", "")
+    if isinstance(old, int | float):
+        reads = f"YAML 1.1 reads it as {old!r}"
+    else:
+        reads = "YAML 1.1 reads it as text" if isinstance(old, str) else "ambiguous"
+    if "_" in text and (_YAML12_INT.match(bare) or _YAML12_FLOAT.match(bare)):
+        how = f"write {bare} (no '_' between digits)"
+    elif ":" in text:
+        how = f"write {old!r} in decimal" if isinstance(old, int | float) else "write it in decimal"
+    elif re.match(r"^[-+]?0[xXoObB]", bare):
+        try:
+            how = f"write {int(bare, 0)} in decimal"
+        except ValueError:
+            how = "write it in decimal"
+    else:  # a leading zero: octal in YAML 1.1 (020 is 16), decimal in YAML 1.2
+        digits = bare.lstrip("+-").lstrip("0") or "0"
+        sign = "-" if bare.startswith("-") else ""
+        decimal = sign + (digits if not digits.startswith((".", "e", "E")) else "0" + digits)
+        how = f"write {decimal} without the leading zero"
+        if isinstance(old, int) and str(old) != decimal:
+            how += f" (or {old} if octal was meant)"
+    return f"{shown} is not a YAML 1.2 number ({reads}): {how}, or quote it for text"
+
+
+def _yaml11_problem(root: yaml.Node) -> str | None:
+    """``yaml.path: why`` for the first plain scalar that YAML 1.1 and 1.2 read apart.
+
+    Visits every node once in document order (an alias's target once), without recursion.
+    """
+    seen: set[int] = set()
+    stack: list[tuple[yaml.Node, tuple[Any, ...]]] = [(root, ())]
+    while stack:
+        node, loc = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.ScalarNode):
+            if node.tag == _YAML11_TAG:
+                return f"{_yaml_path(loc)}: {_yaml11_message(node.value)}"
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((child, (*loc, i)) for i, child in reversed(list(enumerate(node.value))))
+        elif isinstance(node, yaml.MappingNode):
+            for key, value in reversed(node.value):
+                name = key.value if isinstance(key, yaml.ScalarNode) else "?"
+                stack.append((value, (*loc, name)))
+                stack.append((key, (*loc, name)))
+    return None
+
+
+class _DesignLoader(yaml.SafeLoader):
+    """SafeLoader (no object construction) with YAML 1.2 numbers and booleans, and limits.
+
+    PyYAML's YAML 1.1 resolver reads ``40.0e6`` or ``1e-5`` as strings, ``020`` as 16,
+    ``0x10``, ``1_000``, ``1:20`` (base 60) as numbers and ``yes``/``on`` as true; here
+    numbers are YAML 1.2 decimals (``40.0e6``, ``1e-5``, ``20``), booleans ``true`` and
+    ``false``, and the YAML 1.1-only forms are refused (:func:`_yaml11_message`). Values
+    are counted while the file is composed and aliases are counted, so that a large file
+    or an alias bomb fails fast.
     """
 
     yaml_implicit_resolvers = {
-        first: [(tag, regexp) for tag, regexp in resolvers if tag != _FLOAT_TAG]
+        first: [
+            (tag, regexp)
+            for tag, regexp in resolvers
+            if tag not in (_FLOAT_TAG, _INT_TAG, _BOOL_TAG)
+        ]
         for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
     }
 
     def compose_node(self, parent: Any, index: Any) -> Any:
+        self._value_count = getattr(self, "_value_count", 0) + 1
+        if self._value_count > MAX_YAML_VALUES:
+            mark = self.peek_event().start_mark
+            raise _AliasLimitError(
+                f"line {mark.line + 1}: more than {MAX_YAML_VALUES} YAML values "
+                "(refused: not a design)"
+            )
         if self.check_event(yaml.AliasEvent):
             self._alias_count = getattr(self, "_alias_count", 0) + 1
             if self._alias_count > MAX_YAML_ALIASES:
@@ -473,7 +665,7 @@ class _DesignLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
     def construct_document(self, node: Any) -> Any:
-        problem = _expansion_problem(node)
+        problem = _expansion_problem(node) or _yaml11_problem(node)
         if problem is not None:
             raise _AliasLimitError(problem)
         return super().construct_document(node)
@@ -495,7 +687,11 @@ class _DesignLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+_DesignLoader.add_implicit_resolver(_BOOL_TAG, _YAML12_BOOL, list("tTfF"))
+_DesignLoader.add_implicit_resolver(_INT_TAG, _YAML12_INT, list("-+0123456789"))
 _DesignLoader.add_implicit_resolver(_FLOAT_TAG, _YAML12_FLOAT, list("-+0123456789."))
+_DesignLoader.add_implicit_resolver(_YAML11_TAG, _YAML11_BOOL, list("yYnNoO"))
+_DesignLoader.add_implicit_resolver(_YAML11_TAG, _YAML11_NUMBER, list("-+0123456789._"))
 
 
 _TYPE_WORDS = {
@@ -592,13 +788,50 @@ def _first_error_message(error: ValidationError) -> str:
     return f"{path}: {words}, not {_show.repr(value)}"
 
 
+_FILE_KINDS = (
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _not_regular(mode: int) -> str | None:
+    """Why a file of this mode is not read (None: a regular file)."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "cannot read: is a directory"
+    kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a regular file")
+    return f"cannot read: must be a regular file, not {kind}"
+
+
 def _read_text(path: Path) -> str:
+    """The file's text, read in bounded time and memory: only a regular file (a FIFO or a
+    device would block or never end; it is not even opened), at most MAX_FILE_BYTES."""
     try:
-        data = path.read_bytes()
+        problem = _not_regular(path.stat().st_mode)
+        if problem is not None:
+            raise DesignError(f"{path}: {problem}")
+        # non-blocking: a FIFO swapped in after the check does not hang the open
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        with os.fdopen(fd, "rb") as stream:
+            info = os.fstat(stream.fileno())
+            problem = _not_regular(info.st_mode)
+            if problem is not None:
+                raise DesignError(f"{path}: {problem}")
+            size = info.st_size
+            data = b"" if size > MAX_FILE_BYTES else stream.read(MAX_FILE_BYTES + 1)
     except IsADirectoryError:
         raise DesignError(f"{path}: cannot read: is a directory") from None
     except OSError as exc:
         raise DesignError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    size = max(size, len(data))
+    if size > MAX_FILE_BYTES:
+        raise DesignError(
+            f"{path}: the file must be at most {MAX_FILE_BYTES} bytes (a design is a few "
+            f"kilobytes), not {size} bytes"
+        )
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -609,6 +842,11 @@ def _read_text(path: Path) -> str:
 
 def parse_design(text: str, source: str = "<design>") -> Design:
     """Parse and validate design YAML text; ``source`` names it in error messages."""
+    if len(text) > MAX_FILE_BYTES:
+        raise DesignError(
+            f"{source}: the text must be at most {MAX_FILE_BYTES} characters (a design is "
+            f"a few kilobytes), not {len(text)}"
+        )
     try:
         raw = yaml.load(text, Loader=_DesignLoader)  # noqa: S506 (a SafeLoader)
     except _AliasLimitError as exc:
@@ -678,15 +916,36 @@ def _design_frequencies(design: Design) -> list[tuple[str, float]]:
 def _check_design(design: Design) -> str | None:
     """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
     nyquist = design.nyquist_hz
+    lowest = FREQUENCY_MIN_FRACTION * nyquist
     for path, freq in _design_frequencies(design):
+        derived = path in ("damping.n", "damping.taming_l")
+        what = f"puts a corner at {freq:g} Hz, which" if derived else "must be"
+        verb = " must be" if derived else ""
         if freq >= nyquist:
-            derived = path in ("damping.n", "damping.taming_l")
-            what = f"puts a corner at {freq:g} Hz, which" if derived else "must be"
-            verb = " must be" if derived else ""
             return (
                 f"{path}: {what}{verb} below Nyquist ({nyquist:g} Hz for sample_time_s "
                 f"{design.sample_time_s:g}), not {freq:g} Hz"
             )
+        if freq < lowest:
+            return (
+                f"{path}: {what}{verb} at least {FREQUENCY_MIN_FRACTION:g} x Nyquist "
+                f"({lowest:g} Hz for sample_time_s {design.sample_time_s:g}), not {freq:g} Hz"
+            )
+    corner = design.damping.n * design.plant.modes[0].freq_hz
+    if corner < NRC_CORNER_MIN_FRACTION * nyquist:
+        return (
+            f"damping.n: puts the NRC corner at {corner:g} Hz, which must be at least "
+            f"{NRC_CORNER_MIN_FRACTION:g} x Nyquist ({NRC_CORNER_MIN_FRACTION * nyquist:g} Hz "
+            f"for sample_time_s {design.sample_time_s:g}), not {corner:g} Hz"
+        )
+    delay_samples = design.plant.delay_s / design.sample_time_s
+    if delay_samples > MAX_DELAY_SAMPLES:
+        return (
+            f"plant.delay_s: must be at most {MAX_DELAY_SAMPLES} samples "
+            f"({MAX_DELAY_SAMPLES * design.sample_time_s:g} s for sample_time_s "
+            f"{design.sample_time_s:g}; the sampled plant holds a state per sample), "
+            f"not {design.plant.delay_s:g} s ({delay_samples:.4g} samples)"
+        )
     damping = design.damping
     if (damping.k is None) == (damping.gamma is None):
         which = "both" if damping.k is not None else "neither"
@@ -694,12 +953,29 @@ def _check_design(design: Design) -> str | None:
     weights = sum(mode.weight for mode in design.plant.modes)
     if not weights > 0:
         return f"plant.modes: the weights must sum to > 0 (G(0) = gain), not {weights!r}"
+    magnitude = sum(abs(mode.weight) for mode in design.plant.modes)
+    if weights < WEIGHT_SUM_MIN_FRACTION * magnitude:
+        return (
+            f"plant.modes: the weights must sum to at least {WEIGHT_SUM_MIN_FRACTION:g} of "
+            f"the sum of their magnitudes ({magnitude:g}; the residues are divided by the "
+            f"sum), not {weights!r}"
+        )
+    which = "gamma" if damping.gamma is not None else "k"
+    if design.gamma < GAMMA_MIN:
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be at least {GAMMA_MIN:g} (below, "
+            f"the NRC does not damp), not {design.gamma:.6g}"
+        )
     if design.gamma > 1.0 + GAMMA_ONE_TOLERANCE and not design.accept.unstable_inner_loop:
-        which = "gamma" if damping.gamma is not None else "k"
         return (
             f"damping.{which}: gamma = k*|G(0)| must be <= 1 (above 1 the inner loop is "
             f"unstable; set accept.unstable_inner_loop: true to accept it), "
             f"not {design.gamma:.6g}"
+        )
+    if design.gamma > GAMMA_MAX_ACCEPTED:
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be at most {GAMMA_MAX_ACCEPTED:g} "
+            f"(even with accept.unstable_inner_loop), not {design.gamma:.6g}"
         )
     if design.discretization.prewarp_hz is not None and design.discretization.method != "tustin":
         return (
@@ -736,5 +1012,12 @@ def _check_design(design: Design) -> str | None:
                 return (
                     f"fixed_point.input_bounds.{key}: must be at most the {key} format's "
                     f"full scale ({full:g}), not {bound!r}"
+                )
+            fmt = getattr(design.fixed_point, key)
+            lsb = 2.0 ** (fmt.integer - fmt.word)
+            if bound is not None and bound < lsb:
+                return (
+                    f"fixed_point.input_bounds.{key}: must be at least one LSB of the {key} "
+                    f"format ({lsb:g}), not {bound!r}"
                 )
     return None

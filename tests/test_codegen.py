@@ -9,11 +9,11 @@ from typing import Any
 import jinja2
 import pytest
 
-from nrcgen import cache, codegen, fastengine
+from nrcgen import cache, codegen
 from nrcgen.codegen import build_context, comment_text, design_hash, render
 from nrcgen.errors import QuantizationError
 from nrcgen.quantize import quantize
-from tests.conftest import design_from, example_dict, require_tool
+from tests.conftest import design_from, example_dict
 
 
 def _fixed(**changes: object):
@@ -114,18 +114,6 @@ def test_wide_ports_are_refused() -> None:
         r"ports are at most 32 bits, not 40",
     ):
         render(quantize(design_from(data)))
-
-
-def test_an_unsigned_32_bit_port_is_refused() -> None:
-    """int32_t ports hold codes below 2^31: an unsigned <+32,4> reference would wrap
-    silently in the C (and in the fast engine), so it is refused like a wide port."""
-    data = example_dict()
-    data["fixed_point"]["reference"] = {"signed": False, "word": 32, "integer": 4}
-    fixed = quantize(design_from(data))
-    with pytest.raises(QuantizationError, match=r"^fixed_point\.reference: an unsigned port"):
-        render(fixed)
-    require_tool("cc")  # without one fast_possible is False anyway
-    assert not fastengine.fast_possible(fixed)  # so the fast engine falls back, not wraps
 
 
 def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(

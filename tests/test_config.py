@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 import re
 from collections.abc import Callable
 from typing import Any
@@ -398,3 +399,320 @@ def test_design_is_immutable(p621: Any) -> None:
 def test_examples_validate(path: Any) -> None:
     design = load_design(path)
     assert design.name == path.stem
+
+
+# ---------------------------------------------------------------------------------------
+# Limits (docs/design-file.md, "Limits"): beyond each, one line naming the field; at each,
+# the design is accepted.
+
+_MODES = [{"freq_hz": 739.0 * 1.05**i, "zeta": 0.01, "weight": 0.01} for i in range(33)]
+_NOTCHES = [{"freq_hz": 1000.0 + 100.0 * i, "q_num": 1.1, "q_den": 1.0} for i in range(17)]
+
+LIMIT_CASES: list[tuple[str, Mutation, str]] = [
+    *(
+        (
+            f"unsigned {key}",
+            _set(f"fixed_point.{key}", {"signed": False, "word": 16, "integer": 4}),
+            rf"fixed_point\.{key}\.signed: must be true \(the generated ports and arithmetic "
+            r"are two's complement; for an offset-binary ADC or DAC, convert outside the "
+            r"controller core by inverting the MSB\), not False$",
+        )
+        for key in ("reference", "measured", "command")
+    ),
+    (
+        "sample time too short",
+        _set("sample_time_s", 1e-8),
+        r"sample_time_s: must be in \[1e-06, 1\], not 1e-08$",
+    ),
+    (
+        "sample time subnormal",
+        _set("sample_time_s", 5e-324),
+        r"sample_time_s: must be in \[1e-06, 1\], not 5e-324$",
+    ),
+    ("sample time too long", _set("sample_time_s", 2.0), r"sample_time_s: must be in \[1e-06, 1\]"),
+    (
+        "delay of a second",
+        _set("plant.delay_s", 1.0),
+        r"plant\.delay_s: must be at most 32 samples \(0\.00096 s for sample_time_s 3e-05; the "
+        r"sampled plant holds a state per sample\), not 1 s \(3\.333e\+04 samples\)$",
+    ),
+    (
+        "mode frequency tiny",
+        _set("plant.modes.1.freq_hz", 1e-300),
+        r"plant\.modes\[1\]\.freq_hz: must be at least 1e-06 x Nyquist \(0\.0166667 Hz for "
+        r"sample_time_s 3e-05\), not 1e-300 Hz$",
+    ),
+    (
+        "first mode tiny",
+        _set("plant.modes.0.freq_hz", 1e-300),
+        r"plant\.modes\[0\]\.freq_hz: must be at least 1e-06 x Nyquist",
+    ),
+    (
+        "NRC corner low",
+        _set("damping.n", 1e-3),
+        r"damping\.n: puts the NRC corner at 0\.739 Hz, which must be at least 0\.001 x "
+        r"Nyquist \(16\.6667 Hz for sample_time_s 3e-05\), not 0\.739 Hz$",
+    ),
+    ("n tiny", _set("damping.n", 1e-300), r"damping\.n: must be in \[0\.001, 1000\], not 1e-300$"),
+    (
+        "k tiny",
+        _set("damping.k", 1e-300),
+        r"damping\.k: gamma = k\*\|G\(0\)\| must be at least 1e-06",
+    ),
+    (
+        "gamma huge, accepted unstable",
+        _both(
+            _delete("damping.k"),
+            _set("damping.gamma", 1e300),
+            _set("accept", {"unstable_inner_loop": True}),
+        ),
+        r"damping\.gamma: gamma = k\*\|G\(0\)\| must be at most 10 \(even with "
+        r"accept\.unstable_inner_loop\), not 1e\+300$",
+    ),
+    (
+        "kp huge",
+        _set("tracking.kp", 1e300),
+        r"tracking\.kp: must be in \[1e-06, 1e\+06\], not 1e\+300$",
+    ),
+    (
+        "gain huge",
+        _set("plant.gain", 1e7),
+        r"plant\.gain: must be in \[1e-06, 1e\+06\], not 10000000\.0$",
+    ),
+    (
+        "weight huge",
+        _set("plant.modes.1.weight", -1e300),
+        r"plant\.modes\[1\]\.weight: must be in \[1e-06, 1e\+06\] in magnitude, not -1e\+300$",
+    ),
+    (
+        "weights cancel",
+        _both(_set("plant.modes.0.weight", 0.1), _set("plant.modes.1.weight", -0.15199999)),
+        r"plant\.modes: the weights must sum to at least 1e-06 of the sum of their magnitudes",
+    ),
+    (
+        "zeta tiny",
+        _set("plant.modes.0.zeta", 1e-300),
+        r"plant\.modes\[0\]\.zeta: must be in \[1e-06, 1\)",
+    ),
+    (
+        "notch q tiny",
+        _set("tracking.notches.0.q_num", 1e-9),
+        r"tracking\.notches\[0\]\.q_num: must be in \[0\.001, 1000\], not 1e-09$",
+    ),
+    (
+        "notch q huge",
+        _set("tracking.notches.1.q_den", 1e9),
+        r"tracking\.notches\[1\]\.q_den: must be in \[0\.001, 1000\], not 1000000000\.0$",
+    ),
+    (
+        "taming tiny",
+        _set("damping.taming_l", 1e-9),
+        r"damping\.taming_l: must be in \[0\.001, 1000\]",
+    ),
+    (
+        "wi tiny",
+        _set("tracking.wi_hz", 1e-300),
+        r"tracking\.wi_hz: must be at least 1e-06 x Nyquist",
+    ),
+    (
+        "lowpass tiny",
+        _set("tracking.lowpass_hz", 1e-9),
+        r"tracking\.lowpass_hz: must be at least 1e-06 x Nyquist",
+    ),
+    (
+        "prewarp tiny",
+        _set("discretization.prewarp_hz", 1e-9),
+        r"discretization\.prewarp_hz: must be at least 1e-06 x Nyquist",
+    ),
+    (
+        "300 modes",
+        _set("plant.modes", [dict(m) for m in _MODES * 9]),
+        r"plant\.modes: must have at most 32 modes, not 297$",
+    ),
+    ("33 modes", _set("plant.modes", _MODES), r"plant\.modes: must have at most 32 modes, not 33$"),
+    (
+        "600 notches",
+        _set("tracking.notches", [dict(m) for m in _NOTCHES * 36]),
+        r"tracking\.notches: must have at most 16 notches, not 612$",
+    ),
+    (
+        "17 load cases",
+        _set("analysis", {"load_eta": [0.5] * 17}),
+        r"analysis\.load_eta: must have at most 16 values, not 17$",
+    ),
+    (
+        "load eta tiny",
+        _set("analysis", {"load_eta": [1e-300]}),
+        r"analysis\.load_eta: every value must be in \[0\.1, 1\], not 1e-300$",
+    ),
+    (
+        "21 sections",
+        _set("discretization.sections", {f"s{i}": {"method": "zoh"} for i in range(21)}),
+        r"discretization\.sections: must have at most 20 sections, not 21$",
+    ),
+    ("clock tiny", _set("vhdl.clock_hz", 1e-300), r"vhdl\.clock_hz: must be in \[1000, 1e\+10\]"),
+    (
+        "input bound below an LSB",
+        _set("fixed_point.input_bounds", {"reference": 1e-300}),
+        r"fixed_point\.input_bounds\.reference: must be at least one LSB of the reference "
+        r"format \(1\.52588e-05\), not 1e-300$",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("mutation", "expected"), [c[1:] for c in LIMIT_CASES], ids=[c[0] for c in LIMIT_CASES]
+)
+def test_limit_refusal(mutation: Mutation, expected: str) -> None:
+    test_refusal_message(mutation, expected)
+
+
+AT_THE_LIMIT: list[tuple[str, Mutation]] = [
+    ("32 modes", _set("plant.modes", [{"freq_hz": 739.0, "zeta": 0.01}, *_MODES[:31]])),
+    ("16 notches", _set("tracking.notches", _NOTCHES[:16])),
+    ("16 load cases", _set("analysis", {"load_eta": [0.1, *[1.0] * 15]})),
+    ("32 samples of delay", _set("plant.delay_s", 32 * 30e-6)),
+    ("shortest sample time", _both(_set("sample_time_s", 1e-6), _set("plant.delay_s", 0.0))),
+    (
+        "longest sample time",
+        _both(
+            _set("sample_time_s", 1.0),
+            _set("plant", {"gain": 0.5, "modes": [{"freq_hz": 0.05, "zeta": 0.01}]}),
+            _set("damping.n", 3.0),
+            _set("tracking", {"kp": 1.0, "wi_hz": 5e-7}),
+        ),
+    ),
+    ("NRC corner at 1e-3 x Nyquist", _set("damping.n", 16.6666667 / 739.0 * 1.0000001)),
+    (
+        "ratios",
+        _both(_set("tracking.notches.0.q_num", 1e-3), _set("tracking.notches.1.q_den", 1e3)),
+    ),
+    ("gains", _both(_set("tracking.kp", 1e6), _set("plant.modes.1.weight", 1e-6))),
+    ("zeta", _set("plant.modes.0.zeta", 1e-6)),
+    ("gamma", _both(_delete("damping.k"), _set("damping.gamma", 1e-6))),
+    ("clock", _set("vhdl.clock_hz", 1e10)),
+    ("input bound of an LSB", _set("fixed_point.input_bounds", {"measured": 2.0**-16})),
+]
+
+
+@pytest.mark.parametrize("mutation", [c[1] for c in AT_THE_LIMIT], ids=[c[0] for c in AT_THE_LIMIT])
+def test_values_at_the_limits_are_accepted(mutation: Mutation) -> None:
+    data = copy.deepcopy(example_dict())
+    mutation(data)
+    parse_design(yaml.safe_dump(data, sort_keys=False), "limit.yaml")
+
+
+# ---------------------------------------------------------------------------------------
+# YAML 1.2 scalars
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        (
+            "020",
+            r"'020' is not a YAML 1\.2 number \(YAML 1\.1 reads it as 16\): write 20 without "
+            r"the leading zero \(or 16 if octal was meant\), or quote it for text",
+        ),
+        (
+            "0x10",
+            r"'0x10' is not a YAML 1\.2 number \(YAML 1\.1 reads it as 16\): write 16 in decimal",
+        ),
+        (
+            "0o20",
+            r"'0o20' is not a YAML 1\.2 number \(YAML 1\.1 reads it as text\): write 16 in decimal",
+        ),
+        ("0b10000", r"'0b10000' is not a YAML 1\.2 number \(YAML 1\.1 reads it as 16\): write 16"),
+        ("1_6", r"'1_6' is not a YAML 1\.2 number \(YAML 1\.1 reads it as 16\): write 16 \(no '_'"),
+        (
+            "1:20",
+            r"'1:20' is not a YAML 1\.2 number \(YAML 1\.1 reads it as 80\): write 80 in decimal",
+        ),
+        ("016.0", None),  # a float: YAML 1.1 and 1.2 agree (16.0), refused as a float word
+        ("+16", None),
+    ],
+)
+def test_yaml11_integers_are_refused_with_how_to_write_them(
+    value: str, expected: str | None
+) -> None:
+    text = (EXAMPLES[0].parent / "p621_nrc.yaml").read_text()
+    text = text.replace(
+        "command:   {signed: true, word: 16,", f"command:   {{signed: true, word: {value},"
+    )
+    assert f"word: {value}," in text
+    if expected is None:
+        try:
+            design = parse_design(text, "bad.yaml")
+        except DesignError as exc:
+            assert str(exc) == "bad.yaml: fixed_point.command.word: must be an integer, not 16.0"
+        else:
+            assert design.fixed_point.command.word == 16
+        return
+    with pytest.raises(DesignError) as info:
+        parse_design(text, "bad.yaml")
+    assert re.fullmatch(
+        r"bad\.yaml: fixed_point\.command\.word: " + expected + ".*", str(info.value)
+    )
+
+
+@pytest.mark.parametrize("word", ["yes", "No", "on", "OFF"])
+def test_yaml11_booleans_are_refused(word: str) -> None:
+    text = (
+        EXAMPLES[0].parent / "p621_nrc.yaml"
+    ).read_text() + f"accept: {{latency_overrun: {word}}}\n"
+    value = "true" if word.lower() in ("yes", "on") else "false"
+    with pytest.raises(DesignError) as info:
+        parse_design(text, "bad.yaml")
+    assert str(info.value) == (
+        f"bad.yaml: accept.latency_overrun: '{word}' is not a YAML 1.2 boolean (YAML 1.1 reads "
+        f"it as {value}): write {value}, or quote it for text"
+    )
+    quoted = text.replace(f"latency_overrun: {word}", f"latency_overrun: '{word}'")
+    with pytest.raises(DesignError, match=r"must be true or false, not '"):
+        parse_design(quoted, "bad.yaml")
+
+
+def test_yaml12_numbers_and_booleans_are_read() -> None:
+    text = (EXAMPLES[0].parent / "p621_nrc.yaml").read_text()
+    text += "accept: {latency_overrun: True, unstable_inner_loop: false}\n"
+    text = text.replace("error_budget_lsb: 1.0", "error_budget_lsb: +1.")
+    design = parse_design(text, "ok.yaml")
+    assert design.accept.latency_overrun is True
+    assert design.accept.unstable_inner_loop is False
+    assert design.fixed_point.error_budget_lsb == 1.0
+    assert design.fixed_point.command.word == 16
+
+
+def test_values_are_counted_while_parsing() -> None:
+    """20,000 values after the design: refused at the 10,001st, not after composing all."""
+    text = (EXAMPLES[0].parent / "p621_nrc.yaml").read_text()
+    text += "x: [" + ", ".join(["0"] * 20_000) + "]\n"
+    with pytest.raises(DesignError, match=r"^bad\.yaml: line \d+: more than 10000 YAML values"):
+        parse_design(text, "bad.yaml")
+
+
+def test_files_that_are_not_regular_or_too_large(tmp_path: Any) -> None:
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # nobody writes to it: reading would block forever
+    with pytest.raises(
+        DesignError, match=r"fifo\.yaml: cannot read: must be a regular file, not a FIFO$"
+    ):
+        load_design(fifo)
+    with pytest.raises(
+        DesignError,
+        match=r"^/dev/zero: cannot read: must be a regular file, not a character device$",
+    ):
+        load_design("/dev/zero")
+    big = tmp_path / "big.yaml"
+    with big.open("wb") as stream:
+        stream.truncate(70 << 20)  # sparse: 70 MiB of NUL bytes
+    with pytest.raises(
+        DesignError,
+        match=r"big\.yaml: the file must be at most 1048576 bytes \(a design is a few "
+        r"kilobytes\), not 73400320 bytes$",
+    ):
+        load_design(big)
+    limit = tmp_path / "limit.yaml"
+    text = (EXAMPLES[0].parent / "p621_nrc.yaml").read_text()
+    limit.write_text(text + "#" * (1048576 - len(text.encode()) - 1) + "\n")
+    assert load_design(limit).name == "p621_nrc"  # exactly at the limit: read

@@ -34,7 +34,7 @@ unknown_key_escape.yaml: "'\\\\x1b\\[2J\\\\x1b\\[31mred': unknown key '\\\\x1b\\
 unknown_key_cyrillic.yaml: "'pl\\\\u0430nt': unknown key 'pl\u0430nt'; valid keys: accept, .*"
 missing_required.yaml: 'plant\.gain: missing required key'
 string_for_number.yaml: "plant\\.gain: must be a number, not '1\\.0'"
-yes_for_number.yaml: 'tracking\.kp: must be a number, not True'
+yes_for_number.yaml: "tracking\\.kp: 'yes' is not a YAML 1\\.2 boolean \\(YAML 1\\.1 reads it as true\\): write true, or quote it for text"
 date_for_number.yaml: 'sample_time_s: must be a number, not datetime\.date\(2026, 12, 14\)'
 mapping_for_list.yaml: "plant\\.modes: must be a list, not \\{'freq_hz': 739\\.0, 'zeta': 0\\.01\\}"
 float_word.yaml: 'fixed_point\.command\.word: must be an integer, not 16\.0'
