@@ -34,7 +34,7 @@ import numpy.typing as npt
 from nrcgen import analysis, fastengine, loops, memo
 from nrcgen.config import Design
 from nrcgen.discretization import discretize_section
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import DesignError, NrcgenError
 from nrcgen.fixedpoint import FxFormat
 from nrcgen.plant import ZohPlant, plant_rows
 from nrcgen.quantize import FixedDesign, fixed_controller
@@ -52,6 +52,9 @@ ENGINES = ("bittrue", "float", "continuous")
 OVERSAMPLE = 16
 #: The transient is skipped until the slowest closed-loop pole has decayed by this factor.
 SETTLE_DECAY = 1e-8
+#: Most samples the build waits for the dual loop to settle before each measurement (the
+#: slowest random design of tests/strategies.py takes 250,000): bounds the build's runs.
+MAX_SETTLE_SAMPLES = 1 << 20
 #: Table I of the paper (Sec. V-E), Hz.
 TABLE_FREQUENCIES_HZ = (1.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 700.0, 800.0, 900.0)
 #: Least measurement window after the transient (tracking table, FRF), seconds.
@@ -555,7 +558,14 @@ def settle_samples(fixed: FixedDesign) -> int:
         )
     if radius == 0.0:
         return 1
-    return max(1, math.ceil(math.log(SETTLE_DECAY) / math.log(radius)))
+    samples = max(1, math.ceil(math.log(SETTLE_DECAY) / math.log(radius)))
+    if samples > MAX_SETTLE_SAMPLES:
+        raise DesignError(
+            f"tracking: the sampled dual loop must settle within {MAX_SETTLE_SAMPLES} samples "
+            f"(the build measures its steady state), not {samples} (slowest pole at "
+            f"|z| = {radius:.9g}): a faster tracker (tracking.kp, tracking.wi_hz) settles sooner"
+        )
+    return samples
 
 
 # ---------------------------------------------------------------------------------------

@@ -64,7 +64,9 @@ def coefficient_format(value: float, word: int) -> FxFormat:
 
 
 def _fmt_frac(value: float, frac_bits: int) -> FxFormat:
-    integer = integer_bits_for(abs(value), signed=True)
+    """``frac_bits`` fraction bits and the integer bits that hold ``value`` (a value below
+    the LSB gets a one-bit word: it rounds to 0 or one LSB)."""
+    integer = max(integer_bits_for(abs(value), signed=True), 1 - frac_bits)
     return FxFormat(signed=True, word=integer + frac_bits, integer=integer)
 
 

@@ -246,6 +246,11 @@ def quantize_coefficients(design: Design, program: Program) -> dict[str, QCoeffi
     out = {}
     for name, value in program.coefficients:
         integer = integer_bits_for(abs(value), signed=True)
+        if integer > word:
+            raise QuantizationError(
+                f"fixed_point.coefficients.word: coefficient {name!r} ({value:.6g}) needs "
+                f"{integer} integer bits, more than the {word}-bit word"
+            )
         fmt = FxFormat(signed=True, word=word, integer=integer)
         if name == "nrc_k":
             raw, _ = directed_gain(design, fmt)
@@ -314,7 +319,8 @@ def quantize(design: Design, program: Program | None = None) -> FixedDesign:
     for node in internal:
         gain_u = to_command[node.name]
         if gain_u > 0:
-            fracs[node.name] = math.ceil(math.log2(rho * gain_u / share))
+            # a budget of many LSBs would allow an LSB above 1: the formats have none
+            fracs[node.name] = max(math.ceil(math.log2(rho * gain_u / share)), 0)
         else:
             fracs[node.name] = max(f for f in fracs.values())
     fracs[OUTPUT] = command.frac

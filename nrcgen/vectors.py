@@ -27,6 +27,7 @@ import numpy as np
 
 from nrcgen import memo
 from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.errors import DesignError
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
 
@@ -51,6 +52,9 @@ WINDOW_DECAY = 1e-6  # worst-case window: the impulse response decays to this of
 WINDOW_MIN = 16
 WINDOW_MAX = 400
 CHARGE_MARGIN = 8
+#: Most samples of the full-scale hold that moves an integrator clamp to clamp: the
+#: stream's cost grows with it (about 10 s and 250 MB of build at this length).
+MAX_CHARGE = 1 << 16
 SMALL_CODES = 4  # small random codes in [-4, 4] LSB
 QUIET = 64  # zeros at the end: zero-input limit cycles and the state left behind
 RANDOM_SHARE = (3, 5)  # of the fill after the structured segments: random, the rest small
@@ -296,6 +300,13 @@ def _full_scale(fixed: FixedDesign) -> tuple[list[int], list[int]]:
     """
     (r_min, r_max), (y_min, y_max) = (input_limits(fixed)[name] for name in INPUTS)
     hold = max(_integrator_charge(fixed), FULL_SCALE_BLOCK)
+    if hold > MAX_CHARGE:
+        raise DesignError(
+            f"tracking.integrator_limit: the PI integrator must go from clamp to clamp within "
+            f"{MAX_CHARGE} samples of full-scale error (the test vectors drive it there), "
+            f"not {hold}: a lower limit, a higher tracking.wi_hz or wider "
+            "fixed_point.input_bounds shorten it"
+        )
     reference = [r_max] * hold + [r_min] * hold
     measured = [y_min] * hold + [y_max] * hold
     for in_phase in (False, True):
