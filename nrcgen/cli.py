@@ -1,12 +1,16 @@
 """The ``nrcgen`` command: a thin layer over the API that reads files, prints, sets exit codes.
 
-Every :class:`NrcgenError` becomes one line on stderr and exit code 2; anything else is a
-bug and keeps its traceback.
+Every :class:`NrcgenError` becomes one line on stderr and exit code 2; a stdout that is
+closed or cannot be written (a full disk, a closed pipe) is such an error too; Ctrl-C is
+``nrcgen: interrupted`` and exit code 130 (builds and file writes are atomic: nothing is
+left half-written). Anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -207,14 +211,40 @@ def format_sampled(title: str, loops: dict[str, Any]) -> str:
     )
 
 
+#: Exit code of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+
+
+def _silence_stdout() -> None:
+    """Point file descriptor 1 at the null device, so the interpreter's last flush of what
+    could not be written does not fail again (with a message of its own) at exit."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+
+
+def _out(text: str) -> None:
+    """Write ``text`` to stdout now: a closed or unwritable stdout is one NrcgenError line."""
+    stream = sys.stdout
+    if stream is None:
+        raise NrcgenError("stdout: cannot write: it is closed")
+    try:
+        stream.write(text)
+        stream.flush()
+    except OSError as exc:
+        _silence_stdout()
+        raise NrcgenError(f"stdout: cannot write: {exc.strerror or exc}") from None
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
     result = analyze_design(design)
     if args.json:
-        sys.stdout.write(to_json(result.to_dict()))
+        _out(to_json(result.to_dict()))
     else:
         method = design.discretization.method
-        sys.stdout.write(
+        _out(
             format_analysis(result.continuous)
             + format_sampled(f"sampled loop ({method}, float controller)", result.discrete)
             + format_gamma(result.gamma)
@@ -323,8 +353,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
     stimulus = Path(args.stimulus) if args.stimulus else None
     result = run_verification(Path(args.build), stimulus, _say)
-    for target in result.results:
-        print(target.summary())
+    _out("".join(f"{target.summary()}\n" for target in result.results))
     return 0 if result.passed else 1
 
 
@@ -391,7 +420,13 @@ def _load(args: argparse.Namespace) -> Design:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit:  # --help, --version, a usage error: flushed here, not at exit
+        with contextlib.suppress(OSError, AttributeError):
+            sys.stdout.flush()
+        _silence_stdout()
+        raise
     try:
         return int(args.run(args))
     except NrcgenError as exc:
@@ -401,6 +436,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             message = f"{args.design}: {message}"  # a later stage: name the design file too
         print(f"nrcgen: error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("nrcgen: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -17,3 +17,8 @@ class QuantizationError(NrcgenError):
 
 class VerificationError(NrcgenError):
     """Generated code disagrees with the bit-true model, or a tool needed to check it failed."""
+
+
+class CacheError(NrcgenError, OSError):
+    """No cache directory can be used or made (an OSError too: a cache that callers can do
+    without, as the compiled templates, is passed over as before)."""
