@@ -69,17 +69,16 @@ NRC_CORNER_MIN_FRACTION = 1e-3
 GAIN_MIN, GAIN_MAX = 1e-6, 1e6
 #: The dimensionless ratios damping.n, damping.taming_l and the notches' q_num, q_den.
 RATIO_MIN, RATIO_MAX = 1e-3, 1e3
-#: Smallest damping ratio of a mode (a quality factor of 500,000).
-ZETA_MIN = 1e-6
 #: gamma = k |G(0)|: at least GAMMA_MIN; above 1 only with accept.unstable_inner_loop, and
 #: at most GAMMA_MAX_ACCEPTED then.
 GAMMA_MIN, GAMMA_MAX_ACCEPTED = 1e-6, 10.0
 #: The mode weights must sum to at least this fraction of their magnitudes (the residues
 #: are divided by the sum so that G(0) = gain).
 WEIGHT_SUM_MIN_FRACTION = 1e-6
-#: Samples of plant.delay_s: the sampled plant holds one state per sample of delay (and the
-#: build's continuous loop, 16 times oversampled, sixteen).
-MAX_DELAY_SAMPLES = 32
+#: States of the sampled plant: two per mode, one for the actuator, one per whole sample of
+#: plant.delay_s and one. The analysis computes the sampled loops' poles a few hundred
+#: times (O(states^3)): about 15 s at this size; the paper's plant sampled at 1 us has 152.
+MAX_PLANT_STATES = 256
 #: Modes of the plant, notches of the tracker, loaded-plant cases.
 MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA = 32, 16, 16
 #: Sections a design can have: pi, the notches, lowpass, nrc, nrc_taming.
@@ -144,8 +143,6 @@ class Mode(_Section):
     def _zeta(cls, value: float) -> float:
         if not 0.0 < value < 1.0:
             raise ValueError(f"must be in (0, 1), not {value!r}")
-        if value < ZETA_MIN:
-            raise ValueError(f"must be in [{ZETA_MIN:g}, 1), not {value!r}")
         return value
 
     @field_validator("weight")
@@ -938,13 +935,16 @@ def _check_design(design: Design) -> str | None:
             f"{NRC_CORNER_MIN_FRACTION:g} x Nyquist ({NRC_CORNER_MIN_FRACTION * nyquist:g} Hz "
             f"for sample_time_s {design.sample_time_s:g}), not {corner:g} Hz"
         )
-    delay_samples = design.plant.delay_s / design.sample_time_s
-    if delay_samples > MAX_DELAY_SAMPLES:
+    plant = design.plant
+    delay_samples = plant.delay_s / design.sample_time_s
+    others = 2 * len(plant.modes) + (plant.actuator_hz is not None) + 1
+    if others + delay_samples > MAX_PLANT_STATES:  # compared as a float: no int(1e300)
+        most = (MAX_PLANT_STATES - others) * design.sample_time_s
         return (
-            f"plant.delay_s: must be at most {MAX_DELAY_SAMPLES} samples "
-            f"({MAX_DELAY_SAMPLES * design.sample_time_s:g} s for sample_time_s "
-            f"{design.sample_time_s:g}; the sampled plant holds a state per sample), "
-            f"not {design.plant.delay_s:g} s ({delay_samples:.4g} samples)"
+            f"plant.delay_s: must be at most {most:g} s ({MAX_PLANT_STATES - others} samples "
+            f"of sample_time_s {design.sample_time_s:g}: the sampled plant has a state per "
+            f"sample, at most {MAX_PLANT_STATES} states), not {plant.delay_s:g} s "
+            f"({delay_samples:.4g} samples)"
         )
     damping = design.damping
     if (damping.k is None) == (damping.gamma is None):

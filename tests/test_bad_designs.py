@@ -19,9 +19,11 @@ import json
 import os
 import re
 import resource
+import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,6 +87,7 @@ class Run:
     stdout: str
     stderr: str
     seconds: float
+    peak_kib: int = 0  # the child's peak resident memory (ru_maxrss)
 
 
 @dataclass(frozen=True)
@@ -93,10 +96,34 @@ class Job:
     args: tuple[str, ...]
     limit_memory: bool = True
     stdin: str = ""
+    env: tuple[tuple[str, str], ...] = ()  # added to the environment
+    stdout: str | None = None  # a file for stdout ("/dev/full"), "" for a closed stdout
+    interrupt_after: float | None = None  # SIGINT (Ctrl-C) this many seconds after start,
+    interrupt_when: str | None = None  # or once a path matching this glob exists
 
 
 def _limit_address_space() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (GIB, GIB))
+
+
+def _matches(pattern: str) -> bool:
+    """A path matching ``pattern`` (a glob in its last part) exists."""
+    path = Path(pattern)
+    return any(path.parent.glob(path.name))
+
+
+def _child_setup(job: Job) -> Callable[[], None]:
+    """What the child does before exec: the memory limit, Ctrl-C as at a terminal (a
+    background shell may have left SIGINT ignored), a closed stdout."""
+
+    def setup() -> None:
+        if job.limit_memory:
+            _limit_address_space()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if job.stdout == "":
+            os.close(1)
+
+    return setup
 
 
 def _log(logs: Path, key: str, stream: str) -> Path:
@@ -107,43 +134,54 @@ def _read(path: Path) -> str:
     return path.read_text(encoding="utf-8", errors="replace")
 
 
-def _run_all(jobs: list[Job], cwd: Path, logs: Path) -> dict[str, Run]:
+def _run_all(jobs: list[Job], cwd: Path, logs: Path, timeout: float = 180.0) -> dict[str, Run]:
     """``python JOB.args`` for every job, os.cpu_count() at a time, started from this one
-    thread (a preexec_fn is only safe without other threads); output goes to files."""
+    thread (a preexec_fn is only safe without other threads); output goes to files. A job
+    still running after ``timeout`` seconds is killed (its return code is -9)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONDONTWRITEBYTECODE": "1"}
     width = max(2, os.cpu_count() or 2)
     waiting = list(reversed(jobs))
-    running: dict[str, tuple[subprocess.Popen[bytes], float]] = {}
+    running: dict[str, tuple[subprocess.Popen[bytes], float, Job]] = {}
     runs: dict[str, Run] = {}
     while waiting or running:
         while waiting and len(running) < width:
             job = waiting.pop()
             stdin = _log(logs, job.key, "stdin")
             stdin.write_text(job.stdin, encoding="utf-8")
+            out_path = job.stdout or _log(logs, job.key, "stdout")
             with (
                 stdin.open("rb") as source,
-                _log(logs, job.key, "stdout").open("wb") as out,
+                Path(out_path).open("wb") as out,
                 _log(logs, job.key, "stderr").open("wb") as err,
             ):
                 process = subprocess.Popen(
                     [sys.executable, *job.args],
                     cwd=cwd,
-                    env=env,
+                    env={**env, **dict(job.env)},
                     stdin=source,
                     stdout=out,
                     stderr=err,
-                    preexec_fn=_limit_address_space if job.limit_memory else None,
+                    preexec_fn=_child_setup(job),
                 )
-            running[job.key] = (process, time.monotonic())
-        for key, (process, started) in list(running.items()):
-            if process.poll() is None:
-                if time.monotonic() - started < 180:
+            running[job.key] = (process, time.monotonic(), job)
+        for key, (process, started, job) in list(running.items()):
+            pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+            elapsed = time.monotonic() - started
+            if pid == 0:
+                late = job.interrupt_after is not None and elapsed >= job.interrupt_after
+                if late or (job.interrupt_when is not None and _matches(job.interrupt_when)):
+                    process.send_signal(signal.SIGINT)
+                    job = Job(job.key, job.args, job.limit_memory, job.stdin, job.env, job.stdout)
+                    running[key] = (process, started, job)
+                if elapsed < timeout:
                     continue
                 process.kill()
-                process.wait()
+                _, status, usage = os.wait4(process.pid, 0)
+            process.returncode = os.waitstatus_to_exitcode(status)
             del running[key]
-            stdout, stderr = _read(_log(logs, key, "stdout")), _read(_log(logs, key, "stderr"))
-            runs[key] = Run(process.returncode, stdout, stderr, time.monotonic() - started)
+            stdout = _read(_log(logs, key, "stdout")) if job.stdout is None else ""
+            stderr = _read(_log(logs, key, "stderr"))
+            runs[key] = Run(process.returncode, stdout, stderr, elapsed, usage.ru_maxrss)
         time.sleep(0.02)
     return runs
 

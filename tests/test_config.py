@@ -433,8 +433,9 @@ LIMIT_CASES: list[tuple[str, Mutation, str]] = [
     (
         "delay of a second",
         _set("plant.delay_s", 1.0),
-        r"plant\.delay_s: must be at most 32 samples \(0\.00096 s for sample_time_s 3e-05; the "
-        r"sampled plant holds a state per sample\), not 1 s \(3\.333e\+04 samples\)$",
+        r"plant\.delay_s: must be at most 0\.00738 s \(246 samples of sample_time_s 3e-05: the "
+        r"sampled plant has a state per sample, at most 256 states\), not 1 s \(3\.333e\+04 "
+        r"samples\)$",
     ),
     (
         "mode frequency tiny",
@@ -488,11 +489,6 @@ LIMIT_CASES: list[tuple[str, Mutation, str]] = [
         "weights cancel",
         _both(_set("plant.modes.0.weight", 0.1), _set("plant.modes.1.weight", -0.15199999)),
         r"plant\.modes: the weights must sum to at least 1e-06 of the sum of their magnitudes",
-    ),
-    (
-        "zeta tiny",
-        _set("plant.modes.0.zeta", 1e-300),
-        r"plant\.modes\[0\]\.zeta: must be in \[1e-06, 1\)",
     ),
     (
         "notch q tiny",
@@ -571,7 +567,8 @@ AT_THE_LIMIT: list[tuple[str, Mutation]] = [
     ("32 modes", _set("plant.modes", [{"freq_hz": 739.0, "zeta": 0.01}, *_MODES[:31]])),
     ("16 notches", _set("tracking.notches", _NOTCHES[:16])),
     ("16 load cases", _set("analysis", {"load_eta": [0.1, *[1.0] * 15]})),
-    ("32 samples of delay", _set("plant.delay_s", 32 * 30e-6)),
+    ("246 samples of delay (256 states)", _set("plant.delay_s", 246 * 30e-6)),
+    ("the paper's plant at 1 us (152 states)", _set("sample_time_s", 1e-6)),
     ("shortest sample time", _both(_set("sample_time_s", 1e-6), _set("plant.delay_s", 0.0))),
     (
         "longest sample time",
@@ -588,7 +585,7 @@ AT_THE_LIMIT: list[tuple[str, Mutation]] = [
         _both(_set("tracking.notches.0.q_num", 1e-3), _set("tracking.notches.1.q_den", 1e3)),
     ),
     ("gains", _both(_set("tracking.kp", 1e6), _set("plant.modes.1.weight", 1e-6))),
-    ("zeta", _set("plant.modes.0.zeta", 1e-6)),
+    ("zeta 1e-300 (no floor: nothing overflows)", _set("plant.modes.0.zeta", 1e-300)),
     ("gamma", _both(_delete("damping.k"), _set("damping.gamma", 1e-6))),
     ("clock", _set("vhdl.clock_hz", 1e10)),
     ("input bound of an LSB", _set("fixed_point.input_bounds", {"measured": 2.0**-16})),
