@@ -131,7 +131,8 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     fixed = analysis.fixed
     say("code generation")
     files = render(fixed)
-    reference, measured = vectors.stimulus(fixed)
+    built = vectors.build_stimulus(fixed)  # with the segments that kill the mutants
+    reference, measured = built.reference, built.measured
     trace = vectors.error_trace(fixed)  # the bit-true and float runs on the vectors
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
@@ -144,6 +145,8 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     digest = design_hash(fixed)
     report = analysis.to_dict()
     report["fixed"]["measured_error"] = measured_error(trace, fixed)
+    if built.mutation is not None:
+        report["fixed"]["mutation_coverage"] = built.mutation.to_dict()
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
     report["build"] = {

@@ -4,10 +4,14 @@
 writes). Python prepares every integer, shift, width and name; the Jinja2 templates in
 ``templates/`` (one per output file) loop and print. Per node the context holds:
 
-* one pre-shifted integer constant per term (gain x coefficient code x 2^(alignment)), so
-  the generated code multiplies and adds only: no shift of a negative value, no overflow
-  (the accumulator width is proven);
-* the right shift to the node's LSB and the rounding mode, then the overflow bounds.
+* per term its code (gain x coefficient code) and the left shift that aligns the product
+  (``constant`` = code x 2^shift): the C prints ``(INT64_C(code) << shift)`` (a positive
+  value shifted, negated after: no shift of a negative value), the VHDL the code and
+  ``shift_left`` of the product, so both print the coefficient codes of the report and a
+  one-code change of any shows (:mod:`nrcgen.mutation`); no overflow (the accumulator
+  width is proven);
+* the anti-windup clamp the same way (code and shift), the right shift to the node's LSB
+  and the rounding mode, then the overflow bounds.
 """
 
 from __future__ import annotations
@@ -58,6 +62,18 @@ def comment_text(text: str, max_length: int = 200) -> str:
 
 def _c_int(value: int) -> str:
     return f"-INT64_C({-value})" if value < 0 else f"INT64_C({value})"
+
+
+def _c_shifted(code: int, shift: int) -> str:
+    """``code * 2^shift`` as C: the code and the shift printed, no shift of a negative value."""
+    if shift == 0:
+        return _c_int(code)
+    body = f"(INT64_C({abs(code)}) << {shift})"
+    return f"-{body}" if code < 0 else body
+
+
+def _trailing_zeros(value: int) -> int:
+    return (value & -value).bit_length() - 1 if value else 0
 
 
 def _bits(value: int, width: int) -> str:
@@ -126,11 +142,12 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                     "vhdl_operand": f"s_{term.operand}"
                     if term.delay == 0
                     else f"s_{term.operand}_z{term.delay}",
-                    "c_constant": _c_int(constant),
+                    "c_constant": _c_shifted(code, align),
                     # VHDL keeps the coefficient code and shifts the product left: what
                     # hardware does, and GHDL 2.0 synthesis fails on constants > 32 bits
                     "vhdl_constant": f'"{_bits(code, code_bits)}"',
                     "vhdl_shift": align,
+                    "align": align,
                     "code": code,
                     "code_msb": code_bits - 1,
                     "constant": constant,
@@ -140,6 +157,9 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
             )
         fmt = qnode.fmt
         is_command = node.name == OUTPUT
+        clamp_shift = 0 if qnode.clamp_raw is None else _trailing_zeros(qnode.clamp_raw)
+        clamp_code = None if qnode.clamp_raw is None else qnode.clamp_raw >> clamp_shift
+        clamp_bits = 0 if clamp_code is None else max(clamp_code.bit_length() + 1, 2)
         nodes.append(
             {
                 "name": node.name,
@@ -160,17 +180,18 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "c_min": _c_int(fmt.raw_min),
                 "c_max": _c_int(fmt.raw_max),
                 "clamp": qnode.clamp_raw,
-                "c_clamp": None if qnode.clamp_raw is None else _c_int(qnode.clamp_raw),
-                "c_neg_clamp": None if qnode.clamp_raw is None else "-" + _c_int(qnode.clamp_raw),
+                "clamp_code": clamp_code,
+                "clamp_shift": clamp_shift,
+                "c_clamp": None if clamp_code is None else _c_shifted(clamp_code, clamp_shift),
+                "c_neg_clamp": None if clamp_code is None else _c_shifted(-clamp_code, clamp_shift),
                 "clamp_value": None
                 if qnode.clamp_raw is None
                 else repr(float(qnode.clamp_raw * fmt.lsb)),
-                "vhdl_clamp": None
-                if qnode.clamp_raw is None
-                else f'"{_bits(qnode.clamp_raw, acc_bits)}"',
+                # the code and its shift, as for the coefficients (short VHDL literals)
+                "vhdl_clamp": None if clamp_code is None else f'"{_bits(clamp_code, clamp_bits)}"',
                 "vhdl_neg_clamp": None
-                if qnode.clamp_raw is None
-                else f'"{_bits(-qnode.clamp_raw, acc_bits)}"',
+                if clamp_code is None
+                else f'"{_bits(-clamp_code, clamp_bits)}"',
                 "range_bound": f"{qnode.range_bound:.6g}",
                 "step": len(nodes) + 1,
                 "next_step": len(nodes) + 2,

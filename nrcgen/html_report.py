@@ -48,7 +48,9 @@ def _verification(data: Any) -> dict[str, Any] | None:
     for target in data.get("targets", []):
         mismatch = target.get("first_mismatch")
         text = "-"
-        if mismatch:
+        if mismatch and "file" in mismatch:  # the sources against the design's
+            text = f"{show(mismatch.get('file'))}: line {show(mismatch.get('line'))}"
+        elif mismatch:
             text = (
                 f"sample {show(mismatch.get('sample'))} ({show(mismatch.get('node'))}): "
                 f"got {show(mismatch.get('got'))}, model {show(mismatch.get('expected'))}"
@@ -76,6 +78,23 @@ def _measured_error(data: Any) -> list[str] | None:
         return None
     keys = ("max_lsb", "max", "rms_lsb", "rms", "sqnr_db", "measured_over_bound", "samples")
     return [show(data.get(key)) for key in keys]
+
+
+def _mutation(data: Any) -> dict[str, Any] | None:
+    """The mutation coverage of the vectors: counts, the equivalent ones by proof, the
+    survivors."""
+    if not isinstance(data, Mapping):
+        return None
+    equivalent = [e for e in data.get("equivalent_mutants", []) if isinstance(e, Mapping)]
+    return {
+        "killed": show(data.get("killed")),
+        "total": show(data.get("total")),
+        "added_samples": show(data.get("added_samples")),
+        "equivalent": show(data.get("equivalent")),
+        "limits": show((data.get("equivalent_by_proof") or {}).get("limit")),
+        "every_code": [show(e.get("mutant")) for e in equivalent if e.get("proof") != "limit"],
+        "survivors": [show(s) for s in data.get("survivors", [])],
+    }
 
 
 def _bandwidths(data: Any) -> list[list[str]] | None:
@@ -204,6 +223,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
             r.get("tracking") or (r.get("closed_loop") or {}).get("tracking_table")
         ),
         "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
+        "mutation": _mutation(r.get("fixed", {}).get("mutation_coverage")),
         "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
         "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
         "figures": figures,

@@ -378,7 +378,7 @@ def quantize(design: Design, program: Program | None = None) -> FixedDesign:
         acc_frac, acc_bits = accumulator(node, formats, coeffs)
         clamp_raw = None
         if node.integrator_limit is not None:
-            clamp_raw = math.floor(node.integrator_limit * 2.0**fmt.frac)
+            clamp_raw = clamp_code(node.integrator_limit, fmt.frac, command.frac)
         qnodes.append(
             QNode(
                 name=node.name,
@@ -407,6 +407,20 @@ def quantize(design: Design, program: Program | None = None) -> FixedDesign:
         error_bound_command=error_bound,
         gamma_effective=gamma_eff,
     )
+
+
+def clamp_code(limit: float, frac: int, grid_frac: int) -> int:
+    """The anti-windup clamp as a raw code of a ``frac``-bit state: ``limit`` rounded toward
+    zero to a whole number of command LSBs (``grid_frac`` fraction bits; the state's LSB if
+    that is coarser).
+
+    The state's own LSB is far finer (coefficient x error): digits below the command LSB
+    would carry nothing the command can show, and a one-code change of them no test could
+    see. On this grid the generated code prints the clamp as code << shift, and a change of
+    either is visible at the command.
+    """
+    grid = min(frac, grid_frac)
+    return math.floor(limit * 2.0**grid) << (frac - grid)
 
 
 def accumulator(

@@ -5,15 +5,22 @@ that drives every node of the quantized controller: the reset state, steps, a ch
 full-scale square waves (command saturation, integrator clamps), one worst-case window per
 node (its proven range bound), full-range random codes and small codes near zero (rounding
 ties, limit cycles). The segments run back to back without resets, as the generated code
-runs them. :func:`coverage` measures how close each node gets to its proven bound;
-:func:`format_vectors` / :func:`format_expected` write ``vectors/stimulus.txt`` and
-``vectors/expected.txt`` (the formats ``nrcgen simulate`` reads and writes).
+runs them. The default stream then ends with the segments a search adds until every
+single-LSB mutant of the emitted code (:mod:`nrcgen.mutation`) gives a different command
+on some sample (:func:`_kill_mutants`): the vectors tell apart every one-code change of a
+coefficient, clamp, limit or shift that any input can show, and the stream records which
+ones it does (:class:`~nrcgen.mutation.MutationCoverage`). :func:`coverage` measures how
+close each node gets to its proven bound; :func:`format_vectors` / :func:`format_expected`
+write ``vectors/stimulus.txt`` and ``vectors/expected.txt`` (the formats ``nrcgen
+simulate`` reads and writes).
 
 Determinism: the same codes on every run and machine. Random segments use numpy's
 ``default_rng`` with constant seeds (integer draws only); the chirp's phase is an exact
 integer accumulator and its sine a fixed polynomial in Python floats (IEEE operations,
 correctly rounded everywhere; no libm, no BLAS); the impulse responses behind the
-worst-case windows are computed from the schedule in pure Python in a fixed order.
+worst-case windows are computed from the schedule in pure Python in a fixed order; the
+mutant search runs the candidates in numpy integers (the same with or without a C
+compiler) and decides by integer comparisons.
 """
 
 from __future__ import annotations
@@ -25,8 +32,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from nrcgen import memo
+from nrcgen import memo, mutation
 from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.errors import QuantizationError
+from nrcgen.mutation import MutationCoverage
 from nrcgen.program import INPUTS, OUTPUT
 from nrcgen.quantize import FixedDesign
 
@@ -54,7 +63,17 @@ CHARGE_MARGIN = 8
 SMALL_CODES = 4  # small random codes in [-4, 4] LSB
 QUIET = 64  # zeros at the end: zero-input limit cycles and the state left behind
 RANDOM_SHARE = (3, 5)  # of the fill after the structured segments: random, the rest small
-SEEDS = {"chirp_noise": 20240601, "random": 20240602, "small": 20240603}
+SEEDS = {"chirp_noise": 20240601, "random": 20240602, "small": 20240603, "steer": 20240604}
+#: The mutation search (:func:`_kill_mutants`): the steered samples one mutant may take in
+#: each pass (every survivor is tried briefly first), the steered samples of all mutants
+#: (this bounds the search's time), the samples it may add to the stream, and the
+#: candidate inputs per steered sample.
+STEER_PASSES = (32, 256)
+STEER_STEPS = 4096
+ADDED_MAX = 4096
+RANDOM_CANDIDATES = 96
+HOLD_CANDIDATES = 16
+DRIVE_LEVELS = 4
 
 
 class Segment(NamedTuple):
@@ -67,15 +86,17 @@ class Segment(NamedTuple):
 
 @dataclass(frozen=True)
 class Stimulus:
-    """The stream of raw input codes and its segments (in order, contiguous)."""
+    """The stream of raw input codes and its segments (in order, contiguous); for the
+    default stream, the single-LSB mutants it kills (:func:`_kill_mutants`)."""
 
     reference: list[int]
     measured: list[int]
     segments: list[Segment]
+    mutation: MutationCoverage | None = None
 
 
 def stimulus(fixed: FixedDesign, samples: int | None = None) -> tuple[list[int], list[int]]:
-    """(reference, measured) raw codes of the test stream (see :func:`build_stimulus`)."""
+    """(reference, measured) raw codes of the test stream (see :func:`_build_stimulus`)."""
     built = build_stimulus(fixed, samples)
     return built.reference, built.measured
 
@@ -89,7 +110,9 @@ def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     """The test stream (:func:`_build_stimulus`), computed once per design object and
     length; each call returns its own lists."""
     built = memo.per_object("stimulus", fixed, samples, lambda: _build_stimulus(fixed, samples))
-    return Stimulus(list(built.reference), list(built.measured), list(built.segments))
+    return Stimulus(
+        list(built.reference), list(built.measured), list(built.segments), built.mutation
+    )
 
 
 def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
@@ -103,6 +126,11 @@ def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     segments leave less than :data:`MIN_FILL` samples to fill (slow integrators, narrow
     ``input_bounds``). A request shorter than the structured segments truncates the stream
     (later segments are cut or dropped).
+
+    The default stream (``samples`` None) then gets one ``mutant:<name>`` segment per
+    mutant the stream left alive and the search killed (:func:`_kill_mutants`), and its
+    :class:`~nrcgen.mutation.MutationCoverage`; a stream of a requested length has
+    neither.
     """
     if samples is not None and samples < 0:
         raise ValueError(f"samples must be >= 0, not {samples}")
@@ -135,7 +163,14 @@ def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
         segments.append(Segment(name, len(reference), len(reference) + take))
         reference.extend(r[:take])
         measured.extend(y[:take])
-    return Stimulus(reference, measured, segments)
+    if samples is not None:
+        return Stimulus(reference, measured, segments)
+    added, found = _kill_mutants(fixed, reference, measured)
+    for name, r, y in added:
+        segments.append(Segment(name, len(reference), len(reference) + len(r)))
+        reference.extend(r)
+        measured.extend(y)
+    return Stimulus(reference, measured, segments, found)
 
 
 # ---------------------------------------------------------------------------------------
@@ -471,7 +506,17 @@ def _clamped_window(
 
 
 def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
-    """Per node, the inputs that drive it to its proven range bound (alternating polarity).
+    """Per node, the inputs that drive it to its proven range bound (alternating polarity):
+    :func:`_window` of every node of :func:`worst_case_nodes`."""
+    parts = []
+    for index, name in enumerate(worst_case_nodes(fixed)):
+        polarity = 1 if index % 2 == 0 else -1
+        parts.append((f"worst_case:{name}", *_window(fixed, name, polarity)))
+    return parts
+
+
+def _window(fixed: FixedDesign, name: str, polarity: int) -> tuple[list[int], list[int]]:
+    """The inputs that drive node ``name`` to its proven range bound with ``polarity``.
 
     The classic worst case: inputs at the signs of the node's reversed impulse responses
     (the range proof's model, clamped integrators cut into independent sources). Window
@@ -485,30 +530,31 @@ def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
     integrators = _integrators(fixed)
     limits = input_limits(fixed)
     sources = [*INPUTS, *(i.name for i in integrators)]
-    cut = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in sources}
-    parts = []
-    for index, name in enumerate(worst_case_nodes(fixed)):
-        polarity = 1 if index % 2 == 0 else -1
-        length = _decay_length([cut[s][name] for s in sources])
-        responses = {s: cut[s][name][:length] for s in sources}
-        scale = max(abs(v) for h in responses.values() for v in h)
-        charged = [i for i in integrators if abs(sum(responses[i.name])) > 1e-6 * scale]
-        if len(charged) == 1:
-            integrator = charged[0]
-            signs = [(1, -1)] * integrator.charge + _clamped_window(
-                fixed, responses, responses[integrator.name], integrator
-            )
-        else:  # no integrator, or (not built by nrcgen today) several: the plain pattern
-            tolerance = {s: _rounding_level(responses[s]) for s in INPUTS}
-            signs = []
-            for k in range(length - 1, -1, -1):
-                signs.append(tuple(_sign(responses[s][k], tolerance[s]) for s in INPUTS))
-        codes = [
-            [_code(polarity * pair[position], limits[s]) for pair in signs]
-            for position, s in enumerate(INPUTS)
-        ]
-        parts.append((f"worst_case:{name}", codes[0], codes[1]))
-    return parts
+    cut = memo.per_object(
+        "cut responses",
+        fixed,
+        None,
+        lambda: {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in sources},
+    )
+    length = _decay_length([cut[s][name] for s in sources])
+    responses = {s: cut[s][name][:length] for s in sources}
+    scale = max(abs(v) for h in responses.values() for v in h)
+    charged = [i for i in integrators if abs(sum(responses[i.name])) > 1e-6 * scale]
+    if len(charged) == 1:
+        integrator = charged[0]
+        signs = [(1, -1)] * integrator.charge + _clamped_window(
+            fixed, responses, responses[integrator.name], integrator
+        )
+    else:  # no integrator, or (not built by nrcgen today) several: the plain pattern
+        tolerance = {s: _rounding_level(responses[s]) for s in INPUTS}
+        signs = []
+        for k in range(length - 1, -1, -1):
+            signs.append(tuple(_sign(responses[s][k], tolerance[s]) for s in INPUTS))
+    codes = [
+        [_code(polarity * pair[position], limits[s]) for pair in signs]
+        for position, s in enumerate(INPUTS)
+    ]
+    return codes[0], codes[1]
 
 
 def _rounding_level(response: Sequence[float]) -> float:
@@ -519,6 +565,381 @@ def _rounding_level(response: Sequence[float]) -> float:
 def _sign(value: float, tolerance: float) -> int:
     """The sign of one impulse-response sample; values within ``tolerance`` count as zero."""
     return (value > tolerance) - (value < -tolerance)
+
+
+# ---------------------------------------------------------------------------------------
+# Mutation search
+
+
+def _kill_mutants(
+    fixed: FixedDesign, reference: list[int], measured: list[int]
+) -> tuple[list[tuple[str, list[int], list[int]]], MutationCoverage | None]:
+    """Segments that kill the single-LSB mutants the stream leaves alive, and the count.
+
+    Every mutant of :func:`nrcgen.mutation.mutants` runs on the stream; the provably
+    equivalent ones (:func:`nrcgen.mutation.equivalent`, with :func:`code_bounds`) are set
+    aside with their reason. Each survivor in turn is then *steered* from the state the
+    stream leaves it in (:func:`_steer`): after a prefix that takes a changed limit's node
+    there (:func:`_prefix`), sample by sample the candidate input that carries the
+    difference between it and the original deepest toward the command, until the commands
+    differ. A steering that kills becomes a segment ``mutant:<name>`` (all mutants run on
+    it: it may kill others); one that does not is dropped. Every survivor gets
+    the first of :data:`STEER_PASSES` steered samples, then those still alive the
+    second; all steering together at most :data:`STEER_STEPS` samples
+    (this bounds the time: a few ms each), and the search adds at most
+    :data:`ADDED_MAX` samples to the stream. What is left is recorded as surviving. None
+    for a design the generated code does not support.
+    """
+    try:
+        base = mutation.schedule(fixed)
+    except QuantizationError:
+        return [], None
+    found = mutation.mutants(fixed)
+    bounds = code_bounds(fixed)
+    equivalent = {}
+    for m in found:
+        reason = mutation.equivalent(fixed, m, bounds)
+        if reason is not None:
+            equivalent[m.name] = reason
+    live = [m for m in found if m.name not in equivalent]
+    runner = mutation.batch([base, *(m.schedule for m in live)])
+    command, states = runner.run(reference, measured)
+    first = _first_differences(command)
+    alive = [i for i in range(len(live)) if first[i] is None]
+    limits = input_limits(fixed)
+    added: list[tuple[str, list[int], list[int]]] = []
+    length = len(reference)
+    budget = ADDED_MAX
+    steps = STEER_STEPS
+    for steer_max in STEER_PASSES:
+        for index in list(alive):
+            if index not in alive or budget <= 0 or steps <= 0:
+                continue
+            mutant = live[index]
+            r_prefix, y_prefix = _prefix(fixed, mutant, limits)
+            prefix = (r_prefix[:budget], y_prefix[:budget])
+            rng = np.random.default_rng((SEEDS["steer"], index, steer_max))
+            steered, used = _steer(
+                (base, mutant.schedule),
+                mutant,
+                states[[0, index + 1]],
+                limits,
+                rng,
+                max(min(steer_max, budget - len(prefix[0]), steps), 0),
+                prefix,
+            )
+            steps -= used
+            if steered is None:
+                continue
+            r, y = steered
+            command, states = runner.run(r, y, states)
+            more = _first_differences(command)
+            for i in list(alive):
+                if more[i] is not None:
+                    first[i] = length + more[i]
+                    alive.remove(i)
+            if index in alive:  # the same arithmetic in both engines: it must be killed
+                raise AssertionError(f"steering did not kill {mutant.name}")
+            added.append((f"mutant:{mutant.name}", r, y))
+            length += len(r)
+            budget -= len(r)
+    coverage = MutationCoverage(
+        total=len(live),
+        killed=len(live) - len(alive),
+        survivors=tuple(live[i].name for i in alive),
+        equivalent=tuple(equivalent.items()),
+        first={live[i].name: int(first[i]) for i in range(len(live)) if first[i] is not None},
+        added_samples=length - len(reference),
+        engine="fast" if isinstance(runner, mutation.FastBatch) else "reference",
+    )
+    return added, coverage
+
+
+def code_bounds(fixed: FixedDesign) -> dict[str, tuple[int, int]]:
+    """Per signal, the codes it provably stays within for inputs within the stimulus
+    limits (:func:`input_limits`): :func:`nrcgen.mutation.code_bounds`, one-sided tighter.
+
+    The range proof bounds |x| by sum_s WCPG(s -> x) S_s with symmetric sources |s| <= S_s;
+    an input's codes reach -S but only S - 1 LSB at the top. With P_s and N_s the sums of
+    the positive and negative samples of x's response to s, x <= bound - sum_s (P_s (S_s -
+    hi_s) + N_s (S_s + lo_s)) and -x <= bound - sum_s (P_s (S_s + lo_s) + N_s (S_s - hi_s)).
+    P_s, N_s here come from the first WINDOW_MAX samples (the range proof's cut view,
+    :func:`_impulse_responses`): smaller than the whole sums, so the bounds stay sound.
+    A node whose bound is a power of two (a DC-exact low-pass of a full-scale input) then
+    provably stays below it.
+    """
+    out = dict(mutation.code_bounds(fixed))
+    limits = input_limits(fixed)
+    responses = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in INPUTS}
+    for node in fixed.nodes:
+        if node.clamp_raw is not None:
+            continue
+        top = bottom = 0.0
+        for s in INPUTS:
+            fmt = fixed.input_formats[s]
+            bound = fixed.input_bounds[s]
+            lo, hi = (code * float(fmt.lsb) for code in limits[s])
+            h = responses[s][node.name]
+            positive = sum(v for v in h if v > 0)
+            negative = -sum(v for v in h if v < 0)
+            top += positive * (bound - hi) + negative * (bound + lo)
+            bottom += positive * (bound + lo) + negative * (bound - hi)
+        scale = 2.0**node.fmt.frac
+        high = math.floor((node.range_bound - top * (1 - 1e-9)) * scale)
+        low = -math.floor((node.range_bound - bottom * (1 - 1e-9)) * scale)
+        old_lo, old_hi = out[node.name]
+        out[node.name] = (max(low, old_lo), min(high, old_hi))
+    return out
+
+
+def _first_differences(command: np.ndarray) -> list[int | None]:
+    """Per mutant (rows 1..), the first sample whose command differs from row 0's."""
+    differs = command[1:] != command[0]
+    hit = differs.any(axis=1)
+    index = differs.argmax(axis=1)
+    return [int(i) if h else None for h, i in zip(hit, index, strict=True)]
+
+
+def _candidates(
+    rng: np.random.Generator, limits: dict[str, tuple[int, int]], previous: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate input pairs for one steered sample, in a random order (ties go to the
+    first): the previous pair held, the corners, uniform random pairs, error codes
+    +-2^k (a rounding tie often needs an exact power of two), and pairs that hold the
+    previous reference, measured or error code while the other input moves."""
+    (r_lo, r_hi), (y_lo, y_hi) = limits["reference"], limits["measured"]
+    r_prev, y_prev = previous
+    refs = [r_prev, r_lo, r_lo, r_hi, r_hi, 0]
+    meas = [y_prev, y_lo, y_hi, y_lo, y_hi, 0]
+    refs.extend(int(v) for v in rng.integers(r_lo, r_hi + 1, RANDOM_CANDIDATES))
+    meas.extend(int(v) for v in rng.integers(y_lo, y_hi + 1, RANDOM_CANDIDATES))
+    r0 = int(rng.integers(r_lo, r_hi + 1))
+    y0 = int(rng.integers(y_lo, y_hi + 1))
+    bits = max(r_hi - r_lo, y_hi - y_lo).bit_length()
+    for k in range(bits):
+        for sign in (1, -1):
+            refs.append(min(max(y0 + sign * (1 << k), r_lo), r_hi))
+            meas.append(y0)
+            refs.append(r0)
+            meas.append(min(max(r0 - sign * (1 << k), y_lo), y_hi))
+    free_r = rng.integers(r_lo, r_hi + 1, HOLD_CANDIDATES)
+    free_y = rng.integers(y_lo, y_hi + 1, HOLD_CANDIDATES)
+    for r, y in zip(free_r, free_y, strict=True):
+        refs.extend((r_prev, int(r), min(max(int(y) + r_prev - y_prev, r_lo), r_hi)))
+        meas.extend((int(y), y_prev, int(y)))
+    order = rng.permutation(len(refs))
+    return np.asarray(refs, dtype=np.int64)[order], np.asarray(meas, dtype=np.int64)[order]
+
+
+def _line_candidates(
+    schedules: tuple[mutation.Schedule, mutation.Schedule],
+    states: np.ndarray,
+    base: tuple[int, int],
+    limits: dict[str, tuple[int, int]],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs that make one node's value differ between the original and the mutant where
+    random inputs almost never do (a one-code change behind a 40-bit rounding shift).
+
+    Along a line of inputs through ``base`` (:data:`_LINES`), a node whose accumulator is
+    affine in the line's parameter t in both (the error, a PI, the first product of a
+    filter: three points tell) has acc0 = A0 + a0 t and acc1 = A1 + a1 t: its two values
+    are computed for every t of the line (or :data:`LINE_POINTS` of them, evenly spaced)
+    without running the model, and the first and last input where they differ are
+    returned (the caller runs them: a node that only looked affine costs a candidate).
+    """
+    (r_lo, r_hi), (y_lo, y_hi) = limits["reference"], limits["measured"]
+    r0, y0 = base
+    found_r: list[int] = []
+    found_y: list[int] = []
+    rounding = schedules[0].rounding
+    for dr, dy in _LINES:
+        lows = [lo - at for d, lo, at in ((dr, r_lo, r0), (dy, y_lo, y0)) if d]
+        highs = [hi - at for d, hi, at in ((dr, r_hi, r0), (dy, y_hi, y0)) if d]
+        t_lo, t_hi = max(lows), min(highs)
+        if t_hi - t_lo < 2:
+            continue
+        step = 1 if t_hi >= 1 else -1
+        far = t_hi if t_hi >= -t_lo else t_lo
+        probe = np.array([0, step, far], dtype=np.int64)
+        _, acc = mutation.step_candidates(
+            schedules, states, r0 + dr * probe, y0 + dy * probe, accumulators=True
+        )
+        count = t_hi - t_lo + 1
+        stride = max(count // LINE_POINTS, 1)
+        ts = t_lo + stride * np.arange(min(count, LINE_POINTS), dtype=np.int64)
+        for i in range(acc.shape[2]):
+            lines = []
+            for v in range(2):
+                a0, a1, a2 = (int(acc[k, v, i]) for k in range(3))
+                slope = (a1 - a0) * step
+                if a2 != a0 + slope * far or max(abs(a0), abs(a2)) >= 1 << 61:
+                    break
+                lines.append((a0, slope))
+            if len(lines) < 2 or lines[0] == lines[1]:
+                continue
+            values = [
+                mutation.node_output(s.ops[i], a0 + slope * ts, rounding)
+                for s, (a0, slope) in zip(schedules, lines, strict=True)
+            ]
+            hits = ts[values[0] != values[1]]
+            for t in sorted({int(hits[0]), int(hits[-1])}) if hits.size else ():
+                found_r.append(r0 + dr * t)
+                found_y.append(y0 + dy * t)
+    return np.asarray(found_r, dtype=np.int64), np.asarray(found_y, dtype=np.int64)
+
+
+def _drive(mutant: mutation.Mutant, values: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """Per candidate, how hard it pushes toward where the mutant differs (higher: more).
+
+    A changed term constant differs by (change x operand): the operand's magnitude as the
+    next sample reads it. A changed clamp, limit, wrap or shift acts on the node's
+    accumulator: the accumulator the next sample would have with the inputs held (signed
+    toward the changed limit). ``values``: the mutant's signals after each candidate;
+    ``state``: its state before them.
+    """
+    sched = mutant.schedule
+    size = len(sched.signals)
+    op = next(op for op in sched.ops if op.name == mutant.node)
+
+    def read(term: mutation.Term) -> np.ndarray:
+        if term.delay <= 1:  # x[n] as the next sample's x[n-1] (delay 0: the inputs held)
+            return values[:, term.signal].astype(np.float64)
+        slot = np.asarray(state[..., size + term.signal], dtype=np.float64)
+        return np.broadcast_to(slot, (len(values),))
+
+    if mutant.term is not None:
+        return np.abs(read(op.terms[mutant.term]))
+    acc = np.zeros(len(values))
+    for term in op.terms:
+        acc += float(term.constant) * read(term)
+    if mutant.kind.startswith(("clamp_high", "saturation_high")):
+        return acc
+    if mutant.kind.startswith(("clamp_low", "saturation_low")):
+        return -acc
+    return np.abs(acc)
+
+
+def _prefix(
+    fixed: FixedDesign, mutant: mutation.Mutant, limits: dict[str, tuple[int, int]]
+) -> tuple[list[int], list[int]]:
+    """Where the steering of ``mutant`` starts: for a changed limit, the inputs that take
+    its node there (a changed clamp: the full-scale error that charges the integrator to
+    that clamp; a saturation limit or wrap width: the node's worst-case window with that
+    polarity, :func:`_window`, both for a wrap); nothing for the others."""
+    node = fixed.program.node(mutant.node)
+    (r_lo, r_hi), (y_lo, y_hi) = limits["reference"], limits["measured"]
+    if mutant.kind.startswith("clamp"):
+        charge = max(_integrator_charge(fixed), 1)
+        if mutant.kind.startswith("clamp_high"):
+            return [r_hi] * charge, [y_lo] * charge
+        return [r_lo] * charge, [y_hi] * charge
+    if node.integrator_limit is not None or not mutant.kind.startswith(("saturation", "wrap")):
+        return [], []
+    if mutant.kind == "saturation_high":
+        return _window(fixed, mutant.node, 1)
+    if mutant.kind == "saturation_low":
+        return _window(fixed, mutant.node, -1)
+    up, down = _window(fixed, mutant.node, 1), _window(fixed, mutant.node, -1)
+    return up[0] + down[0], up[1] + down[1]
+
+
+def _steer(
+    schedules: tuple[mutation.Schedule, mutation.Schedule],
+    mutant: mutation.Mutant,
+    states: np.ndarray,
+    limits: dict[str, tuple[int, int]],
+    rng: np.random.Generator,
+    max_steps: int,
+    prefix: tuple[list[int], list[int]],
+) -> tuple[tuple[list[int], list[int]] | None, int]:
+    """Inputs that make ``mutant``'s command differ from the original's (``schedules``:
+    the two; ``states``: theirs), or None; and the steered samples it took.
+
+    First the ``prefix`` (cut where it kills), then one sample at a time, at most
+    ``max_steps`` samples: every candidate (:func:`_candidates`, and :func:`_line_candidates`
+    through the best of them) runs one step on both
+    (:func:`nrcgen.mutation.step_candidates`); the one chosen has the highest
+    :func:`_scores`: the command differing; else the deepest node differing (schedule
+    order: the command last); the most nodes differing; the strongest drive.
+    """
+    chosen_r, chosen_y = list(prefix[0]), list(prefix[1])
+    if chosen_r:
+        command, states = mutation.batch(schedules).run(chosen_r, chosen_y, states)
+        differs = np.flatnonzero(command[0] != command[1])
+        if differs.size:
+            stop = int(differs[0]) + 1
+            return (chosen_r[:stop], chosen_y[:stop]), 0
+    previous = (chosen_r[-1], chosen_y[-1]) if chosen_r else (0, 0)
+    stop = len(chosen_r) + max_steps
+    while len(chosen_r) < stop:
+        refs, meas = _candidates(rng, limits, previous)
+        values = mutation.step_candidates(schedules, states, refs, meas)
+        score = _scores(mutant, values, states)
+        if score.max() < _KILL:
+            base = int(np.argmax(score))
+            more_r, more_y = _line_candidates(
+                schedules, states, (int(refs[base]), int(meas[base])), limits
+            )
+            if more_r.size:
+                refs = np.concatenate([refs, more_r])
+                meas = np.concatenate([meas, more_y])
+                more = mutation.step_candidates(schedules, states, more_r, more_y)
+                values = np.concatenate([values, more])
+                score = _scores(mutant, values, states)
+        held = 1
+        if score.max() < _KILL and len(chosen_r) + 2 <= stop:
+            # one more sample with the inputs held: a delayed operand shows only then
+            after = mutation.advance(states, values)
+            again = mutation.step_candidates(schedules, after, refs, meas)
+            ahead = _scores(mutant, again, after)
+            if ahead.max() >= _KILL:
+                held, score = 2, ahead
+            else:
+                score = np.maximum(score, ahead)
+        best = int(np.argmax(score))
+        previous = (int(refs[best]), int(meas[best]))
+        states = mutation.advance(states, values[best])
+        chosen_r.append(previous[0])
+        chosen_y.append(previous[1])
+        if held == 2:
+            states = mutation.advance(states, again[best])
+            chosen_r.append(previous[0])
+            chosen_y.append(previous[1])
+        if score[best] >= _KILL:
+            return (chosen_r, chosen_y), len(chosen_r) - len(prefix[0])
+    return None, max_steps
+
+
+#: A score at least this: the candidate kills (see :func:`_scores`).
+_KILL = float(2**40)
+
+
+def _scores(mutant: mutation.Mutant, values: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """Per candidate (``values``: its signals, original and mutant), the steering score:
+    :data:`_KILL` and more when the commands differ; else by the deepest differing node,
+    then the number of differing nodes, then the drive level."""
+    nodes = values.shape[2] - len(INPUTS)
+    out = mutant.schedule.output
+    differs = values[:, 0, len(INPUTS) :] != values[:, 1, len(INPUTS) :]
+    any_node = differs.any(axis=1)
+    depth = np.where(any_node, nodes - np.argmax(differs[:, ::-1], axis=1), 0)
+    count = differs.sum(axis=1)
+    drive = _drive(mutant, values[:, 1], states[:, 1] if states.ndim == 3 else states[1])
+    span = float(drive.max() - drive.min())
+    if span > 0:
+        level = np.minimum(
+            (DRIVE_LEVELS * (drive - drive.min()) / span).astype(np.int64), DRIVE_LEVELS - 1
+        )
+    else:
+        level = np.zeros(len(drive), dtype=np.int64)
+    score = ((depth * (nodes + 1) + count) * DRIVE_LEVELS + level).astype(np.float64)
+    return np.where(values[:, 0, out] != values[:, 1, out], _KILL + score, score)
+
+
+#: Points of one line of :func:`_line_candidates` (all its codes, or this many).
+LINE_POINTS = 1 << 14
+#: The lines through a point: the reference moves, the measured, or both (the error held).
+_LINES = ((1, 0), (0, 1), (1, 1))
 
 
 # ---------------------------------------------------------------------------------------

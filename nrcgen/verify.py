@@ -4,7 +4,9 @@ The C is compiled with ``cc`` under the strict flags of the contract and run on 
 vectors through its harness; the VHDL testbench is analysed, elaborated and run with GHDL,
 reading the same vectors and the model's expected codes. Both are compared on every
 sample; a mismatch names the first sample, the node (the command: the observable output)
-and both values.
+and both values. Before the tools run, the emitted sources are compared with what the
+build's design.yaml gives (:func:`verify_sources`): an edited source fails there, naming
+the file and its first differing line, whether or not the vectors would notice.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from nrcgen.codegen import render
 from nrcgen.config import load_design
 from nrcgen.engine import simulate_bittrue
 from nrcgen.errors import VerificationError
@@ -32,6 +35,10 @@ C_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2")
 GHDL_STD = "--std=08"
 TOOL_TIMEOUT_S = 600
 _PASS = re.compile(r"PASS (\d+) samples")
+#: The target of the regeneration check: the emitted sources against the design's.
+SOURCES = "sources"
+#: Characters of a differing line shown in the one-line message.
+LINE_SHOWN = 60
 _MISMATCH = re.compile(r"MISMATCH at sample (\d+): command (-?\d+), expected (-?\d+)")
 
 
@@ -44,6 +51,8 @@ class TargetResult:
     detail: str
 
     def summary(self) -> str:
+        if self.target == SOURCES:
+            return f"{self.target}: {self.detail}"
         if self.passed:
             return f"{self.target}: {self.samples} samples bit-exact"
         if self.first_mismatch:
@@ -114,6 +123,49 @@ def compare_codes(target: str, got: list[int], expected: list[int]) -> TargetRes
             target, len(expected), False, None, f"{len(got)} outputs for {len(expected)} samples"
         )
     return TargetResult(target, len(expected), True, None, "bit-exact")
+
+
+def _show(line: str | None) -> str:
+    if line is None:
+        return "the end of the file"
+    return repr(line if len(line) <= LINE_SHOWN else line[:LINE_SHOWN] + "...")
+
+
+def verify_sources(build_dir: Path, files: dict[str, str]) -> TargetResult:
+    """Every emitted source of the build (C, VHDL, LabVIEW constants) as ``files`` (what
+    :func:`nrcgen.codegen.render` gives for the build's design.yaml): the first file that
+    differs, with its first differing line (1-based) and both texts."""
+    for relative in sorted(files):
+        path = build_dir / relative
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = "missing" if isinstance(exc, FileNotFoundError) else f"unreadable: {exc}"
+            return TargetResult(
+                SOURCES,
+                0,
+                False,
+                {"file": relative, "line": None, "got": None, "expected": None},
+                f"{relative}: {reason} (design.yaml gives it)",
+            )
+        if text == files[relative]:
+            continue
+        got, want = text.splitlines(keepends=True), files[relative].splitlines(keepends=True)
+        line = next(
+            (i for i, (a, b) in enumerate(zip(got, want, strict=False)) if a != b),
+            min(len(got), len(want)),
+        )
+        ours = got[line].rstrip("\r\n") if line < len(got) else None
+        theirs = want[line].rstrip("\r\n") if line < len(want) else None
+        return TargetResult(
+            SOURCES,
+            0,
+            False,
+            {"file": relative, "line": line + 1, "got": ours, "expected": theirs},
+            f"{relative}: line {line + 1} differs from what design.yaml gives: "
+            f"{_show(ours)}, design: {_show(theirs)}",
+        )
+    return TargetResult(SOURCES, 0, True, None, f"{len(files)} files as design.yaml gives them")
 
 
 def verify_c(
@@ -226,6 +278,7 @@ def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult
         raise VerificationError(f"{build_dir}: not an nrcgen build (no design.yaml)")
     design = load_design(design_file)
     fixed = quantize(design)
+    sources = verify_sources(build_dir, render(fixed))
     stimulus_file = stimulus or build_dir / "vectors" / "stimulus.txt"
     reference, measured = read_stimulus(stimulus_file, fixed)
     expected = simulate_bittrue(fixed, reference, measured).command
@@ -244,6 +297,7 @@ def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult
             except (OSError, ValueError) as exc:
                 raise VerificationError(f"{shipped}: unreadable: {exc}") from None
             results.append(compare_codes("vectors", codes, expected))
+        results.append(sources)
         if "c" in design.targets:
             results.append(verify_c(build_dir, design.name, vectors, expected))
         if "vhdl" in design.targets:

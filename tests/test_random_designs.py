@@ -9,7 +9,10 @@ random and small codes):
 * ``c``: the generated C (gcc, strict flags) == the bit-true Python engine, every sample;
 * ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample;
 * and with ``model``: the C loop kernels of :mod:`nrcgen.fastengine` == the Python loops
-  (every node of the stream; positions, ADC codes, commands and events in closed loop).
+  (every node of the stream; positions, ADC codes, commands and events in closed loop);
+  the stream's single-LSB mutant coverage (:mod:`nrcgen.mutation`) is what a run of every
+  mutant on it gives, only mutants of SURVIVING_KINDS survive, and over all designs at
+  least MIN_KILLED of the mutants are killed.
 
 The three targets draw the same designs (derandomized, one inner test function), and
 share one model run per design (cached). Designs refused by quantize/render (budget,
@@ -30,10 +33,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from nrcgen import closedloop, fastengine, vectors
+from nrcgen import closedloop, fastengine, mutation, vectors
 from nrcgen.codegen import render
 from nrcgen.engine import simulate_bittrue, simulate_float
 from nrcgen.errors import NrcgenError, QuantizationError
+from nrcgen.mutation import MutationCoverage
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import TargetResult, verify_c, verify_vhdl
 from tests.conftest import design_from, first_difference, require_tool
@@ -78,6 +82,8 @@ class ModelRun:
     worst_case_complete: bool  # every worst-case window fits in the stream
     finer_nodes: tuple[str, ...]  # rounded nodes whose LSB is finer than their accumulator's
     kernel_problem: str | None = None  # the C loop kernels against the Python reference
+    mutation: MutationCoverage | None = None  # the single-LSB mutants the stream kills
+    mutation_problem: str | None = None  # the coverage record against a run of the mutants
 
 
 #: Closed-loop samples compared between the C loop kernels and the Python loop per design.
@@ -128,6 +134,34 @@ def kernel_problem(
     return None
 
 
+#: Of all mutants of the random designs, at least this share is killed by their vectors.
+MIN_KILLED = 0.95
+#: Mutants the search may leave alive (a one-code change of a 37-bit coefficient behind a
+#: 12-bit command, a wrap width the node only nearly needs); a changed shift, alignment or
+#: clamp always shows.
+SURVIVING_KINDS = ("code", "saturation_low", "saturation_high", "wrap")
+
+
+def mutation_problem(fixed: FixedDesign, built: vectors.Stimulus) -> str | None:
+    """The stream's coverage record against every mutant run on the whole stream (the
+    batch engine, not the search's): the killed ones differ, the survivors do not, and
+    only kinds of SURVIVING_KINDS survive."""
+    coverage = built.mutation
+    if coverage is None:
+        return "no mutation coverage for a design the generated code supports"
+    equivalent = {name for name, _ in coverage.equivalent}
+    live = [m for m in mutation.mutants(fixed) if m.name not in equivalent]
+    if len(live) != coverage.total:
+        return f"{len(live)} mutants not equivalent, coverage counts {coverage.total}"
+    schedules = [mutation.schedule(fixed), *(m.schedule for m in live)]
+    command, _ = mutation.batch(schedules).run(built.reference, built.measured)
+    alive = {m.name for i, m in enumerate(live) if not (command[i + 1] != command[0]).any()}
+    if alive != set(coverage.survivors):
+        return f"survivors {sorted(alive)}, coverage says {sorted(coverage.survivors)}"
+    odd = [m.name for m in live if m.name in alive and m.kind not in SURVIVING_KINDS]
+    return f"mutants of a kind that always shows survive: {odd}" if odd else None
+
+
 def cut_indices(built: vectors.Stimulus, samples: int = SAMPLES) -> list[int]:
     """About ``samples`` sample indices of the stream, in order: the first 1000 (zeros,
     steps), the last 1000 before ``random`` (worst-case windows), 600 random, the last 400
@@ -160,6 +194,7 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
     if vectors._integrator_charge(fixed) > MAX_CHARGE:
         return f"skipped: integrator charge > {MAX_CHARGE} samples"
     built = vectors.build_stimulus(fixed, None)
+    coverage, problem = built.mutation, mutation_problem(fixed, built)
     if len(built.reference) > FULL_CAP:
         segments = [
             vectors.Segment(seg.name, seg.start, min(seg.stop, FULL_CAP))
@@ -199,6 +234,8 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
             n.name for n in fixed.nodes if n.rounded and n.accumulator_frac < n.fmt.frac
         ),
         kernel_problem=kernel_problem(fixed, reference, measured, bittrue),
+        mutation=coverage,
+        mutation_problem=problem,
     )
 
 
@@ -241,6 +278,8 @@ def model_problems(run: ModelRun) -> list[str]:
         problems.append(f"internal overflow/saturation events {run.internal_overflows}")
     if run.kernel_problem:
         problems.append(run.kernel_problem)
+    if run.mutation_problem:
+        problems.append(run.mutation_problem)
     return problems
 
 
@@ -267,6 +306,9 @@ class Tally:
     worst_case_complete: int = 0
     known_issue: set[str] = field(default_factory=set)  # designs skipped: KNOWN_ISSUE
     kernels: int = 0  # designs whose C loop kernels were compared with the Python loops
+    mutants: int = 0  # single-LSB mutants the vectors must kill (equivalent ones left out)
+    killed: int = 0
+    equivalent: int = 0
 
     def summary(self, target: str) -> str:
         refused = Counter(self.refusals.values())
@@ -283,7 +325,8 @@ class Tally:
                 f"{self.range_ratio:.9f} ({self.range_node}); all worst-case windows in "
                 f"{self.worst_case_complete}/{len(self.designs)} streams; C loop kernels "
                 f"== Python loops (open loop every node, closed loop {LOOP_SAMPLES} samples) "
-                f"on {self.kernels}"
+                f"on {self.kernels}; single-LSB mutants killed by the vectors: {self.killed} "
+                f"of {self.mutants} ({self.equivalent} more proven equivalent)"
             )
         return text
 
@@ -350,6 +393,10 @@ def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None
                 tally.range_ratio, tally.range_node = ratio, node
             tally.worst_case_complete += run.worst_case_complete
             tally.kernels += fastengine.loop_possible(run.fixed, len(run.reference))
+            assert run.mutation is not None
+            tally.mutants += run.mutation.total
+            tally.killed += run.mutation.killed
+            tally.equivalent += len(run.mutation.equivalent)
         else:
             if run.finer_nodes:  # the case the regression test below pins: counted
                 tally.known_issue.add(key)
@@ -362,6 +409,8 @@ def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None
     with capsys.disabled():
         print(f"\n{tally.summary(target)}")
     assert len(tally.designs) == DESIGNS
+    if target == "model":  # the few that survive are the hard kinds above, never many
+        assert tally.killed >= MIN_KILLED * tally.mutants, tally.summary(target)
 
 
 @pytest.mark.gcc

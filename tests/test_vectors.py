@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import nrcgen
-from nrcgen import vectors
+from nrcgen import mutation, vectors
 from nrcgen.cli import read_stimulus
 from nrcgen.engine import simulate_bittrue
 from nrcgen.program import INPUTS
@@ -34,7 +34,17 @@ from nrcgen.vectors import (
 from tests.conftest import ROOT, design_from, example_dict
 
 EXAMPLES = ("p621_nrc", "textbook_nrc")
-SEGMENT_ORDER = ("zeros", "steps", "chirp", "full_scale", "worst_case", "random", "small", "quiet")
+SEGMENT_ORDER = (
+    "zeros",
+    "steps",
+    "chirp",
+    "full_scale",
+    "worst_case",
+    "random",
+    "small",
+    "quiet",
+    "mutant",
+)
 
 
 @pytest.fixture(scope="module", params=EXAMPLES)
@@ -74,7 +84,15 @@ def _clamp_ceiling(fixed: FixedDesign) -> dict[str, float]:
 
 def test_codes_within_formats_deterministic_and_of_the_requested_length(fixed) -> None:
     reference, measured = stimulus(fixed)
-    assert len(reference) == len(measured) == DEFAULT_SAMPLES
+    built = build_stimulus(fixed)
+    assert built.mutation is not None
+    added = built.mutation.added_samples
+    assert len(reference) == len(measured) == DEFAULT_SAMPLES + added
+    assert stimulus(fixed, DEFAULT_SAMPLES) == (
+        reference[:DEFAULT_SAMPLES],
+        measured[:DEFAULT_SAMPLES],
+    )
+    assert build_stimulus(fixed, DEFAULT_SAMPLES).mutation is None
     for name, codes in (("reference", reference), ("measured", measured)):
         fmt = fixed.input_formats[name]
         assert all(isinstance(c, int) for c in codes)
@@ -90,12 +108,17 @@ def test_codes_within_formats_deterministic_and_of_the_requested_length(fixed) -
 
 def test_segments_are_contiguous_and_in_order(fixed) -> None:
     segments = stimulus_segments(fixed)
-    assert segments[0].start == 0 and segments[-1].stop == DEFAULT_SAMPLES
+    assert segments[0].start == 0 and segments[-1].stop == len(stimulus(fixed)[0])
     for before, after in zip(segments, segments[1:], strict=False):
         assert before.stop == after.start
     assert all(s.stop > s.start for s in segments)
     kinds = [s.name.split(":")[0] for s in segments]
     assert [k for i, k in enumerate(kinds) if k not in kinds[:i]] == list(SEGMENT_ORDER)
+    # the search's segments come last, one per mutant it killed, each named after it
+    searched = [s.name.split(":", 1)[1] for s in segments if s.name.startswith("mutant:")]
+    names = {m.name for m in mutation.mutants(fixed)}
+    assert kinds[len(kinds) - len(searched) :] == ["mutant"] * len(searched)
+    assert set(searched) <= names and len(set(searched)) == len(searched)
     windows = [s.name.split(":", 1)[1] for s in segments if s.name.startswith("worst_case:")]
     assert windows == worst_case_nodes(fixed)
     rounded = {n.name for n in fixed.program.nodes if n.rounded} - {"command"}

@@ -16,12 +16,13 @@ from typing import Any
 
 import pytest
 
-from nrcgen import vectors
+from nrcgen import mutation, vectors
 from nrcgen.build import write_build
 from nrcgen.codegen import build_context, render
 from nrcgen.engine import simulate_bittrue
 from nrcgen.quantize import FixedDesign, quantize
 from nrcgen.verify import run_verification, verify_c, verify_vhdl
+from tests import source_mutants
 from tests.conftest import (
     EXAMPLES,
     design_from,
@@ -67,8 +68,9 @@ def test_examples_bit_exact_in_c_and_vhdl(path: Path, tmp_path: Path) -> None:
     for target_result in result.results:
         _assert_pass(target_result)
         print(target_result.summary())
-    assert [r.target for r in result.results] == ["vectors", "c", "vhdl"]
-    assert result.results[1].samples == result.results[2].samples >= 5000
+    assert [r.target for r in result.results] == ["vectors", "sources", "c", "vhdl"]
+    assert result.results[2].samples == result.results[3].samples >= 5000
+    assert result.results[1].summary() == "sources: 6 files as design.yaml gives them"
 
 
 GRID = list(
@@ -135,65 +137,127 @@ def test_c_is_clean_under_sanitizers(tmp_path: Path) -> None:
     assert [int(v) for v in ran.stdout.split()] == expected
 
 
-def _one_coefficient_lsb(fixed: FixedDesign, node: str, coefficient: str) -> tuple[int, int]:
-    """(constant, constant + one coefficient LSB) of a term in the generated code."""
-    context = build_context(fixed)
-    cnode = next(n for n in context["nodes"] if n["name"] == node)
-    term = next(t for t in cnode["terms"] if t["coefficient"] == coefficient)
-    qnode = fixed.node(node)
-    coef = fixed.coefficients[coefficient]
-    frac = fixed.fmt(term["operand"]).frac + coef.fmt.frac
-    return term["constant"], term["constant"] + (1 << (qnode.accumulator_frac - frac))
+def _coefficient_mutants(fixed: FixedDesign) -> list[mutation.Mutant]:
+    """Every coefficient code of the design, +1 and -1 (the exact gains left out)."""
+    return [m for m in mutation.mutants(fixed) if m.kind == "code" and "exact gain" not in m.what]
 
 
 @pytest.mark.gcc
-@pytest.mark.parametrize(("node", "coefficient"), [("nrc", "nrc_k"), ("notch1", "notch1_b1")])
-def test_c_mutation_is_caught(node: str, coefficient: str, tmp_path: Path) -> None:
+def test_every_coefficient_change_in_the_c_fails_on_the_vectors(tmp_path: Path) -> None:
+    """Each coefficient literal of p621's C, +1 and -1, edited in the text: the harness
+    compiled from it mismatches on the build's vectors, at the sample the model says."""
     require_tool("cc")
     fixed = quantize(design_from(example_dict()))
-    stimulus, _, expected = _write(fixed, tmp_path)
-    old, new = _one_coefficient_lsb(fixed, node, coefficient)
-    operand = next(
-        t["c_operand"]
-        for n in build_context(fixed)["nodes"]
-        if n["name"] == node
-        for t in n["terms"]
-        if t["coefficient"] == coefficient
-    )
-
-    def literal(value: int) -> str:
-        return f"{'-' if value < 0 else ''}INT64_C({abs(value)}) * {operand}"
-
+    files = render(fixed)
+    context = build_context(fixed)
+    stimulus, _, expected = _write(fixed, tmp_path, files=files)
+    built = vectors.build_stimulus(fixed)
+    assert built.mutation is not None
+    found = _coefficient_mutants(fixed)
+    assert {m.what.split()[2] for m in found} == set(fixed.coefficients)  # each, +1 and -1
+    assert len(found) == 2 * len(fixed.coefficients)
     source = tmp_path / "c" / "p621_nrc.c"
-    text = source.read_text()
-    assert text.count(literal(old)) == 1
-    source.write_text(text.replace(literal(old), literal(new)))
-    result = verify_c(tmp_path, "p621_nrc", stimulus, expected)
-    assert not result.passed
-    assert result.first_mismatch is not None
-    assert re.fullmatch(
-        r"c: MISMATCH at sample \d+ \(command\): got -?\d+, model -?\d+", result.summary()
-    )
-    print(result.summary())
+    for m in found:
+        path, text, line = source_mutants.edit(files, context, m, "c")
+        source.write_text(text)
+        result = verify_c(tmp_path, "p621_nrc", stimulus, expected)
+        assert not result.passed and result.first_mismatch is not None, m.name
+        assert result.first_mismatch["sample"] == built.mutation.first[m.name], m.name
+    source.write_text(files["c/p621_nrc.c"])
+    _assert_pass(verify_c(tmp_path, "p621_nrc", stimulus, expected))
+
+
+#: VHDL edits checked with GHDL: the issue's one-LSB change of alpha (K_nrc_allpass_0), the
+#: NRC gain, the anti-windup clamp's code and a rounding shift.
+VHDL_MUTANTS = (
+    "nrc_allpass.code[0]-1",
+    "nrc.code[0]+1",
+    "pi_integrator.clamp_high-1",
+    "notch0.shift+1",
+)
 
 
 @pytest.mark.ghdl
-def test_vhdl_mutation_is_caught(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", VHDL_MUTANTS)
+def test_vhdl_constant_changes_fail_on_the_vectors(name: str, tmp_path: Path) -> None:
+    """The VHDL with one constant changed by one code mismatches on the build's vectors.
+    GHDL runs them up to the sample where the model says the command first differs (a
+    full run of 6000 samples takes GHDL a dozen seconds): it must mismatch exactly there."""
     require_tool("ghdl")
     fixed = quantize(design_from(example_dict()))
-    stimulus, expected_file, expected = _write(fixed, tmp_path, 2000)
-    term = next(t for n in build_context(fixed)["nodes"] if n["name"] == "nrc" for t in n["terms"])
-    old, new = term["code"], term["code"] + 1  # one LSB of the coefficient code
-    width = term["code_msb"] + 1
-    source = tmp_path / "vhdl" / "p621_nrc.vhd"
-    text = source.read_text()
-    old_bits = format(old & ((1 << width) - 1), f"0{width}b")
-    new_bits = format(new & ((1 << width) - 1), f"0{width}b")
-    assert text.count(f'"{old_bits}"') == 1
-    source.write_text(text.replace(f'"{old_bits}"', f'"{new_bits}"'))
-    result = verify_vhdl(tmp_path, "p621_nrc", stimulus, expected_file, len(expected))
-    assert not result.passed and result.first_mismatch is not None
+    files = render(fixed)
+    built = vectors.build_stimulus(fixed)
+    assert built.mutation is not None
+    m = next(m for m in mutation.mutants(fixed) if m.name == name)
+    first = built.mutation.first[name]
+    stimulus, expected_file, expected = _write(fixed, tmp_path, files=files, samples=None)
+    cut = tmp_path / "cut.txt"
+    cut.write_text(
+        vectors.format_vectors(built.reference[: first + 1], built.measured[: first + 1])
+    )
+    cut_expected = tmp_path / "cut_expected.txt"
+    cut_expected.write_text(vectors.format_expected(expected[: first + 1]))
+    path, text, _ = source_mutants.edit(files, build_context(fixed), m, "vhdl")
+    (tmp_path / path).write_text(text)
+    result = verify_vhdl(tmp_path, "p621_nrc", cut, cut_expected, first + 1)
+    assert not result.passed and result.first_mismatch is not None, result.summary()
+    assert result.first_mismatch["sample"] == first, result.summary()
     print(result.summary())
+
+
+def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
+    """The sources are regenerated from design.yaml: a changed literal (C), a comment
+    (VHDL: no test vector can see it), a LabVIEW constant or a missing file fails the
+    ``sources`` target with one line naming the file and the first differing line."""
+    import json
+    import sys
+
+    design = design_from(example_dict("textbook_nrc"))
+    target = write_build(example_build("textbook_nrc"), tmp_path, design.name)
+    files = render(quantize(design))
+    name = design.name
+    run = [sys.executable, "-m", "nrcgen", "verify", str(target)]
+    context = build_context(quantize(design))
+    alpha = next(m for m in mutation.mutants(quantize(design)) if m.name == "nrc_allpass.code[0]+1")
+    _, text, line = source_mutants.edit(files, context, alpha, "c")
+    edits = {
+        f"c/{name}.c": (text, line),
+        f"vhdl/{name}.vhd": (files[f"vhdl/{name}.vhd"].replace("-- Reset:", "-- reset:"), None),
+        f"labview/{name}_constants.csv": (
+            files[f"labview/{name}_constants.csv"].replace(",10977866,", ",10977867,"),
+            None,
+        ),
+    }
+    for relative, (text, line) in edits.items():
+        original = (target / relative).read_text()
+        assert text != original
+        (target / relative).write_text(text)
+        if line is None:
+            line = next(
+                i + 1
+                for i, (a, b) in enumerate(
+                    zip(text.splitlines(), original.splitlines(), strict=False)
+                )
+                if a != b
+            )
+        done = subprocess.run(run, capture_output=True, text=True, check=False)
+        assert done.returncode == 1, done.stdout + done.stderr
+        lines = [x for x in done.stdout.splitlines() if x.startswith("sources:")]
+        assert len(lines) == 1 and re.fullmatch(
+            rf"sources: {re.escape(relative)}: line {line} differs from what design\.yaml "
+            r"gives: '.*', design: '.*'",
+            lines[0],
+        ), done.stdout
+        record = json.loads((target / "report" / "report.json").read_text())["verification"]
+        sources = next(t for t in record["targets"] if t["target"] == "sources")
+        assert sources["passed"] is False
+        assert sources["first_mismatch"]["file"] == relative
+        assert sources["first_mismatch"]["line"] == line
+        (target / relative).write_text(original)
+    (target / f"c/{name}.h").unlink()
+    result = run_verification(target)
+    sources = next(r for r in result.results if r.target == "sources")
+    assert sources.summary() == f"sources: c/{name}.h: missing (design.yaml gives it)"
 
 
 @pytest.mark.ghdl
@@ -312,8 +376,8 @@ def test_verify_on_another_stimulus(tmp_path: Path) -> None:
     lines[200:200] = ["   \n", "# half way\n"]
     stimulus.write_text("".join(lines))
     result = run_verification(target, stimulus)
-    assert [r.target for r in result.results] == ["c", "vhdl"]
-    for r in result.results:
+    assert [r.target for r in result.results] == ["sources", "c", "vhdl"]
+    for r in result.results[1:]:
         _assert_pass(r)
         assert r.samples == 400
 
