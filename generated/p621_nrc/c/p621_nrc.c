@@ -6,7 +6,8 @@
  * Arithmetic (docs/fixed-point.md): products and sums are exact in int64_t (each
  * accumulator's width is proven); only declared nodes round (round-half-even) and then
  * saturate to their LabVIEW FXP type <signed, word, integer>; the command saturates.
- * Every product's alignment shift is folded into its constant: no shift of a negative value.
+ * Each product's constant is printed as its code and alignment shift, (INT64_C(code) << shift):
+ * the value shifted is positive (a negative one is negated after), no shift of a negative value.
  * Proven: |u_fixed - u_float| <= 0.8186 command LSB.
  */
 #include "p621_nrc.h"
@@ -86,22 +87,22 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
     /* pi_integrator (pi) <±52,5>: exact, |x| <= 8, accumulator 54 bits */
     acc = INT64_C(1) * s->pi_integrator_z1
         + INT64_C(12758855) * s->error_z1;
-    acc = nrcgen_saturate(acc, -INT64_C(1125899906842624), INT64_C(1125899906842624));  /* anti-windup clamp */
+    acc = nrcgen_saturate(acc, -(INT64_C(1) << 50), (INT64_C(1) << 50));  /* anti-windup clamp */
     pi_integrator = nrcgen_saturate(acc, -INT64_C(2251799813685248), INT64_C(2251799813685247));
     NRCGEN_OBSERVE(1, acc, acc, pi_integrator);
 
     /* pi (pi) <±21,6>: rounded, |x| <= 26.0587, accumulator 55 bits */
-    acc = INT64_C(2423801856) * error
+    acc = (INT64_C(9467976) << 8) * error
         + INT64_C(1) * pi_integrator;
     rounded = nrcgen_round(acc, 32);
     pi = nrcgen_saturate(rounded, -INT64_C(1048576), INT64_C(1048575));
     NRCGEN_OBSERVE(2, acc, rounded, pi);
 
     /* notch0 (notch0) <±27,6>: rounded, |x| <= 28.7496, accumulator 55 bits */
-    acc = INT64_C(1065402112) * pi
-        + -INT64_C(1929425792) * s->pi_z1
-        + INT64_C(898607744) * s->pi_z2
-        + INT64_C(30147278) * s->notch0_z1
+    acc = (INT64_C(16646908) << 6) * pi
+        + -(INT64_C(15073639) << 7) * s->pi_z1
+        + (INT64_C(14040746) << 6) * s->pi_z2
+        + (INT64_C(15073639) << 1) * s->notch0_z1
         + -INT64_C(13910437) * s->notch0_z2;
     rounded = nrcgen_round(acc, 24);
     notch0 = nrcgen_saturate(rounded, -INT64_C(67108864), INT64_C(67108863));
@@ -109,9 +110,9 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
 
     /* notch1 (notch1) <±28,7>: rounded, |x| <= 32.0893, accumulator 56 bits */
     acc = INT64_C(16714038) * notch0
-        + -INT64_C(29080788) * s->notch0_z1
+        + -(INT64_C(14540394) << 1) * s->notch0_z1
         + INT64_C(16082262) * s->notch0_z2
-        + INT64_C(29080788) * s->notch1_z1
+        + (INT64_C(14540394) << 1) * s->notch1_z1
         + -INT64_C(16019085) * s->notch1_z2;
     rounded = nrcgen_round(acc, 24);
     notch1 = nrcgen_saturate(rounded, -INT64_C(134217728), INT64_C(134217727));
@@ -120,26 +121,26 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
     /* lowpass_diff (lowpass) <±29,8>: exact, |x| <= 74.6974, accumulator 31 bits */
     acc = INT64_C(1) * notch1
         + INT64_C(1) * s->notch1_z1
-        + -INT64_C(64) * s->lowpass_z1;
+        + -(INT64_C(2) << 5) * s->lowpass_z1;
     lowpass_diff = nrcgen_saturate(acc, -INT64_C(268435456), INT64_C(268435455));
     NRCGEN_OBSERVE(5, acc, acc, lowpass_diff);
 
     /* lowpass (lowpass) <±22,6>: rounded, |x| <= 29.2514, accumulator 55 bits */
     acc = INT64_C(10747509) * lowpass_diff
-        + INT64_C(1073741824) * s->lowpass_z1;
+        + (INT64_C(1) << 30) * s->lowpass_z1;
     rounded = nrcgen_round(acc, 30);
     lowpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
     NRCGEN_OBSERVE(6, acc, rounded, lowpass);
 
     /* nrc_sum (nrc) <±23,6>: exact, |x| <= 20.5498, accumulator 24 bits */
-    acc = INT64_C(2) * measured
+    acc = (INT64_C(1) << 1) * measured
         + INT64_C(1) * s->nrc_allpass_z1;
     nrc_sum = nrcgen_saturate(acc, -INT64_C(4194304), INT64_C(4194303));
     NRCGEN_OBSERVE(7, acc, acc, nrc_sum);
 
     /* nrc_allpass (nrc) <±22,5>: rounded, |x| <= 12.5498, accumulator 49 bits */
     acc = INT64_C(9541619) * nrc_sum
-        + -INT64_C(67108864) * s->measured_z1;
+        + -(INT64_C(1) << 26) * s->measured_z1;
     rounded = nrcgen_round(acc, 25);
     nrc_allpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
     NRCGEN_OBSERVE(8, acc, rounded, nrc_allpass);
@@ -152,7 +153,7 @@ int32_t p621_nrc_step(p621_nrc_state_t *s, int32_t reference_code, int32_t measu
 
     /* command (command) <±16,4>: rounded, |x| <= 41.8613, accumulator 25 bits */
     acc = INT64_C(1) * lowpass
-        + -INT64_C(2) * nrc;
+        + -(INT64_C(1) << 1) * nrc;
     rounded = nrcgen_round(acc, 4);
     command = nrcgen_saturate(rounded, -INT64_C(32768), INT64_C(32767));
     NRCGEN_OBSERVE(10, acc, rounded, command);

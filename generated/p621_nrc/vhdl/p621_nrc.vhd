@@ -68,8 +68,8 @@ architecture rtl of p621_nrc is
   constant K_error_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
   constant K_pi_integrator_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_pi_integrator_1 : signed(24 downto 0) := "0110000101010111101000111";  -- 12758855: pi_ki
-  constant CLAMP_pi_integrator : signed(53 downto 0) := "000100000000000000000000000000000000000000000000000000";  -- 1125899906842624
-  constant NEG_CLAMP_pi_integrator : signed(53 downto 0) := "111100000000000000000000000000000000000000000000000000";
+  constant CLAMP_pi_integrator : signed(53 downto 0) := shift_left(resize(signed'("01"), 54), 50);  -- 1125899906842624
+  constant NEG_CLAMP_pi_integrator : signed(53 downto 0) := shift_left(resize(signed'("11"), 54), 50);
   constant K_pi_0 : signed(24 downto 0) := "0100100000111100001001000";  -- 9467976: pi_kp
   constant K_pi_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_notch0_0 : signed(24 downto 0) := "0111111100000001011111100";  -- 16646908: notch0_b0

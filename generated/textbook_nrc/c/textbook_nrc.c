@@ -6,7 +6,8 @@
  * Arithmetic (docs/fixed-point.md): products and sums are exact in int64_t (each
  * accumulator's width is proven); only declared nodes round (round-half-even) and then
  * saturate to their LabVIEW FXP type <signed, word, integer>; the command saturates.
- * Every product's alignment shift is folded into its constant: no shift of a negative value.
+ * Each product's constant is printed as its code and alignment shift, (INT64_C(code) << shift):
+ * the value shifted is positive (a negative one is negated after), no shift of a negative value.
  * Proven: |u_fixed - u_float| <= 0.8404 command LSB.
  */
 #include "textbook_nrc.h"
@@ -75,12 +76,12 @@ int32_t textbook_nrc_step(textbook_nrc_state_t *s, int32_t reference_code, int32
     /* pi_integrator (pi) <±53,5>: exact, |x| <= 8, accumulator 55 bits */
     acc = INT64_C(1) * s->pi_integrator_z1
         + INT64_C(15867812) * s->error_z1;
-    acc = nrcgen_saturate(acc, -INT64_C(2251799813685248), INT64_C(2251799813685248));  /* anti-windup clamp */
+    acc = nrcgen_saturate(acc, -(INT64_C(1) << 51), (INT64_C(1) << 51));  /* anti-windup clamp */
     pi_integrator = nrcgen_saturate(acc, -INT64_C(4503599627370496), INT64_C(4503599627370495));
     NRCGEN_OBSERVE(1, acc, acc, pi_integrator);
 
     /* pi (pi) <±20,6>: rounded, |x| <= 19.2296, accumulator 56 bits */
-    acc = INT64_C(3014411008) * error
+    acc = (INT64_C(11775043) << 8) * error
         + INT64_C(1) * pi_integrator;
     rounded = nrcgen_round(acc, 34);
     pi = nrcgen_saturate(rounded, -INT64_C(524288), INT64_C(524287));
@@ -94,7 +95,7 @@ int32_t textbook_nrc_step(textbook_nrc_state_t *s, int32_t reference_code, int32
 
     /* nrc_allpass (nrc) <±22,6>: rounded, |x| <= 18.4693, accumulator 47 bits */
     acc = INT64_C(10977866) * nrc_sum
-        + -INT64_C(16777216) * s->measured_z1;
+        + -(INT64_C(1) << 24) * s->measured_z1;
     rounded = nrcgen_round(acc, 24);
     nrc_allpass = nrcgen_saturate(rounded, -INT64_C(2097152), INT64_C(2097151));
     NRCGEN_OBSERVE(4, acc, rounded, nrc_allpass);

@@ -68,8 +68,8 @@ architecture rtl of textbook_nrc is
   constant K_error_1 : signed(1 downto 0) := "11";  -- -1: exact gain -1
   constant K_pi_integrator_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_pi_integrator_1 : signed(24 downto 0) := "0111100100001111110100100";  -- 15867812: pi_ki
-  constant CLAMP_pi_integrator : signed(54 downto 0) := "0001000000000000000000000000000000000000000000000000000";  -- 2251799813685248
-  constant NEG_CLAMP_pi_integrator : signed(54 downto 0) := "1111000000000000000000000000000000000000000000000000000";
+  constant CLAMP_pi_integrator : signed(54 downto 0) := shift_left(resize(signed'("01"), 55), 51);  -- 2251799813685248
+  constant NEG_CLAMP_pi_integrator : signed(54 downto 0) := shift_left(resize(signed'("11"), 55), 51);
   constant K_pi_0 : signed(24 downto 0) := "0101100111010110001000011";  -- 11775043: pi_kp
   constant K_pi_1 : signed(1 downto 0) := "01";  -- 1: exact gain 1
   constant K_nrc_sum_0 : signed(1 downto 0) := "01";  -- 1: exact gain 1
