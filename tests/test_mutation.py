@@ -189,6 +189,57 @@ def test_the_mutants_are_every_printed_integer_of_the_c(fixed: FixedDesign) -> N
     assert c_only <= {"saturation_low", "saturation_high", "wrap"}
 
 
+def _vhdl_site_edits(text: str) -> list[str]:
+    """Every design integer of the VHDL (a coefficient code, a product's or the clamp's
+    left shift, the clamp's code, a rounding shift) changed by +1 and by -1."""
+    out = []
+
+    def change(start: int, stop: int, new: str) -> None:
+        out.append(text[:start] + new + text[stop:])
+
+    for match in re.finditer(
+        r'constant (?:NEG_)?\w+ : signed\((\d+) downto 0\) := "([01]+)"', text
+    ):
+        for delta in (1, -1):
+            code = _bits_value(match.group(2)) + delta
+            width = max(len(match.group(2)), code.bit_length() + 1)
+            bits = format(code & ((1 << width) - 1), f"0{width}b")
+            change(
+                match.start(),
+                match.end(),
+                match.group(0).replace(
+                    f'{match.group(1)} downto 0) := "{match.group(2)}"',
+                    f'{width - 1} downto 0) := "{bits}"',
+                ),
+            )
+    for match in re.finditer(r"signed'\(\"([01]+)\"\)", text):
+        for delta in (1, -1):
+            code = _bits_value(match.group(1)) + delta
+            width = max(len(match.group(1)), code.bit_length() + 1)
+            change(match.start(1), match.end(1), format(code & ((1 << width) - 1), f"0{width}b"))
+    pattern = (
+        r"(?:resize\(K_\w+ \* \w+, \d+\)|signed'\(\"[01]+\"\), \d+\)|nrcgen_round\(acc_\w+)"
+        r", (\d+)\)"
+    )
+    for match in re.finditer(pattern, text):
+        for delta in (1, -1):
+            change(match.start(1), match.end(1), str(int(match.group(1)) + delta))
+    return out
+
+
+def test_the_mutants_are_every_design_integer_of_the_vhdl(fixed: FixedDesign) -> None:
+    """Each coefficient code, alignment and rounding shift, clamp code and shift of the
+    VHDL, +1 and -1, read back, is a mutant printed in the VHDL, and each such mutant is
+    one of those (its saturation limits come from the word, which sets the signal's width
+    too: no mutant)."""
+    base = mutation.schedule(fixed)
+    text = render(fixed)[f"vhdl/{fixed.design.name}.vhd"]
+    edited = {parse_vhdl(t, base) for t in _vhdl_site_edits(text)}
+    edited.discard(base)
+    printed = {m.schedule for m in mutation.mutants(fixed) if "vhdl" in m.targets}
+    assert printed == edited
+
+
 def test_each_vhdl_literal_edit_is_its_mutant(fixed: FixedDesign) -> None:
     """The VHDL edit of every mutant printed there (tests/source_mutants.py) reads back as
     that mutant's schedule: codes, alignments, clamps and rounding shifts."""
