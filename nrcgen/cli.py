@@ -447,6 +447,9 @@ def _load(args: argparse.Namespace) -> Design:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("nrcgen: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except SystemExit:  # --help, --version, a usage error: flushed here, not at exit
         with contextlib.suppress(OSError, AttributeError):
             sys.stdout.flush()
