@@ -380,8 +380,31 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0 if result.passed else 1
 
 
+class _LostOutput(Exception):
+    """--help or --version could not be written (argparse would drop the error)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, except that a help or version text that cannot be written is an error
+    (argparse ignores OSError there: ``nrcgen --help > /dev/full`` exited 0)."""
+
+    def _print_message(self, message: str, file: Any = None) -> None:
+        if not message:
+            return
+        stream = file or sys.stderr
+        try:
+            stream.write(message)
+            stream.flush()
+        except ValueError:
+            raise _LostOutput("it is closed") from None
+        except OSError as exc:
+            raise _LostOutput(exc.strerror or str(exc)) from None
+        except AttributeError:  # no stream at all (pythonw)
+            pass
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="nrcgen",
         description="Bit-true fixed-point C and VHDL from an NRC + tracking controller design.",
     )
@@ -450,8 +473,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("nrcgen: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except _LostOutput as exc:  # --help or --version to a full or closed stdout
+        _silence_stdout()
+        print(f"nrcgen: error: stdout: cannot write: {exc}", file=sys.stderr)
+        return 2
     except SystemExit:  # --help, --version, a usage error: flushed here, not at exit
-        with contextlib.suppress(OSError, AttributeError):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
             sys.stdout.flush()
         _silence_stdout()
         raise

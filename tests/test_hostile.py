@@ -395,6 +395,8 @@ def _jobs(root: Path, user: Path) -> list[Job]:
             stdout="/dev/full",
         ),
         Job("analyze, stdout closed", (*CLI, "analyze", str(textbook)), stdout=""),
+        Job("--help > /dev/full", (*CLI, "--help"), stdout="/dev/full"),
+        Job("--version > /dev/full", (*CLI, "--version"), stdout="/dev/full"),
     ]
     return jobs
 
@@ -491,6 +493,8 @@ def test_an_unusable_cache_directory_is_passed_over(hostile: Hostile, which: str
         ("analyze > /dev/full", "No space left on device"),
         ("analyze --json > /dev/full", "No space left on device"),
         ("analyze, stdout closed", "it is closed"),
+        ("--help > /dev/full", "No space left on device"),
+        ("--version > /dev/full", "No space left on device"),
     ],
 )
 def test_stdout_that_cannot_be_written(hostile: Hostile, key: str, reason: str) -> None:
