@@ -107,3 +107,26 @@ def first_difference(
             f"{labels[1]} {want.ravel()[i]!r}"
         )
     return None
+
+
+_SYSTEM_DEVICES = ("/dev/null", "/dev/zero", "/dev/full")
+
+
+def _device_modes() -> dict[str, tuple[int, int]]:
+    import os
+
+    out = {}
+    for name in _SYSTEM_DEVICES:
+        info = os.lstat(name)
+        out[name] = (info.st_mode, info.st_rdev)
+    return out
+
+
+@pytest.fixture(autouse=True)
+def _system_devices_untouched() -> Any:
+    """Tests feed nrcgen hostile paths (as root in CI): none may replace or chmod a system
+    device (/dev/null was once found at 0755, which broke apt for other users)."""
+    before = _device_modes()
+    yield
+    after = _device_modes()
+    assert after == before, f"a test changed a system device: {before} -> {after}"
