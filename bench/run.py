@@ -29,14 +29,16 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen import fastengine, vectors  # noqa: E402
+from nrcgen import vectors  # noqa: E402
 from nrcgen.build import build_files  # noqa: E402
-from nrcgen.closedloop import default_amplitude, simulate_closed_loop  # noqa: E402
-from nrcgen.codegen import build_context, render  # noqa: E402
-from nrcgen.config import load_design, parse_design  # noqa: E402
-from nrcgen.engine import BitTrueStepper, simulate_bittrue  # noqa: E402
-from nrcgen.pipeline import analyze_design  # noqa: E402
-from nrcgen.quantize import FixedDesign, quantize  # noqa: E402
+from nrcgen.codegen.context import build_context, render  # noqa: E402
+from nrcgen.controller.sections import discretize  # noqa: E402
+from nrcgen.design.schema import load_design, parse_design  # noqa: E402
+from nrcgen.fixed.design_analysis import analyze_design  # noqa: E402
+from nrcgen.fixed.quantize import FixedDesign, quantize  # noqa: E402
+from nrcgen.sim import native  # noqa: E402
+from nrcgen.sim.closedloop import default_amplitude, simulate_closed_loop  # noqa: E402
+from nrcgen.sim.engine import BitTrueStepper, simulate_bittrue  # noqa: E402
 
 EXAMPLE = ROOT / "examples" / "p621_nrc.yaml"
 SHARED_PEER = Path(__file__).resolve().parents[2] / "shared" / "bench" / "fxpmath_peer.py"
@@ -196,7 +198,7 @@ def fmt_ratio(value: float) -> str:
 
 def compiled_c(fixed: FixedDesign, work: Path) -> dict[str, float]:
     """Samples/s of the emitted C at -O2: in-process timing harness, and its own harness."""
-    cc = fastengine.compiler()
+    cc = native.compiler()
     name = fixed.design.name
     for rel, text in render(fixed).items():
         if rel.startswith("c/"):
@@ -257,9 +259,9 @@ def throughput(fixed: FixedDesign, peer_samples: int, work: Path) -> list[tuple[
     ref, meas = tiled(fixed, n_ref)
     ref_list, meas_list = ref.tolist(), meas.tolist()
     t_ref = best_of(lambda: simulate_bittrue(fixed, ref_list, meas_list), 2)
-    fastengine.simulate_fast(fixed, ref[:10], meas[:10])  # compile / load once
+    native.simulate_fast(fixed, ref[:10], meas[:10])  # compile / load once
     big_ref, big_meas = tiled(fixed, C_SAMPLES)
-    t_fast = best_of(lambda: fastengine.simulate_fast(fixed, big_ref, big_meas), 3)
+    t_fast = best_of(lambda: native.simulate_fast(fixed, big_ref, big_meas), 3)
     peer, source = peer_rate(peer_samples)
     return [
         ("compiled C -O2 (timing harness)", c["timing"], "in-process loop, 3x2e6 samples"),
@@ -291,10 +293,10 @@ def build_verify_closed_loop(work: Path) -> list[tuple[str, float, float, str]]:
     rows.append(("nrcgen verify", wall, rss, f"exit {code}: {summary}"))
     script = (
         "import time, numpy as np\n"
-        "from nrcgen.config import load_design\n"
-        "from nrcgen.quantize import quantize\n"
-        "from nrcgen.closedloop import default_amplitude, simulate_closed_loop\n"
-        f"f = quantize(load_design({str(EXAMPLE)!r}))\n"
+        "from nrcgen.design.schema import load_design\n"
+        "from nrcgen.fixed.quantize import quantize\n"
+        "from nrcgen.sim.closedloop import default_amplitude, simulate_closed_loop\n"
+        f"f = quantize(discretize(load_design({str(EXAMPLE)!r})))\n"
         f"n = {CLOSED_LOOP_SAMPLES}\n"
         "r = default_amplitude(f) * np.sin(2 * np.pi * 100 * np.arange(n) * "
         "f.design.sample_time_s)\n"
@@ -334,7 +336,7 @@ def simulate_cost(fixed: FixedDesign, work: Path) -> list[tuple[int, float, floa
     """Per record length of :data:`SIMULATE_SAMPLES`: (samples, ``nrcgen simulate`` wall s
     and peak RSS MiB, the emitted C harness's wall s and peak RSS MiB) on one text file
     (the build vectors tiled), each a child process; their outputs must be identical."""
-    cc = fastengine.compiler()
+    cc = native.compiler()
     name = fixed.design.name
     c_dir = work / "simulate-c"
     c_dir.mkdir()
@@ -378,7 +380,7 @@ def sample_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, float | N
     for exponent in range(3, top + 1):
         n = 10**exponent
         ref, meas = tiled(fixed, n)
-        fast = rate(n, best_of(lambda r=ref, m=meas: fastengine.simulate_fast(fixed, r, m), 3))
+        fast = rate(n, best_of(lambda r=ref, m=meas: native.simulate_fast(fixed, r, m), 3))
         slow = None
         if exponent <= (4 if quick else 5):
             rl, ml = ref.tolist(), meas.tolist()
@@ -411,19 +413,19 @@ def memory_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, dict[str,
     rows = []
     top = 5 if quick else 6
     warm_ref, warm_meas = tiled(fixed, 100)  # load the kernels before measuring
-    fastengine.simulate_fast(fixed, warm_ref, warm_meas)
-    fastengine.loop_bittrue(fixed, np.zeros(100, dtype=np.int32), trace=True)
+    native.simulate_fast(fixed, warm_ref, warm_meas)
+    native.loop_bittrue(fixed, np.zeros(100, dtype=np.int32), trace=True)
     for exponent in range(4, top + 1):
         n = 10**exponent
         ref, meas = tiled(fixed, n)
         zeros = np.zeros(n, dtype=np.int32)
         row: dict[str, int | None] = {
-            "fast engine": peak_bytes(lambda r=ref, m=meas: fastengine.simulate_fast(fixed, r, m)),
+            "fast engine": peak_bytes(lambda r=ref, m=meas: native.simulate_fast(fixed, r, m)),
             "loop, last 1000 traces": peak_bytes(
-                lambda z=zeros: fastengine.loop_bittrue(fixed, z, trace=True, trace_last=1000)
+                lambda z=zeros: native.loop_bittrue(fixed, z, trace=True, trace_last=1000)
             ),
             "loop, every trace": peak_bytes(
-                lambda z=zeros: fastengine.loop_bittrue(fixed, z, trace=True)
+                lambda z=zeros: native.loop_bittrue(fixed, z, trace=True)
             ),
             "streaming stepper": None,
         }
@@ -495,11 +497,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", action="store_true", help="cProfile the reference engine")
     parser.add_argument("--peer-samples", type=int, default=500)
     args = parser.parse_args(argv)
-    if not fastengine.available():
-        print(f"bench: no C compiler ({fastengine.compiler()}); the fast engine and C need one")
+    if not native.available():
+        print(f"bench: no C compiler ({native.compiler()}); the fast engine and C need one")
         return 2
-    fixed = quantize(load_design(EXAMPLE))
-    cc = shutil.which(fastengine.compiler())
+    fixed = quantize(discretize(load_design(EXAMPLE)))
+    cc = shutil.which(native.compiler())
     print(
         f"nrcgen bench: {EXAMPLE.name}, {len(fixed.program.nodes)} nodes, cc = {cc}, "
         f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs"

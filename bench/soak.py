@@ -33,9 +33,10 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen import mutation, vectors  # noqa: E402
-from nrcgen.codegen import build_context  # noqa: E402
-from nrcgen.verify import TargetResult, verify_c, verify_sources, verify_vhdl  # noqa: E402
+from nrcgen import vectors  # noqa: E402
+from nrcgen.codegen.context import build_context  # noqa: E402
+from nrcgen.verify import mutation  # noqa: E402
+from nrcgen.verify.tools import TargetResult, verify_c, verify_sources, verify_vhdl  # noqa: E402
 from tests import source_mutants  # noqa: E402
 from tests.strategies import random_design  # noqa: E402
 from tests.test_random_designs import (  # noqa: E402

@@ -13,17 +13,17 @@ from typing import TYPE_CHECKING, Any
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError, VerificationError
 
 if TYPE_CHECKING:
-    from nrcgen.analysis import Analysis, analyze
-    from nrcgen.config import Design, load_design, parse_design
+    from nrcgen.analysis.continuous import Analysis, analyze
+    from nrcgen.design.schema import Design, load_design, parse_design
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "Analysis": "nrcgen.analysis",
-    "analyze": "nrcgen.analysis",
-    "Design": "nrcgen.config",
-    "load_design": "nrcgen.config",
-    "parse_design": "nrcgen.config",
+    "Analysis": "nrcgen.analysis.continuous",
+    "analyze": "nrcgen.analysis.continuous",
+    "Design": "nrcgen.design.schema",
+    "load_design": "nrcgen.design.schema",
+    "parse_design": "nrcgen.design.schema",
 }
 
 

@@ -5,7 +5,7 @@ A replacement of ``DIR/[PARENT/]NAME`` (a build: ``DIR/NAME``; a report:
 ``DIR/NAME/report``) writes the new tree into ``.NAME.nrcgen-new-ID`` beside it, moves the
 present one to ``.NAME.nrcgen-old-ID``, moves the new one into place and removes the old
 one; ID is 64 random bits, one per replacement. All of it runs under the exclusive lock on
-DIR (:func:`nrcgen.files.directory_lock`), and before either directory exists the journal
+DIR (:func:`nrcgen._files.directory_lock`), and before either directory exists the journal
 ``DIR/.nrcgen-journal`` (written to a temporary, fsynced, renamed) says what it will be:
 its name, the device and inode it got, every path it may hold and its marker file's text.
 
@@ -46,8 +46,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from nrcgen._files import directory_lock
 from nrcgen.errors import NrcgenError
-from nrcgen.files import directory_lock
 
 Say = Callable[[str], None]
 

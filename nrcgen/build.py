@@ -20,13 +20,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from nrcgen import __version__, _outdir, closedloop, html_report, limitcycles, plots, vectors
-from nrcgen.codegen import build_context, design_hash, render
-from nrcgen.config import Design
+from nrcgen import __version__, _outdir
+from nrcgen.codegen.context import build_context, design_hash, render
+from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
-from nrcgen.pipeline import analyze_design, refuse_unstable_dual_loop
-from nrcgen.quantize import FixedDesign
-from nrcgen.report import render_markdown, to_json
+from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_loop
+from nrcgen.fixed.quantize import FixedDesign
+from nrcgen.report import figures as plots
+from nrcgen.report import html as html_report
+from nrcgen.report.data import render_markdown, to_json
+from nrcgen.sim import closedloop, limitcycles
+from nrcgen.verify import vectors
 
 MARKER = _outdir.MARKER
 REPORT_FILES = ("report/report.json", "report/report.md", "report/report.html")
@@ -220,7 +224,7 @@ def write_build(
     build did not make; the files go into a staging directory beside it, which is renamed
     into place (:func:`nrcgen._outdir.replace`: journaled, so that a killed build's
     directories are told from a user's by proof, not by name). The whole sequence runs
-    under an exclusive lock on out_dir (:func:`nrcgen.files.directory_lock`): concurrent
+    under an exclusive lock on out_dir (:func:`nrcgen._files.directory_lock`): concurrent
     builds take turns, and a killed build's leftovers are dealt with first. ``waiting``:
     told when the lock is held by another command; ``notes``: told what was left alone or
     put back after a killed build."""

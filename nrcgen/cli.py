@@ -18,17 +18,20 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__, fastengine, numbers
-from nrcgen.analysis import Analysis
-from nrcgen.config import Design, load_design
+from nrcgen import __version__
+from nrcgen._files import atomic_output, check_output
+from nrcgen.analysis.continuous import Analysis
+from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
+from nrcgen.controller.sections import discretize
+from nrcgen.design.schema import Design, load_design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
-from nrcgen.files import atomic_output, check_output
-from nrcgen.gamma_matching import GammaMatching
-from nrcgen.pipeline import analyze_design
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.report import damping_rows, margin_targets, to_json
-from nrcgen.stimulus import CommandWriter, iter_stimulus
-from nrcgen.tuning import PAPER_PHASE_MARGIN_DEG
+from nrcgen.fixed.design_analysis import analyze_design
+from nrcgen.fixed.gamma import GammaMatching
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.report import numbers
+from nrcgen.report.data import damping_rows, margin_targets, to_json
+from nrcgen.sim import native
+from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
 
 
 def _state(loop: dict[str, Any]) -> str:
@@ -53,7 +56,7 @@ def _margins(outer: dict[str, Any]) -> tuple[str, str]:
 
 def format_analysis(result: Analysis) -> str:
     """A readable summary of the continuous analysis for a person (figures rounded by
-    :mod:`nrcgen.numbers`)."""
+    :mod:`nrcgen.report.numbers`)."""
     inner, outer, dual = result.inner_loop, result.outer_loop, result.dual_loop
     tune: dict[str, Any] = result.tuning
     data: dict[str, Any] = result.to_dict()
@@ -274,7 +277,7 @@ _ROWS_PER_WRITE = 65536
 
 
 def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> int:
-    from nrcgen.closedloop import MAX_SAMPLES, reference_signal, simulate_closed_loop
+    from nrcgen.sim.closedloop import MAX_SAMPLES, reference_signal, simulate_closed_loop
 
     if args.reference is None or args.duration is None:
         raise NrcgenError("simulate --closed-loop: needs --reference SPEC and --duration SECONDS")
@@ -311,7 +314,7 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     design = _load(args)
-    fixed = quantize(design)
+    fixed = quantize(discretize(design))
     if args.closed_loop:
         return _cmd_simulate_closed_loop(args, fixed)
     if args.stimulus is None or args.output is None:
@@ -321,7 +324,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     output = Path(args.output)
     check_output(output)  # before any work: a device, FIFO, directory or symlink is refused
     codes = args.engine == "bittrue"
-    stream = (fastengine.BitTrueStream if codes else fastengine.FloatStream)(fixed)
+    stream = (native.BitTrueStream if codes else native.FloatStream)(fixed)
     with atomic_output(output) as handle:
         writer = CommandWriter.for_path(output, handle, fixed, codes)
         for reference, measured in iter_stimulus(Path(args.stimulus), fixed):
@@ -372,7 +375,7 @@ def _note(message: str) -> None:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from nrcgen.verify import run_verification
+    from nrcgen.verify.tools import run_verification
 
     stimulus = Path(args.stimulus) if args.stimulus else None
     result = run_verification(Path(args.build), stimulus, _say)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from nrcgen.config import Design, parse_design
+from nrcgen.design.schema import Design, parse_design
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))

@@ -1,7 +1,7 @@
 """Single-LSB mutants as edits of the emitted C and VHDL text (tests and bench/soak.py).
 
 :func:`edit` changes, in the text of ``c/NAME.c`` or ``vhdl/NAME.vhd``, the one literal a
-model mutant (:class:`nrcgen.mutation.Mutant`) stands for: found by a pattern on the text
+model mutant (:class:`nrcgen.verify.mutation.Mutant`) stands for: found by a pattern on the text
 (the node's statements, the VHDL constant of a term), not by rendering the templates, so
 it is an edit as a person would make it. The gcc and GHDL tests then check that the
 build's vectors catch the edited file, as the model says they do.
@@ -12,8 +12,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from nrcgen.codegen import _bits, _c_shifted
-from nrcgen.mutation import Mutant
+from nrcgen.codegen.context import _bits, _c_shifted
+from nrcgen.verify.mutation import Mutant
 
 #: A printed C integer: -?INT64_C(n) or -?(INT64_C(n) << k)
 C_LITERAL = re.compile(r"(-?)(?:\(INT64_C\((\d+)\) << (\d+)\)|INT64_C\((\d+)\))")

@@ -9,15 +9,18 @@ import control
 import numpy as np
 import pytest
 
-from nrcgen import analysis, models
-from nrcgen.analysis import analyze, inner_loop_ss, resonant_pair
+from nrcgen.analysis import continuous as analysis
+from nrcgen.analysis.continuous import analyze, inner_loop_ss, resonant_pair
+from nrcgen.controller.sections import sections
+from nrcgen.lti.plant import plant_ss
+from nrcgen.lti.system import LTI
 from tests.conftest import design_from, example_dict, one_mode_design
 
 TWO_PI = 2.0 * math.pi
 
 
-def _to_control(system: models.StateSpace) -> control.StateSpace:
-    return control.ss(system.a, system.b, system.c, [[system.d]])
+def _to_control(system: LTI) -> control.StateSpace:
+    return system.to_control()
 
 
 @pytest.mark.parametrize(
@@ -152,9 +155,9 @@ def test_margins_match_python_control(
     frequency-data method (its own grid and interpolation) is the independent check.
     """
     design = design_from(example_dict(name))
-    g = models.plant_ss(design.plant, order)
-    loop = _to_control(models.tracker_ss(design)) * control.feedback(
-        _to_control(g), _to_control(models.nrc_ss(design))
+    g = plant_ss(design.plant, order)
+    loop = _to_control(sections(design).state_space("tracker")) * control.feedback(
+        _to_control(g), _to_control(sections(design).state_space("damping"))
     )
     with warnings.catch_warnings():  # python-control warns internally on near-singular data
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -181,9 +184,9 @@ def test_bandwidths_against_independent_interpolation(p621) -> None:
     """+-1/+-3 dB bandwidths: |T_yr| from python-control's frequency_response on a fine grid."""
     result = analyze(p621)
     order = 10
-    g = _to_control(models.plant_ss(p621.plant, order))
-    controller = _to_control(models.tracker_ss(p621))
-    nrc = _to_control(models.nrc_ss(p621))
+    g = _to_control(plant_ss(p621.plant, order))
+    controller = _to_control(sections(p621).state_space("tracker"))
+    nrc = _to_control(sections(p621).state_space("damping"))
     t_yr = control.feedback(control.feedback(g, nrc) * controller, 1)
     f = np.linspace(400.0, 1000.0, 30001)
     mag_db = 20 * np.log10(np.abs(control.frequency_response(t_yr, TWO_PI * f).complex))
@@ -210,8 +213,10 @@ def test_dual_loop_identities(p621) -> None:
 def test_dual_loop_poles_are_internal_stability(p621) -> None:
     result = analyze(p621)
     pade = result.inner_loop.delay_pade_order
-    controller = _to_control(models.tracker_ss(p621)) + _to_control(models.nrc_ss(p621))
-    cl = control.feedback(_to_control(models.plant_ss(p621.plant, pade)), controller)
+    controller = _to_control(sections(p621).state_space("tracker")) + _to_control(
+        sections(p621).state_space("damping")
+    )
+    cl = control.feedback(_to_control(plant_ss(p621.plant, pade)), controller)
     expected = np.sort_complex(control.poles(cl))
     got = np.sort_complex(np.array([complex(*p) for p in result.dual_loop.poles_rad_s]))
     np.testing.assert_allclose(got, expected, rtol=1e-7)
@@ -252,7 +257,7 @@ def test_track_pair_keeps_the_pair_when_another_pole_sweeps_past(steps: int) -> 
     """A second pair sweeps past the tracked pair (0.05 away at its closest) while a slow
     pole leaves s = 0: the continuation ends on the tracked pair, for a largest step of
     1/3, 1/50 (the default) and 1/200 of the way."""
-    from nrcgen.analysis import track_pair
+    from nrcgen.analysis.continuous import track_pair
 
     def poles_at(kappa: float) -> np.ndarray:
         pair = complex(-1.0 + 0.1 * kappa, 1.0)

@@ -14,10 +14,10 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 
-from nrcgen import svgplot
 from nrcgen.build import MARKER, build_files, write_build
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
-from nrcgen.pipeline import analyze_design
+from nrcgen.fixed.design_analysis import analyze_design
+from nrcgen.report import svgplot
 from tests.conftest import EXAMPLES, ROOT, design_from, example_build, example_dict
 from tests.strategies import designs
 from tests.test_plots import assert_text_layout

@@ -116,10 +116,11 @@ def test_simulate_bittrue_and_float(tmp_path: Path) -> None:
     assert result.stderr == "12 samples (bittrue); overflow/saturation events: none\n"
     codes = [int(v) for v in out.read_text().split()]
     from nrcgen import load_design
-    from nrcgen.engine import simulate_bittrue, simulate_float
-    from nrcgen.quantize import quantize
+    from nrcgen.controller.sections import discretize
+    from nrcgen.fixed.quantize import quantize
+    from nrcgen.sim.engine import simulate_bittrue, simulate_float
 
-    fixed = quantize(load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    fixed = quantize(discretize(load_design(ROOT / "examples" / "p621_nrc.yaml")))
     r = [1000, 2000] + [0] * 10
     y = [0, -5] + [0] * 10
     assert codes == simulate_bittrue(fixed, r, y).command
@@ -190,10 +191,11 @@ def test_simulate_closed_loop(tmp_path: Path) -> None:
     import numpy as np
 
     from nrcgen import load_design
-    from nrcgen.closedloop import reference_signal, simulate_closed_loop
-    from nrcgen.quantize import quantize
+    from nrcgen.controller.sections import discretize
+    from nrcgen.fixed.quantize import quantize
+    from nrcgen.sim.closedloop import reference_signal, simulate_closed_loop
 
-    fixed = quantize(load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    fixed = quantize(discretize(load_design(ROOT / "examples" / "p621_nrc.yaml")))
     expected = simulate_closed_loop(
         fixed, reference_signal("sine:100:1.0", 0.05, 30e-6), engine="float"
     )

@@ -12,13 +12,14 @@ import pytest
 import scipy.signal
 
 import nrcgen
-from nrcgen import closedloop as cl
-from nrcgen import models
-from nrcgen.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simulate_float
+from nrcgen.controller.program import OUTPUT
+from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
-from nrcgen.program import OUTPUT
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.report import to_json
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.lti.plant import plant_ss
+from nrcgen.report.data import to_json
+from nrcgen.sim import closedloop as cl
+from nrcgen.sim.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simulate_float
 from tests.conftest import ROOT, design_from, example_dict, example_with
 from tests.test_engine import _PlainBitTrue, _PlainFloat
 
@@ -27,7 +28,7 @@ TS = 30e-6
 
 @pytest.fixture(scope="module")
 def fixed() -> FixedDesign:
-    return quantize(nrcgen.load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    return quantize(discretize(nrcgen.load_design(ROOT / "examples" / "p621_nrc.yaml")))
 
 
 def _first_mismatch(got: list, want: list) -> str:
@@ -43,7 +44,7 @@ def _first_mismatch(got: list, want: list) -> str:
 
 def _lsim_at_samples(design: nrcgen.Design, u: np.ndarray, fine: int) -> np.ndarray:
     """The continuous plant (no Pade: the delay as a shift of the fine input) by lsim."""
-    cont = models.plant_ss(design.plant.model_copy(update={"delay_s": 0.0}), 0)
+    cont = plant_ss(design.plant.model_copy(update={"delay_s": 0.0}), 0)
     step = design.sample_time_s / fine
     delay = round(design.plant.delay_s / step)
     assert delay * step == pytest.approx(design.plant.delay_s, rel=1e-12, abs=1e-18)
@@ -94,7 +95,7 @@ def _variant(name: str) -> FixedDesign:
     )
     if name == "zoh_split":
         data["discretization"] = {"method": "zoh"}
-    return quantize(design_from(data))
+    return quantize(discretize(design_from(data)))
 
 
 def _open_loop_stimulus(fixed: FixedDesign, n: int = 2400) -> tuple[list[int], list[int]]:
@@ -226,11 +227,11 @@ def test_measured_frf_matches_the_analytic_loop(
     analytic = cl.analytic_t_yr(fixed, FRF_POINTS_HZ, engine)
     # an independent analytic value: C_t G / (1 + G (C_t + C_d)) from the parts
     if engine != "continuous":
-        from nrcgen.quantize import fixed_controller
-        from nrcgen.sampled import plant_response_z, sampled_plant
+        from nrcgen.fixed.quantize import fixed_controller
+        from nrcgen.lti.plant import sampled_plant
 
         w = 2 * np.pi * np.array(FRF_POINTS_HZ)
-        g = plant_response_z(sampled_plant(fixed.design), w, TS)
+        g = sampled_plant(fixed.design).system().response(w)
         c_t, c_d = fixed_controller(fixed).response(w)
         np.testing.assert_allclose(analytic, c_t * g / (1 + g * (c_t + c_d)), rtol=1e-12)
     ratio = measured / analytic
@@ -450,7 +451,7 @@ def test_a_sine_below_one_adc_code_measures_no_gain_and_still_reports() -> None:
     the report (no warning, and the JSON holds it), never inf."""
     data = example_dict()
     data["fixed_point"]["measured"] = {"signed": True, "word": 9, "integer": 5}
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     assert float(fixed.input_formats["measured"].lsb) == 1 / 16
     grid = [20.0, 100.0, 400.0]
     result = cl.measured_bandwidths(fixed, ("bittrue",), grid, amplitude=0.005, skip=200)

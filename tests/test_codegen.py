@@ -9,17 +9,19 @@ from typing import Any
 import jinja2
 import pytest
 
-from nrcgen import cache, codegen
-from nrcgen.codegen import build_context, comment_text, design_hash, render
+from nrcgen import _cache as cache
+from nrcgen.codegen import context as codegen
+from nrcgen.codegen.context import build_context, comment_text, design_hash, render
+from nrcgen.controller.sections import discretize
 from nrcgen.errors import QuantizationError
-from nrcgen.quantize import quantize
+from nrcgen.fixed.quantize import quantize
 from tests.conftest import design_from, example_dict
 
 
 def _fixed(**changes: object):
     data = example_dict()
     data.update(changes)
-    return quantize(design_from(data))
+    return quantize(discretize(design_from(data)))
 
 
 def test_files_and_headers() -> None:
@@ -93,9 +95,9 @@ def test_latency_is_checked_against_the_sample_period() -> None:
         match=r"^vhdl\.clock_hz: the VHDL needs 13 clock "
         r"cycles per sample, but 300000 Hz x 3e-05 s gives only 9",
     ):
-        render(quantize(design_from(data)))
+        render(quantize(discretize(design_from(data))))
     data["accept"] = {"latency_overrun": True}
-    assert "vhdl/p621_nrc.vhd" in render(quantize(design_from(data)))
+    assert "vhdl/p621_nrc.vhd" in render(quantize(discretize(design_from(data))))
 
 
 def test_targets_select_the_files() -> None:
@@ -113,7 +115,7 @@ def test_wide_ports_are_refused() -> None:
         match=r"^fixed_point\.reference\.word: the generated "
         r"ports are at most 32 bits, not 40",
     ):
-        render(quantize(design_from(data)))
+        render(quantize(discretize(design_from(data))))
 
 
 def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
@@ -123,7 +125,7 @@ def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
     renders the same text, and a damaged or unwritable cache is passed over."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(cache, "_private_fallback", None)
-    fixed = quantize(design_from(example_dict()))
+    fixed = quantize(discretize(design_from(example_dict())))
     compiled: list[str] = []
     real_compile = jinja2.Environment.compile
 

@@ -1,4 +1,4 @@
-"""Tests of nrcgen.discretization against scipy, python-control and closed forms derived here."""
+"""Tests of nrcgen.lti.discretize against scipy, python-control and closed forms derived here."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nrcgen.discretization import (
+from nrcgen.lti.discretize import (
     DiscreteSection,
     discretize_section,
     frequency_response_error,

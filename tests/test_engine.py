@@ -9,16 +9,17 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from nrcgen.engine import (
+from nrcgen.controller.program import INPUTS, OUTPUT
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed.arithmetic import FxFormat, Overflow, Rounding, overflow, shift_round
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.sim.engine import (
     BitTrueStepper,
     FloatStepper,
     _rounding_constants,
     simulate_bittrue,
     simulate_float,
 )
-from nrcgen.fixedpoint import FxFormat, Overflow, Rounding, overflow, shift_round
-from nrcgen.program import INPUTS, OUTPUT
-from nrcgen.quantize import FixedDesign, quantize
 from tests.conftest import design_from, example_dict, example_with
 
 ROUNDINGS = ("truncate", "round-half-up", "round-half-even")
@@ -91,7 +92,7 @@ def test_float_engine_matches_lfilter(method: str, structure: str) -> None:
     data["fixed_point"]["nrc_structure"] = structure
     data["damping"]["taming_l"] = 4.0
     data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     r_codes, y_codes = _random_codes(fixed, 3000, seed=3, scale=0.01)  # no clamp, no saturation
     result = simulate_float(fixed, r_codes, y_codes)
     r = np.array(r_codes) * float(fixed.input_formats["reference"].lsb)
@@ -120,7 +121,7 @@ def _check_bound(fixed: FixedDesign, r_codes: list[int], y_codes: list[int]) -> 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
 @pytest.mark.parametrize("overflow", OVERFLOWS)
 def test_error_within_bound_random_full_scale(rounding: str, overflow: str) -> None:
-    fixed = quantize(_design(rounding=rounding, overflow=overflow))
+    fixed = quantize(discretize(_design(rounding=rounding, overflow=overflow)))
     assert fixed.error_bound_command_lsb <= fixed.design.fixed_point.error_budget_lsb
     ratio = _check_bound(fixed, *_random_codes(fixed, 4000, seed=11))
     print(f"{rounding}/{overflow}: measured/bound = {ratio:.3f}")
@@ -129,7 +130,7 @@ def test_error_within_bound_random_full_scale(rounding: str, overflow: str) -> N
 
 @pytest.mark.parametrize("rounding", ROUNDINGS)
 def test_error_within_bound_steps_and_small_signals(rounding: str) -> None:
-    fixed = quantize(_design("textbook_nrc", rounding=rounding))
+    fixed = quantize(discretize(_design("textbook_nrc", rounding=rounding)))
     fmt = fixed.input_formats["reference"]
     n = 3000
     r = [fmt.raw_max // 4 if (k // 500) % 2 else -fmt.raw_max // 4 for k in range(n)]
@@ -142,13 +143,13 @@ def test_error_within_bound_steps_and_small_signals(rounding: str) -> None:
 
 def test_error_bound_holds_on_worst_case_error_stimulus() -> None:
     """Drive the inputs with the signs of the reversed impulse response r, y -> command."""
-    fixed = quantize(_design(rounding="truncate"))
+    fixed = quantize(discretize(_design(rounding="truncate")))
     r_codes, y_codes = _worst_case_codes(fixed, "command", length=600, repeats=3)
     _check_bound(fixed, r_codes, y_codes)
 
 
 def _impulse(fixed: FixedDesign, node: str, source: str, length: int) -> np.ndarray:
-    from nrcgen.quantize import linear_model
+    from nrcgen.fixed.quantize import linear_model
 
     model = linear_model(fixed.program, {c.name: c.quantized for c in fixed.coefficients.values()})
     i = model.nodes.index(node)
@@ -177,7 +178,7 @@ def test_range_proof_is_tight_and_holds(node: str) -> None:
     """Without an integrator (no clamp source) the worst-case stimulus reaches the bound."""
     data = example_dict()
     data["tracking"]["wi_hz"] = 0.0
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     length = 800
     r_codes, y_codes = _worst_case_codes(fixed, node, length)
     result = simulate_bittrue(fixed, r_codes, y_codes, trace=True)
@@ -192,7 +193,7 @@ def test_range_proof_is_tight_and_holds(node: str) -> None:
 
 def test_random_stimuli_never_overflow_any_node() -> None:
     for seed, name in [(1, "p621_nrc"), (2, "textbook_nrc")]:
-        fixed = quantize(_design(name))
+        fixed = quantize(discretize(_design(name)))
         result = simulate_bittrue(fixed, *_random_codes(fixed, 3000, seed=seed), trace=True)
         assert result.traces is not None
         for node in fixed.nodes:
@@ -203,7 +204,7 @@ def test_random_stimuli_never_overflow_any_node() -> None:
 
 
 def test_integrator_is_clamped_and_counts_command_saturation() -> None:
-    fixed = quantize(_design())
+    fixed = quantize(discretize(_design()))
     fmt = fixed.input_formats["reference"]
     n = 4000
     result = simulate_bittrue(fixed, [fmt.raw_max // 2] * n, [0] * n, trace=True)
@@ -215,7 +216,7 @@ def test_integrator_is_clamped_and_counts_command_saturation() -> None:
 
 
 def test_input_codes_outside_their_format_are_refused() -> None:
-    fixed = quantize(_design())
+    fixed = quantize(discretize(_design()))
     with pytest.raises(ValueError, match="reference code 524288 is outside"):
         simulate_bittrue(fixed, [1 << 19], [0])
 
@@ -225,14 +226,14 @@ def test_input_codes_outside_their_format_are_refused() -> None:
     [("tustin", "auto"), ("zoh", "auto"), ("matched", "df1"), ("tustin", "split")],
 )
 def test_fixed_sections_are_the_transfer_functions_the_float_engine_runs(method, structure):
-    from nrcgen.quantize import fixed_sections
+    from nrcgen.fixed.quantize import fixed_sections
 
     data = example_dict()
     data["discretization"] = {"method": method}
     data["fixed_point"]["nrc_structure"] = structure
     data["damping"]["taming_l"] = 3.0
     data["accept"] = {"unstable_inner_loop": True}
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     tracker, damping = fixed_sections(fixed)
     r_codes, y_codes = _random_codes(fixed, 2000, seed=8, scale=0.01)
     r = np.array(r_codes) * float(fixed.input_formats["reference"].lsb)
@@ -363,7 +364,7 @@ def test_steppers_equal_a_plain_per_term_interpreter(
     rounding: str, overflow_mode: str, name: str, narrow: int
 ) -> None:
     """Codes, every node's value, events and observed roundings; floats bit for bit."""
-    fixed = quantize(_design(name, rounding=rounding, overflow=overflow_mode))
+    fixed = quantize(discretize(_design(name, rounding=rounding, overflow=overflow_mode)))
     if narrow:
         fixed = _stressed(fixed, narrow)
     reference, measured = _stress_codes(fixed, 1200)

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from nrcgen import cli, files
+from nrcgen import _files as files
+from nrcgen import cli
+from nrcgen._files import atomic_output, check_output, file_kind, write_atomically
 from nrcgen.errors import NrcgenError
-from nrcgen.files import atomic_output, check_output, file_kind, write_atomically
 from tests.conftest import ROOT
 
 EXAMPLE = str(ROOT / "examples" / "p621_nrc.yaml")

@@ -1,4 +1,4 @@
-"""Bit-exact tests of nrcgen.fixedpoint against independent oracles.
+"""Bit-exact tests of nrcgen.fixed.arithmetic against independent oracles.
 
 Oracles:
 * apytypes (arbitrary-precision two's-complement fixed point, signed only) for every signed
@@ -20,7 +20,7 @@ from fxpmath import Fxp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nrcgen.fixedpoint import (
+from nrcgen.fixed.arithmetic import (
     FxFormat,
     Overflow,
     Rounding,

@@ -11,9 +11,11 @@ import scipy.signal
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from nrcgen import gamma_matching as gm
-from nrcgen import models, sampled
-from nrcgen.discretization import nrc_allpass_alpha
+from nrcgen.analysis import sampled
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed import gamma as gm
+from nrcgen.lti.discretize import nrc_allpass_alpha
+from nrcgen.lti.plant import plant_ss
 from tests.conftest import design_from, example_dict
 
 
@@ -34,7 +36,7 @@ def _df1_closed_form(g: float, k: float, alpha: float, bits: int) -> float:
 
 
 def test_table_against_closed_forms(p621) -> None:
-    result = gm.analyze_gamma(p621)
+    result = gm.analyze_gamma(discretize(p621))
     alpha = nrc_allpass_alpha(p621.omega_a_rad_s, p621.sample_time_s)
     assert [row["frac_bits"] for row in result.gamma_table] == list(range(8, 33))
     for row in result.gamma_table:
@@ -54,7 +56,7 @@ def test_df1_rounding_sign_is_random_in_the_width() -> None:
 
     (ERRATA prints +4.6e-5 at 12 bits; with 12 fraction bits on every coefficient the
     closed form gives +3.85e-5: the convention behind its figure is not stated.)"""
-    result = gm.analyze_gamma(_gamma_one_p621())
+    result = gm.analyze_gamma(discretize(_gamma_one_p621()))
     rows = {row["frac_bits"]: row for row in result.gamma_table}
     k, alpha = 1 / 0.5236, nrc_allpass_alpha(2 * math.pi * 8 * 739.0, 30e-6)
     assert rows[12]["df1_round_gamma_effective"] == pytest.approx(
@@ -71,7 +73,7 @@ def test_df1_rounding_sign_is_random_in_the_width() -> None:
 
 def test_gamma_one_requested_stays_strictly_below_one() -> None:
     data = example_dict("textbook_nrc")  # g = 1, k = 1: rounding alone would keep gamma = 1
-    result = gm.analyze_gamma(design_from(data))
+    result = gm.analyze_gamma(discretize(design_from(data)))
     fmt = result.k_format
     lsb = 2.0 ** -(fmt["word"] - fmt["integer"])
     assert result.gamma_effective == 1 - lsb
@@ -82,7 +84,7 @@ def test_gamma_one_requested_stays_strictly_below_one() -> None:
 def test_slow_pole_and_steady_state_error(p621) -> None:
     """The sampled slow pole matches the continuous -(1 - gamma)/(gamma T_sum) estimate,
     and e_ss = (1 - gamma')/(1 - gamma' + g kp) (ERRATA 9)."""
-    result = gm.analyze_gamma(p621)
+    result = gm.analyze_gamma(discretize(p621))
     z = complex(*result.inner_loop["slow_pole_z"])
     s = np.log(z) / p621.sample_time_s
     g, kp, ge = 0.5236, 1.1257, result.gamma_effective
@@ -104,7 +106,7 @@ def test_sampled_plant_matches_lsim_on_the_sample_instants(p621) -> None:
     for k in range(steps):
         y.append(float(plant.c[0] @ x))
         x = plant.phi @ x + plant.gamma_u[:, 0] * u[k]
-    cont = models.plant_ss(p621.plant.model_copy(update={"delay_s": 0.0}), 0)
+    cont = plant_ss(p621.plant.model_copy(update={"delay_s": 0.0}), 0)
     fine = 30  # 1 us steps: the 142 us delay is a whole number of them
     t = np.arange(steps * fine) * t_s / fine
     delay_samples = round(p621.plant.delay_s / (t_s / fine))

@@ -555,7 +555,7 @@ def test_the_cache_falls_back_into_tmpdir(tmp_path: Path, monkeypatch: pytest.Mo
     to the user (0700), the same one for the rest of the process."""
     import tempfile
 
-    from nrcgen import cache
+    from nrcgen import _cache as cache
 
     blocker = tmp_path / "file"
     blocker.write_text("x")

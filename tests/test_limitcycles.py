@@ -1,4 +1,4 @@
-"""Limit cycles, fixed points and the truncation offset (nrcgen.limitcycles)."""
+"""Limit cycles, fixed points and the truncation offset (nrcgen.sim.limitcycles)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from nrcgen.closedloop import simulate_closed_loop
-from nrcgen.limitcycles import (
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.report.data import to_json
+from nrcgen.sim.closedloop import simulate_closed_loop
+from nrcgen.sim.limitcycles import (
     _with_rounding,
     classify,
     find_period,
@@ -19,15 +22,13 @@ from nrcgen.limitcycles import (
     run_open_loop,
     truncation_offset,
 )
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.report import to_json
 from tests.conftest import design_from, example_dict, example_with, require_tool
 
 EXAMPLES = ("p621_nrc", "textbook_nrc")
 
 
 def _fixed(name: str, rounding: str = "round-half-even") -> FixedDesign:
-    return _with_rounding(quantize(design_from(example_dict(name))), rounding)
+    return _with_rounding(quantize(discretize(design_from(example_dict(name)))), rounding)
 
 
 def test_find_period_on_crafted_sequences() -> None:
@@ -162,7 +163,7 @@ def test_inputs_of_other_formats_mean_the_same_values(measured: dict[str, Any]) 
     require_tool("cc")
     data = example_dict()
     data["fixed_point"]["measured"] = measured
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     ref, meas = fixed.input_formats["reference"], fixed.input_formats["measured"]
     assert ref.frac != meas.frac
     kwargs = {"samples": 3000, "window": 400, "max_period": 50}
@@ -179,7 +180,7 @@ def test_an_accepted_unstable_inner_loop_has_no_dc_amplification() -> None:
     data = example_with(nrc_structure="df1")
     data["fixed_point"]["coefficients"] = {"word": 10}
     data["accept"] = {"unstable_inner_loop": True}
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     assert fixed.gamma_effective > 1.0
     offset = truncation_offset(fixed, samples=4000, window=500)
     for mode in ("truncate", "round-half-even"):

@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 
 import nrcgen
-from nrcgen import fastengine, mutation, vectors
-from nrcgen.codegen import build_context, render
-from nrcgen.engine import simulate_bittrue
-from nrcgen.mutation import Mutant, Op, Schedule, Term
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.stimulus import read_stimulus
+from nrcgen.codegen.context import build_context, render
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.sim import native
+from nrcgen.sim.engine import simulate_bittrue
+from nrcgen.sim.stimulus import read_stimulus
+from nrcgen.verify import mutation, vectors
+from nrcgen.verify.mutation import Mutant, Op, Schedule, Term
 from tests.conftest import ROOT, design_from, require_tool
 from tests.source_mutants import C_LITERAL, VHDL_CODE
 
@@ -24,7 +26,7 @@ EXAMPLES = ("p621_nrc", "textbook_nrc")
 
 @pytest.fixture(scope="module", params=EXAMPLES)
 def fixed(request: pytest.FixtureRequest) -> FixedDesign:
-    return quantize(nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml"))
+    return quantize(discretize(nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml")))
 
 
 # ---------------------------------------------------------------------------------------
@@ -346,7 +348,7 @@ def test_equivalent_mutants_and_their_proofs(fixed: FixedDesign) -> None:
 def test_the_one_term_equivalence_holds_for_every_code() -> None:
     """textbook_nrc's nrc = k ap with k = 2^23 - 1 and a 25-bit shift: k - 1 gives the same
     nrc for every |ap| in range, checked here with Python ints (round half even)."""
-    fixed = quantize(nrcgen.load_design(ROOT / "examples" / "textbook_nrc.yaml"))
+    fixed = quantize(discretize(nrcgen.load_design(ROOT / "examples" / "textbook_nrc.yaml")))
     m = next(m for m in mutation.mutants(fixed) if m.name == "nrc.code[0]-1")
     assert mutation.equivalent(fixed, m, vectors.code_bounds(fixed)) is not None
     op = next(op for op in mutation.schedule(fixed).ops if op.name == "nrc")
@@ -382,7 +384,7 @@ def test_the_build_vectors_kill_every_mutant(name: str) -> None:
     """Every mutant of the example's C and VHDL not proven equivalent changes the command
     on some sample of the committed vectors (generated/NAME/vectors/stimulus.txt); the
     stream without its search segments does not do that."""
-    fixed = quantize(nrcgen.load_design(ROOT / "examples" / f"{name}.yaml"))
+    fixed = quantize(discretize(nrcgen.load_design(ROOT / "examples" / f"{name}.yaml")))
     path = ROOT / "generated" / name / "vectors" / "stimulus.txt"
     reference, measured = read_stimulus(path, fixed)
     killed = _killed(fixed, reference, measured)
@@ -407,9 +409,9 @@ def test_the_search_is_the_same_without_a_compiler(monkeypatch: pytest.MonkeyPat
     """The vectors do not depend on the machine: with the Python reference engine (no C
     compiler) the search adds the same samples and finds the same coverage."""
     design = nrcgen.load_design(ROOT / "examples" / "textbook_nrc.yaml")
-    with_c = vectors.build_stimulus(quantize(design))
-    monkeypatch.setattr(fastengine, "available", lambda: False)
-    without = vectors.build_stimulus(quantize(design))
+    with_c = vectors.build_stimulus(quantize(discretize(design)))
+    monkeypatch.setattr(native, "available", lambda: False)
+    without = vectors.build_stimulus(quantize(discretize(design)))
     assert with_c.mutation is not None and without.mutation is not None
     assert without.mutation.engine == "reference"
     assert (without.reference, without.measured) == (with_c.reference, with_c.measured)
@@ -452,7 +454,7 @@ def test_the_search_kills_what_the_stream_leaves() -> None:
     """The stream leaves the command's four saturation mutants alive; the search's
     segments (their prefix: the command's worst-case window) kill them, and the records
     name the segments and the first differing samples."""
-    fixed = quantize(design_from(UNSATURATED))
+    fixed = quantize(discretize(design_from(UNSATURATED)))
     base = vectors.stimulus(fixed, vectors.DEFAULT_SAMPLES)
     left = sorted(m for m, k in _killed(fixed, *base).items() if not k)
     assert left == sorted(f"command.saturation_{s}{d}1" for s in ("low", "high") for d in "+-")

@@ -1,4 +1,4 @@
-"""Figures for a person (nrcgen.numbers): the rule against hand-derived values, and the
+"""Figures for a person (nrcgen.report.numbers): the rule against hand-derived values, and the
 texts a person reads (report.md, report.html, `nrcgen analyze`) against it and against
 report.json; the paper's margin targets and the complete-damping rule in those texts."""
 
@@ -17,10 +17,11 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from nrcgen import html_report, numbers
 from nrcgen.cli import format_analysis, format_fixed, format_gamma, format_sampled
-from nrcgen.pipeline import DesignAnalysis, analyze_design
-from nrcgen.report import render_markdown, round_floats
+from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+from nrcgen.report import html as html_report
+from nrcgen.report import numbers
+from nrcgen.report.data import render_markdown, round_floats
 from tests.conftest import design_from, example_build, example_dict
 
 EXAMPLE_NAMES = ("p621_nrc", "textbook_nrc")

@@ -1,4 +1,4 @@
-"""nrcgen.plots: valid, deterministic SVGs whose curves are the analyses' data."""
+"""nrcgen.report.figures: valid, deterministic SVGs whose curves are the analyses' data."""
 
 from __future__ import annotations
 
@@ -14,10 +14,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from nrcgen import gamma_matching, models, plots, svgplot, vectors
-from nrcgen.pipeline import DesignAnalysis, analyze_design
-from nrcgen.quantize import fixed_controller
-from nrcgen.sampled import discrete_controller, sampled_loop_responses
+from nrcgen.analysis.sampled import sampled_loop_responses
+from nrcgen.controller.sections import discretize, sections
+from nrcgen.fixed import gamma as gamma_matching
+from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+from nrcgen.fixed.quantize import fixed_controller
+from nrcgen.report import figures as plots
+from nrcgen.report import svgplot
+from nrcgen.verify import vectors
 from tests.conftest import design_from, example_dict
 
 SVG = "{http://www.w3.org/2000/svg}"
@@ -133,7 +137,7 @@ def test_svg_size_rejects_other_data() -> None:
 
 
 def test_plotting_does_not_import_matplotlib() -> None:
-    """Importing nrcgen.plots (and so nrcgen.build) loads no matplotlib module."""
+    """Importing nrcgen.report.figures (and so nrcgen.build) loads no matplotlib module."""
     code = "import sys, nrcgen.build; print(sorted(m for m in sys.modules if 'matplotlib' in m))"
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert run.stdout.strip() == "[]"
@@ -186,7 +190,7 @@ def test_tracking_plot_accepts_json_keys(tracking: dict[str, Any]) -> None:
 
 
 def test_tracking_error_plot_reads_the_closed_loop_table_format() -> None:
-    """Rows as nrcgen.closedloop.tracking_table makes them (e_max_<engine>, events dicts)."""
+    """Rows as nrcgen.sim.closedloop.tracking_table makes them (e_max_<engine>, events dicts)."""
     rows = [
         {
             "frequency_hz": f,
@@ -229,7 +233,7 @@ def test_tracking_error_plot_reads_the_closed_loop_table_format() -> None:
 def test_bode_fixed_curve_is_the_quantized_sections(analysis: DesignAnalysis) -> None:
     design = analysis.fixed.design
     quantized = fixed_controller(analysis.fixed)
-    ideal = discrete_controller(design)
+    ideal = _discrete_controller(design)
     names = list(design.section_names)
     for name in ("pi", "nrc"):
         data = plots.bode_data(analysis, name)
@@ -248,8 +252,8 @@ def test_bode_fixed_curve_is_the_quantized_sections(analysis: DesignAnalysis) ->
     w = 2 * math.pi * np.array([3.0, 300.0, 3000.0])
     c_t = plots.bode_data(analysis, "C_t", w / (2 * math.pi))
     c_d = plots.bode_data(analysis, "C_d", w / (2 * math.pi))
-    np.testing.assert_allclose(c_t.continuous, models.tracker_response(design, w), rtol=1e-12)
-    np.testing.assert_allclose(c_d.continuous, models.nrc_response(design, w), rtol=1e-12)
+    np.testing.assert_allclose(c_t.continuous, sections(design).response("tracker", w), rtol=1e-12)
+    np.testing.assert_allclose(c_d.continuous, sections(design).response("damping", w), rtol=1e-12)
     np.testing.assert_array_equal(c_t.fixed, quantized.response(w)[0])
     np.testing.assert_array_equal(c_d.fixed, quantized.response(w)[1])
     with pytest.raises(KeyError, match="no section"):
@@ -272,12 +276,12 @@ def test_loop_data_is_the_sampled_analysis(analysis: DesignAnalysis) -> None:
 
 def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
     design = analysis.fixed.design
-    rows = plots.gamma_sweep(design)
+    rows = plots.gamma_sweep(discretize(design))
     table = analysis.gamma.gamma_table  # the report's table: the same widths
     assert [r["frac_bits"] for r in rows] == [r["frac_bits"] for r in table]
     g = Fraction(design.plant.gain)
     requested = Fraction(analysis.gamma.gamma_requested)
-    b0, b1, pole = gamma_matching.nrc_discrete(design)
+    b0, b1, pole = gamma_matching.nrc_discrete(discretize(design))
     for row in rows:
         bits = int(row["frac_bits"])  # type: ignore[call-overload]
         scale = 2**bits
@@ -466,3 +470,7 @@ def test_gamma_plot_symlog_ticks_are_the_explicit_decades(analysis: DesignAnalys
         if label.startswith("10"):
             mirrored = places["\u2212" + label] - places["0"]
             assert mirrored == pytest.approx(places["0"] - y, abs=0.11)
+
+
+def _discrete_controller(design):
+    return discretize(design).controller

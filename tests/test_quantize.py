@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from nrcgen.controller.program import build_program
+from nrcgen.controller.sections import discretize
 from nrcgen.errors import QuantizationError
-from nrcgen.program import build_program
-from nrcgen.quantize import linear_model, quantize, wcpg
+from nrcgen.fixed.quantize import linear_model, quantize, wcpg
 from tests.conftest import design_from, example_dict
 
 
@@ -20,7 +21,7 @@ def _fixed(**overrides: object):
     for path, value in overrides.items():
         section, key = path.split("__")
         data.setdefault(section, {})[key] = value
-    return quantize(design_from(data))
+    return quantize(discretize(design_from(data)))
 
 
 def test_coefficients_use_the_word_with_fewest_integer_bits() -> None:
@@ -54,9 +55,9 @@ def test_df1_gamma_is_its_quantized_dc_gain_and_above_one_is_refused() -> None:
         match=r"^fixed_point\.nrc_structure: the quantized "
         r"NRC \(df1\) has gamma_eff = 1\.0000\d+ >= 1",
     ):
-        quantize(design_from(data))
+        quantize(discretize(design_from(data)))
     data["accept"] = {"unstable_inner_loop": True}
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     q = {c.name: c.raw * c.fmt.lsb for c in fixed.coefficients.values()}
     expected = -Fraction(0.5236) * (q["nrc_b0"] + q["nrc_b1"]) / (1 + q["nrc_a1"])
     assert fixed.gamma_effective == float(expected) > 1
@@ -124,18 +125,17 @@ def test_program_structures_per_method() -> None:
     for method, expected in [("tustin", "allpass"), ("matched", "allpass"), ("zoh", "split")]:
         data = example_dict()
         data["discretization"] = {"method": method}
-        program = build_program(design_from(data))
+        program = build_program(discretize(design_from(data)))
         assert program.nrc_structure == expected
         assert program.damping_output == "nrc"
 
 
 def test_coefficient_effects_against_long_impulse_responses() -> None:
     """Difference filters H_q - H: l1 norms against 100000-term lfilter impulse responses."""
-    from nrcgen.quantize import coefficient_effects, fixed_controller
-    from nrcgen.sampled import discrete_controller
+    from nrcgen.fixed.quantize import coefficient_effects, fixed_controller
 
     fixed = _fixed()
-    ideal = discrete_controller(fixed.design)
+    ideal = _discrete_controller(fixed.design)
     effects = coefficient_effects(fixed, ideal)
     quantized = fixed_controller(fixed)
     impulse = np.zeros(100000)
@@ -160,3 +160,7 @@ def test_coefficient_effects_against_long_impulse_responses() -> None:
     ki = fixed.coefficients["pi_ki"]
     assert effects["integrator_gain_relative_error"] == (ki.quantized - ki.value) / ki.value
     assert rows["nrc"]["dc_gain_quantized"] == -fixed.coefficients["nrc_k"].quantized
+
+
+def _discrete_controller(design):
+    return discretize(design).controller

@@ -1,16 +1,16 @@
 """Property-based verification on random valid designs (tests/strategies.py).
 
 For every drawn design that quantize accepts, on the test stream of
-:func:`nrcgen.vectors.stimulus` (steps, chirp, full scale, per-node worst-case windows,
+:func:`nrcgen.verify.vectors.stimulus` (steps, chirp, full scale, per-node worst-case windows,
 random and small codes):
 
 * ``model``: |u_fixed - u_float| <= ``error_bound_command`` on every sample, no node ever
   exceeds its proven range (``trace=True``), no internal node overflows or saturates;
 * ``c``: the generated C (gcc, strict flags) == the bit-true Python engine, every sample;
 * ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample;
-* and with ``model``: the C loop kernels of :mod:`nrcgen.fastengine` == the Python loops
+* and with ``model``: the C loop kernels of :mod:`nrcgen.sim.native` == the Python loops
   (every node of the stream; positions, ADC codes, commands and events in closed loop);
-  the stream's single-LSB mutant coverage (:mod:`nrcgen.mutation`) is what a run of every
+  the stream's single-LSB mutant coverage (:mod:`nrcgen.verify.mutation`) is what a run of every
   mutant on it gives, only mutants of SURVIVING_KINDS survive, and over all designs at
   least MIN_KILLED of the mutants are killed.
 
@@ -33,13 +33,15 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from nrcgen import closedloop, fastengine, mutation, vectors
-from nrcgen.codegen import render
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen.codegen.context import render
+from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError, QuantizationError
-from nrcgen.mutation import MutationCoverage
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.verify import TargetResult, verify_c, verify_vhdl
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.sim import closedloop, native
+from nrcgen.sim.engine import simulate_bittrue, simulate_float
+from nrcgen.verify import mutation, vectors
+from nrcgen.verify.mutation import MutationCoverage
+from nrcgen.verify.tools import TargetResult, verify_c, verify_vhdl
 from tests.conftest import design_from, first_difference, require_tool
 from tests.strategies import classify_refusal, designs
 
@@ -51,7 +53,7 @@ SAMPLES = int(os.environ.get("NRCGEN_RANDOM_SAMPLES", "3000"))
 #: The model and the C run the whole default stream (every worst-case window) up to this.
 FULL_CAP = int(os.environ.get("NRCGEN_RANDOM_FULL_CAP", "8000"))
 #: A clamped integrator that needs more samples than this at full scale to go from clamp to
-#: clamp makes nrcgen.vectors' worst-case windows slow (seconds at 20000, a stall and > 1 GB
+#: clamp makes nrcgen.verify.vectors' worst-case windows slow (seconds at 20000, a stall and > 1 GB
 #: at 500000): such designs are skipped and counted.
 MAX_CHARGE = 50000
 #: Different draws can give the same design (e.g. the simplest ones hypothesis tries first):
@@ -100,9 +102,9 @@ def kernel_problem(
     """The observed C kernel (commands, events, every node) on the stream, and the closed
     loop (bit-true and float: positions, ADC codes, commands, events) on a sine, against
     the Python engines; None when all agree (or no compiler, or the kernel does not apply)."""
-    if not fastengine.loop_possible(fixed, len(reference)):
+    if not native.loop_possible(fixed, len(reference)):
         return None
-    run = fastengine.loop_bittrue(fixed, reference, measured, trace=True)
+    run = native.loop_bittrue(fixed, reference, measured, trace=True)
     problem = _first_difference("kernel command", run.command, bittrue.command)
     if problem:
         return problem
@@ -187,7 +189,7 @@ def cut_indices(built: vectors.Stimulus, samples: int = SAMPLES) -> list[int]:
 def model_run(data: dict[str, Any]) -> ModelRun | str:
     """Quantize, render and run both engines; a refusal returns its short reason."""
     try:
-        fixed = quantize(design_from(data))
+        fixed = quantize(discretize(design_from(data)))
         files = render(fixed)
     except QuantizationError as exc:
         return classify_refusal(str(exc))
@@ -392,7 +394,7 @@ def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None
             if ratio > tally.range_ratio:
                 tally.range_ratio, tally.range_node = ratio, node
             tally.worst_case_complete += run.worst_case_complete
-            tally.kernels += fastengine.loop_possible(run.fixed, len(run.reference))
+            tally.kernels += native.loop_possible(run.fixed, len(run.reference))
             assert run.mutation is not None
             tally.mutants += run.mutation.total
             tally.killed += run.mutation.killed

@@ -1,4 +1,4 @@
-"""report.html (nrcgen.html_report.render_html) in headless Chromium, and the numbers of report.md.
+"""report.html (nrcgen.report.html.render_html) in headless Chromium, and the numbers of report.md.
 
 The report itself has no script: the Chromium test injects one into a copy, which writes
 every image's naturalWidth and every table's row count into the DOM, then reads the DOM
@@ -16,9 +16,12 @@ from typing import Any
 
 import pytest
 
-from nrcgen import html_report, plots, svgplot, vectors
-from nrcgen.pipeline import DesignAnalysis, analyze_design
-from nrcgen.report import render_markdown, round_floats
+from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+from nrcgen.report import figures as plots
+from nrcgen.report import html as html_report
+from nrcgen.report import svgplot
+from nrcgen.report.data import render_markdown, round_floats
+from nrcgen.verify import vectors
 from tests.conftest import design_from, example_build, example_dict, require_tool
 from tests.test_numbers import NUMBER, far_from_report
 from tests.test_plots import synthetic_tracking

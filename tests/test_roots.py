@@ -1,4 +1,5 @@
-"""nrcgen.roots: the same doubles as scipy.optimize's brentq and bounded minimize_scalar."""
+"""nrcgen.analysis._roots: the same doubles as scipy.optimize's brentq and bounded
+minimize_scalar."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from nrcgen import roots
+from nrcgen.analysis import _roots as roots
 
 
 def _functions() -> list[tuple[str, object, float, float]]:

@@ -1,4 +1,4 @@
-"""The sampled loop (nrcgen.sampled) against independent computations.
+"""The sampled loop (nrcgen.analysis.sampled) against independent computations.
 
 Independent references: the Poisson (aliasing) sum of the continuous plant for the ZOH
 response, scipy's cont2discrete for a whole-sample delay, closed forms of the Tustin
@@ -16,9 +16,10 @@ import pytest
 import scipy.signal
 
 import nrcgen
-from nrcgen import models
-from nrcgen import sampled as sp
-from nrcgen.discretization import DiscreteSection, discretize_section, nrc_allpass_alpha
+from nrcgen.analysis import sampled as sp
+from nrcgen.controller.sections import DiscreteController, discretize
+from nrcgen.lti.discretize import DiscreteSection, discretize_section, nrc_allpass_alpha
+from nrcgen.lti.plant import plant_response, plant_ss, sampled_plant
 from tests.conftest import design_from, example_dict
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "p621_nrc.yaml"
@@ -31,7 +32,7 @@ def shipped():
 
 @pytest.fixture(scope="module")
 def shipped_result(shipped):
-    return sp.analyze_sampled(shipped, sp.discrete_controller(shipped))
+    return sp.analyze_sampled(shipped, _discrete_controller(shipped))
 
 
 def _modified(**changes) -> nrcgen.Design:
@@ -59,13 +60,13 @@ def test_plant_response_low_frequency_is_the_hold_half_sample_lag(shipped) -> No
     t = shipped.sample_time_s
     w = 2 * math.pi * np.logspace(-1, math.log10(50.0), 30)
     x = w * t / 2
-    g = models.plant_response(shipped.plant, w)
-    gz = sp.plant_response_z(sp.sampled_plant(shipped), w, t)
+    g = plant_response(shipped.plant, w)
+    gz = sampled_plant(shipped).system().response(w)
     error = np.abs(gz / (g * np.exp(-1j * x)) - 1.0)
     ks = np.concatenate([np.arange(-200, 0), np.arange(1, 201)])
     wk = w[:, None] + 2 * math.pi * ks[None, :] / t
     alias = np.sum(
-        np.abs(models.plant_response(shipped.plant, wk))
+        np.abs(plant_response(shipped.plant, wk))
         * np.abs(np.sin(x))[:, None]
         / (np.abs(wk) * t / 2),
         axis=1,
@@ -83,8 +84,8 @@ def test_plant_response_is_the_aliasing_sum_with_fractional_delay(shipped) -> No
     ks = np.arange(-2000, 2001)
     wk = w[:, None] + 2 * math.pi * ks[None, :] / t
     hold = (1 - np.exp(-1j * wk * t)) / (1j * wk * t)
-    expected = np.sum(models.plant_response(shipped.plant, wk) * hold, axis=1)
-    got = sp.plant_response_z(sp.sampled_plant(shipped), w, t)
+    expected = np.sum(plant_response(shipped.plant, wk) * hold, axis=1)
+    got = sampled_plant(shipped).system().response(w)
     np.testing.assert_allclose(got, expected, rtol=1e-8, atol=0.0)
 
 
@@ -92,7 +93,7 @@ def test_plant_response_is_the_aliasing_sum_with_fractional_delay(shipped) -> No
 def test_plant_response_against_cont2discrete_whole_sample_delay(whole: int) -> None:
     t = 30e-6
     design = _modified(plant__delay_s=whole * t)
-    cont = models.plant_ss(design.plant.model_copy(update={"delay_s": 0.0}), 0)
+    cont = plant_ss(design.plant.model_copy(update={"delay_s": 0.0}), 0)
     ad, bd, cd, _, _ = scipy.signal.cont2discrete((cont.a, cont.b, cont.c, [[0.0]]), t, "zoh")
     w = 2 * math.pi * np.logspace(-2, math.log10(0.499 / t), 300)
     expected = []
@@ -100,7 +101,7 @@ def test_plant_response_against_cont2discrete_whole_sample_delay(whole: int) -> 
         z = np.exp(1j * omega * t)
         value = (cd @ np.linalg.solve(z * np.eye(ad.shape[0]) - ad, bd))[0, 0]
         expected.append(value * z**-whole)
-    got = sp.plant_response_z(sp.sampled_plant(design), w, t)
+    got = sampled_plant(design).system().response(w)
     np.testing.assert_allclose(got, np.array(expected), rtol=1e-9, atol=0.0)
 
 
@@ -109,7 +110,7 @@ def test_plant_response_against_cont2discrete_whole_sample_delay(whole: int) -> 
 
 
 def test_discrete_controller_tustin_closed_forms(shipped) -> None:
-    ctrl = sp.discrete_controller(shipped)
+    ctrl = _discrete_controller(shipped)
     t = shipped.sample_time_s
     c = 2.0 / t
     assert len(ctrl.tracker) == 4 and len(ctrl.damping) == 1
@@ -144,7 +145,7 @@ def test_discrete_controller_tustin_closed_forms(shipped) -> None:
 
 def test_discrete_controller_other_methods_and_taming() -> None:
     design = _modified(discretization__method="zoh", damping__taming_l=3.0, tracking__notches=[])
-    ctrl = sp.discrete_controller(design)
+    ctrl = _discrete_controller(design)
     t = design.sample_time_s
     kp, wi = 1.1257, 2 * math.pi * 28.0
     pi, lowpass = ctrl.tracker
@@ -161,17 +162,17 @@ def test_discrete_controller_other_methods_and_taming() -> None:
     np.testing.assert_allclose(taming.a, [1.0, -q], rtol=1e-14)
     np.testing.assert_allclose(lowpass.a[1], -math.exp(-2 * math.pi * 5000.0 * t), rtol=1e-14)
     # no integrator: the PI is the constant kp
-    flat = sp.discrete_controller(_modified(tracking__wi_hz=0.0))
+    flat = _discrete_controller(_modified(tracking__wi_hz=0.0))
     assert flat.tracker[0].b == (kp,) and flat.tracker[0].a == (1.0,)
 
 
 def test_state_space_realisation_matches_the_section_product(shipped) -> None:
     """The cascade realisation (poles of the closed loops) has the sections' response and
     poles; mixed orders, an FIR-like section and the PI pole at z = 1 included."""
-    ctrl = sp.discrete_controller(_modified(damping__taming_l=4.0))
+    ctrl = _discrete_controller(_modified(damping__taming_l=4.0))
     t = ctrl.sample_time_s
     extra = DiscreteSection(b=(0.1, 0.2, 0.3, 0.4), a=(1.0, -0.5), sample_time_s=t, method="x")
-    ctrl = sp.DiscreteController(ctrl.tracker + (extra,), ctrl.damping, t)
+    ctrl = DiscreteController(ctrl.tracker + (extra,), ctrl.damping, t)
     w = 2 * math.pi * np.logspace(-1, math.log10(0.499 / t), 400)
     c_t, c_d = ctrl.response(w)
     np.testing.assert_allclose(ctrl.tracker_ss().response(w), c_t, rtol=1e-10)
@@ -194,8 +195,8 @@ def test_state_space_realisation_matches_the_section_product(shipped) -> None:
 
 def _simulate_step(design: nrcgen.Design, steps: int) -> np.ndarray:
     """r = 1 step, u = C_t (r - y) - C_d y, each section a direct-form-I difference equation."""
-    ctrl = sp.discrete_controller(design)
-    plant = sp.sampled_plant(design)
+    ctrl = _discrete_controller(design)
+    plant = sampled_plant(design)
 
     def section_state(section: DiscreteSection) -> dict:
         return {
@@ -240,7 +241,7 @@ def test_dual_loop_stability_agrees_with_simulation(shipped, shipped_result) -> 
     assert np.max(np.abs(y[-1000:] - 1.0)) < 1e-3
 
     unstable = _modified(tracking__kp=3 * 1.1257)
-    result = sp.analyze_sampled(unstable, sp.discrete_controller(unstable))
+    result = sp.analyze_sampled(unstable, _discrete_controller(unstable))
     assert not result["dual_loop"]["stable"] and not result["outer_loop"]["stable"]
     radius = max(math.hypot(*p) for p in result["dual_loop"]["poles_z"])
     assert radius > 1.0
@@ -282,7 +283,7 @@ def test_gamma_one_is_marginal_and_one_lsb_below_is_stable() -> None:
     del data["damping"]["k"]
     data["damping"]["gamma"] = 1.0
     design = design_from(data)
-    ctrl = sp.discrete_controller(design)
+    ctrl = _discrete_controller(design)
     inner = sp.analyze_sampled(design, ctrl)["inner_loop"]
     assert inner["stable"] is False and inner["marginal"] is True
     assert inner["slow_pole_hz"] == 0.0 and inner["time_constant_s"] is None
@@ -290,7 +291,7 @@ def test_gamma_one_is_marginal_and_one_lsb_below_is_stable() -> None:
     (nrc,) = ctrl.damping
     scale = (design.k - 2.0**-20) / design.k
     lower = DiscreteSection(tuple(b * scale for b in nrc.b), nrc.a, nrc.sample_time_s, "x")
-    inner = sp.analyze_sampled(design, sp.DiscreteController(ctrl.tracker, (lower,), 30e-6))[
+    inner = sp.analyze_sampled(design, DiscreteController(ctrl.tracker, (lower,), 30e-6))[
         "inner_loop"
     ]
     assert inner["stable"] is True and "marginal" not in inner
@@ -303,7 +304,7 @@ def test_small_sample_time_approaches_the_continuous_analysis() -> None:
     """At T = 1 us the hold adds 0.5 us of lag (0.05 deg at 300 Hz) and Tustin warping is
     (wT)^2/12 ~ 1e-5: the sampled metrics must agree with the continuous ones to ~1 %."""
     design = _modified(sample_time_s=1e-6)
-    result = sp.analyze_sampled(design, sp.discrete_controller(design))
+    result = sp.analyze_sampled(design, _discrete_controller(design))
     cont = nrcgen.analyze(design)
     outer, dual, inner = result["outer_loop"], result["dual_loop"], result["inner_loop"]
     pairs = [
@@ -329,7 +330,7 @@ def test_small_sample_time_approaches_the_continuous_analysis() -> None:
 
 def test_section_errors_names_and_closed_forms(shipped) -> None:
     design = _modified(damping__taming_l=4.0)
-    rows = sp.section_errors(design, sp.discrete_controller(design))
+    rows = sp.section_errors(discretize(design))
     assert [r["name"] for r in rows] == ["pi", "notch0", "notch1", "lowpass", "nrc", "nrc_taming"]
     t = design.sample_time_s
     nrc = next(r for r in rows if r["name"] == "nrc")
@@ -350,21 +351,21 @@ def test_section_errors_names_and_closed_forms(shipped) -> None:
 
 def test_per_section_override_prewarps_a_notch_at_its_centre() -> None:
     """discretization.sections: notch1 prewarped at 2600 Hz keeps its exact depth there."""
-    from nrcgen.program import build_program
+    from nrcgen.controller.program import build_program
 
     data = example_dict()
     data["discretization"]["sections"] = {"notch1": {"method": "tustin", "prewarp_hz": 2600.0}}
     design = design_from(data)
     w = np.array([2 * math.pi * 2600.0])
-    plain = sp.discrete_controller(design_from(example_dict()))
-    warped = sp.discrete_controller(design)
+    plain = _discrete_controller(design_from(example_dict()))
+    warped = _discrete_controller(design)
     depth = 10.0 / 12.0  # q_den / q_num at the centre
     assert abs(warped.tracker[2].frequency_response(w)[0]) == pytest.approx(depth, rel=1e-12)
     assert abs(abs(plain.tracker[2].frequency_response(w)[0]) - depth) > 1e-3
     # the other sections are untouched, and the integer schedule uses the override too
     assert warped.tracker[1].b == plain.tracker[1].b
-    program = dict(build_program(design).coefficients)
-    assert program["notch1_b0"] == pytest.approx(warped.tracker[2].b[0], rel=1e-15)
+    program = dict(build_program(discretize(design)).coefficients)
+    assert program["notch1_b0"] == warped.tracker[2].b[0]
 
 
 #: A drawn design (tests/strategies) whose sampled inner loop has a pole at z = 0 nearer
@@ -390,8 +391,12 @@ def test_the_resonant_pair_is_a_conjugate_pair_when_a_real_pole_is_nearer() -> N
     """The continuation ends on the slow pole here; the pair is then the other branch and
     its conjugate, not the nearest other pole (z = 0, whose ln z has no value)."""
     design = design_from(POLE_AT_ZERO_NEARBY)
-    inner = sp.analyze_sampled(design, sp.discrete_controller(design))["inner_loop"]
+    inner = sp.analyze_sampled(design, _discrete_controller(design))["inner_loop"]
     upper, lower = (complex(*p) for p in inner["resonant_poles_z"])  # type: ignore[index]
     assert abs(upper.imag) > 0.1
     assert lower == upper.conjugate()
     assert 0.0 < inner["resonant_damping_ratio"] < 1.0  # type: ignore[index, operator]
+
+
+def _discrete_controller(design):
+    return discretize(design).controller

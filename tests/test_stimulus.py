@@ -15,12 +15,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from nrcgen import cli, fastengine, vectors
-from nrcgen.codegen import render
-from nrcgen.engine import simulate_bittrue, simulate_float
+from nrcgen import cli
+from nrcgen.codegen.context import render
+from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.stimulus import (
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.sim import native
+from nrcgen.sim.engine import simulate_bittrue, simulate_float
+from nrcgen.sim.stimulus import (
     COMPACT_LINE,
     LONG_LINE,
     _fast_block,
@@ -28,6 +30,7 @@ from nrcgen.stimulus import (
     parse_lines,
     read_stimulus,
 )
+from nrcgen.verify import vectors
 from tests.conftest import ROOT, design_from, example_dict, first_difference, require_tool
 
 EXAMPLE = str(ROOT / "examples" / "p621_nrc.yaml")
@@ -35,7 +38,7 @@ EXAMPLE = str(ROOT / "examples" / "p621_nrc.yaml")
 
 @pytest.fixture(scope="module")
 def fixed() -> FixedDesign:
-    return quantize(design_from(example_dict()))
+    return quantize(discretize(design_from(example_dict())))
 
 
 def _narrow_wrap() -> FixedDesign:
@@ -43,7 +46,7 @@ def _narrow_wrap() -> FixedDesign:
     data = example_dict()
     data["fixed_point"].update({"overflow": "wrap"})
     data["fixed_point"]["command"] = {"signed": True, "word": 10, "integer": 1}
-    return quantize(design_from(data))
+    return quantize(discretize(design_from(data)))
 
 
 def _simulate(*args: str) -> tuple[int, str]:
@@ -348,7 +351,11 @@ STREAM_DESIGNS = ["p621", "narrow-wrap"]
 
 
 def _design(case: str) -> FixedDesign:
-    return _narrow_wrap() if case == "narrow-wrap" else quantize(design_from(example_dict()))
+    return (
+        _narrow_wrap()
+        if case == "narrow-wrap"
+        else quantize(discretize(design_from(example_dict())))
+    )
 
 
 def _chunked(stream: object, reference: list[int], measured: list[int], size: int) -> np.ndarray:
@@ -373,9 +380,9 @@ def test_bittrue_stream_equals_the_whole_record(case: str, implementation: str, 
     built = vectors.build_stimulus(fixed)
     reference, measured = built.reference, built.measured
     assert len(built.segments) > 4
-    want = fastengine.simulate(fixed, reference, measured, events=True)
+    want = native.simulate(fixed, reference, measured, events=True)
     oracle = simulate_bittrue(fixed, reference, measured)
-    stream = fastengine.BitTrueStream(fixed, implementation)
+    stream = native.BitTrueStream(fixed, implementation)
     assert stream.fast == (implementation == "fast")
     got = _chunked(stream, reference, measured, size)
     problem = first_difference("command", got, np.asarray(want.command), ("chunked", "whole"))
@@ -397,7 +404,7 @@ def test_float_stream_equals_the_whole_record(case: str, implementation: str, si
     fixed = _design(case)
     reference, measured = vectors.stimulus(fixed)
     want = simulate_float(fixed, reference, measured)
-    stream = fastengine.FloatStream(fixed, implementation)
+    stream = native.FloatStream(fixed, implementation)
     got = _chunked(stream, reference, measured, size)
     problem = first_difference("command", got, np.asarray(want.command), ("chunked", "whole"))
     assert problem is None, problem

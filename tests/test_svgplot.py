@@ -1,4 +1,4 @@
-"""nrcgen.svgplot: ticks, scales, point reduction, text metrics and well-formed output."""
+"""nrcgen.report.svgplot: ticks, scales, point reduction, text metrics and well-formed output."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from nrcgen import svgplot
-from nrcgen.svgplot import Axis, Figure, Text
+from nrcgen.report import svgplot
+from nrcgen.report.svgplot import Axis, Figure, Text
 
 SVG = "{http://www.w3.org/2000/svg}"
 

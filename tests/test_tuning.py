@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from nrcgen import analysis, tuning
+from nrcgen.analysis import continuous as analysis
+from nrcgen.analysis import tuning
 from tests.conftest import one_mode_design
 
 

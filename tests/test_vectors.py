@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 import nrcgen
-from nrcgen import mutation, vectors
-from nrcgen.engine import simulate_bittrue
-from nrcgen.program import INPUTS
-from nrcgen.quantize import FixedDesign, linear_model, quantize
-from nrcgen.stimulus import read_stimulus
-from nrcgen.vectors import (
+from nrcgen.controller.program import INPUTS
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed.quantize import FixedDesign, linear_model, quantize
+from nrcgen.sim.engine import simulate_bittrue
+from nrcgen.sim.stimulus import read_stimulus
+from nrcgen.verify import mutation, vectors
+from nrcgen.verify.vectors import (
     DEFAULT_SAMPLES,
     SMALL_CODES,
     _impulse_responses,
@@ -49,7 +50,7 @@ SEGMENT_ORDER = (
 
 @pytest.fixture(scope="module", params=EXAMPLES)
 def fixed(request: pytest.FixtureRequest) -> FixedDesign:
-    return quantize(nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml"))
+    return quantize(discretize(nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml")))
 
 
 def _clamp_ceiling(fixed: FixedDesign) -> dict[str, float]:
@@ -185,7 +186,7 @@ def test_each_worst_case_window_drives_its_node(fixed) -> None:
 def test_narrow_input_bounds_and_no_integrator() -> None:
     data = example_dict()
     data["fixed_point"]["input_bounds"] = {"reference": 2.0, "measured": 4.0}
-    bounded = quantize(design_from(data))
+    bounded = quantize(discretize(design_from(data)))
     limits = input_limits(bounded)
     assert limits["reference"] == (-(1 << 17), 1 << 17)  # 2.0 with 16 fraction bits
     reference, measured = stimulus(bounded)
@@ -195,7 +196,7 @@ def test_narrow_input_bounds_and_no_integrator() -> None:
 
     data = example_dict()
     data["tracking"]["wi_hz"] = 0.0
-    plain = quantize(design_from(data))
+    plain = quantize(discretize(design_from(data)))
     cov = coverage(plain, *stimulus(plain))
     assert all(value >= 0.99 for name, value in cov.items() if name != "command"), cov
 
@@ -225,7 +226,7 @@ def test_stream_is_pinned() -> None:
     and the sample time only: they are pinned by a hash. If this fails after an intended
     change, regenerate vectors/ and update the hash.
     """
-    fixed = quantize(nrcgen.load_design(ROOT / "examples" / "p621_nrc.yaml"))
+    fixed = quantize(discretize(nrcgen.load_design(ROOT / "examples" / "p621_nrc.yaml")))
     built = build_stimulus(fixed)
     digest = hashlib.sha256()
     for segment in built.segments:

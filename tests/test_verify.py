@@ -16,12 +16,13 @@ from typing import Any
 
 import pytest
 
-from nrcgen import mutation, vectors
 from nrcgen.build import write_build
-from nrcgen.codegen import build_context, render
-from nrcgen.engine import simulate_bittrue
-from nrcgen.quantize import FixedDesign, quantize
-from nrcgen.verify import run_verification, verify_c, verify_vhdl
+from nrcgen.codegen.context import build_context, render
+from nrcgen.controller.sections import discretize
+from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.sim.engine import simulate_bittrue
+from nrcgen.verify import mutation, vectors
+from nrcgen.verify.tools import run_verification, verify_c, verify_vhdl
 from tests import source_mutants
 from tests.conftest import (
     EXAMPLES,
@@ -98,7 +99,7 @@ def test_grid_bit_exact(
     data["discretization"] = {"method": method}
     data["damping"]["taming_l"] = 5.0 if method == "matched" else None
     data["accept"] = {"unstable_inner_loop": True}  # df1 may round gamma_eff above 1
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     stimulus, expected_file, expected = _write(fixed, tmp_path, GRID_SAMPLES)
     _assert_pass(verify_c(tmp_path, fixed.design.name, stimulus, expected))
     _assert_pass(verify_vhdl(tmp_path, fixed.design.name, stimulus, expected_file, len(expected)))
@@ -107,7 +108,7 @@ def test_grid_bit_exact(
 @pytest.mark.gcc
 def test_c_is_clean_under_sanitizers(tmp_path: Path) -> None:
     cc = require_tool("cc")
-    fixed = quantize(design_from(example_dict()))
+    fixed = quantize(discretize(design_from(example_dict())))
     stimulus, _, expected = _write(fixed, tmp_path)
     exe = tmp_path / "sanitized"
     subprocess.run(
@@ -147,7 +148,7 @@ def test_every_coefficient_change_in_the_c_fails_on_the_vectors(tmp_path: Path) 
     """Each coefficient literal of p621's C, +1 and -1, edited in the text: the harness
     compiled from it mismatches on the build's vectors, at the sample the model says."""
     require_tool("cc")
-    fixed = quantize(design_from(example_dict()))
+    fixed = quantize(discretize(design_from(example_dict())))
     files = render(fixed)
     context = build_context(fixed)
     stimulus, _, expected = _write(fixed, tmp_path, files=files)
@@ -184,7 +185,7 @@ def test_vhdl_constant_changes_fail_on_the_vectors(name: str, tmp_path: Path) ->
     GHDL runs them up to the sample where the model says the command first differs (a
     full run of 6000 samples takes GHDL a dozen seconds): it must mismatch exactly there."""
     require_tool("ghdl")
-    fixed = quantize(design_from(example_dict()))
+    fixed = quantize(discretize(design_from(example_dict())))
     files = render(fixed)
     built = vectors.build_stimulus(fixed)
     assert built.mutation is not None
@@ -214,11 +215,15 @@ def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
 
     design = design_from(example_dict("textbook_nrc"))
     target = write_build(example_build("textbook_nrc"), tmp_path, design.name)
-    files = render(quantize(design))
+    files = render(quantize(discretize(design)))
     name = design.name
     run = [sys.executable, "-m", "nrcgen", "verify", str(target)]
-    context = build_context(quantize(design))
-    alpha = next(m for m in mutation.mutants(quantize(design)) if m.name == "nrc_allpass.code[0]+1")
+    context = build_context(quantize(discretize(design)))
+    alpha = next(
+        m
+        for m in mutation.mutants(quantize(discretize(design)))
+        if m.name == "nrc_allpass.code[0]+1"
+    )
     _, text, line = source_mutants.edit(files, context, alpha, "c")
     edits = {
         f"c/{name}.c": (text, line),
@@ -264,7 +269,7 @@ def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
 def test_testbench_fails_on_a_wrong_expected_file(tmp_path: Path) -> None:
     """A testbench that passes whatever the expected file says is worthless."""
     require_tool("ghdl")
-    fixed = quantize(design_from(example_dict()))
+    fixed = quantize(discretize(design_from(example_dict())))
     stimulus, expected_file, expected = _write(fixed, tmp_path, 800)
     wrong = list(expected)
     wrong[517] += 1
@@ -289,7 +294,7 @@ def test_hostile_description_still_compiles(tmp_path: Path) -> None:
     require_tool("ghdl")
     data = example_dict("textbook_nrc")
     data["description"] = 'x */ int y; /* -- evil\nnext line\r\n"quoted" \\ back'
-    fixed = quantize(design_from(data))
+    fixed = quantize(discretize(design_from(data)))
     stimulus, expected_file, expected = _write(fixed, tmp_path, 300)
     _assert_pass(verify_c(tmp_path, fixed.design.name, stimulus, expected))
     _assert_pass(verify_vhdl(tmp_path, fixed.design.name, stimulus, expected_file, len(expected)))
@@ -349,7 +354,7 @@ def test_vhdl_synthesizes_with_ghdl(path: Path, tmp_path: Path) -> None:
     ghdl = require_tool("ghdl")
     design = design_from(example_dict(path.stem))
     source = tmp_path / f"{design.name}.vhd"
-    source.write_text(render(quantize(design))[f"vhdl/{design.name}.vhd"])
+    source.write_text(render(quantize(discretize(design)))[f"vhdl/{design.name}.vhd"])
     done = subprocess.run(
         [ghdl, "--synth", "--std=08", str(source), "-e", design.name],
         cwd=tmp_path,

@@ -1,0 +1,1023 @@
+"""design.yaml: the typed, immutable design object and its validation.
+
+The schema is ``shared/design-schema.yaml`` (documented in ``docs/design-file.md``).
+Pydantic checks shape, types and local ranges (``extra="forbid"``, strict types, finite
+numbers); :func:`_check_design` checks the rules that involve several fields (Nyquist,
+k versus gamma, gamma > 1). Every failure becomes one :class:`DesignError` line of the
+form ``<file>: <yaml.path>: <what> must be <expected>, not <actual>``.
+
+Hz and seconds at the file's edge; the ``*_rad_s`` properties give rad/s for the code.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import reprlib
+import stat
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+)
+
+from nrcgen.design.identifiers import identifier_problem
+from nrcgen.errors import DesignError
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _list_to_tuple(value: Any) -> Any:
+    """YAML gives lists; the frozen design keeps tuples (strict mode accepts only tuples)."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+ListOf = BeforeValidator(_list_to_tuple)
+Rounding = Literal["truncate", "round-half-up", "round-half-even"]
+Overflow = Literal["saturate", "wrap"]
+Method = Literal["tustin", "zoh", "matched"]
+Target = Literal["c", "vhdl"]
+NrcStructure = Literal["auto", "allpass", "split", "df1"]
+
+#: Word lengths nrcgen accepts for any fixed-point format (accumulators go to 64 bits).
+WORD_MIN, WORD_MAX = 2, 64
+#: |1 - gamma| below this is gamma = 1 (k given as 1/g in decimal rarely hits 1 exactly).
+GAMMA_ONE_TOLERANCE = 1e-12
+
+# Limits that keep every computation finite and bounded (docs/design-file.md, "Limits").
+#: sample_time_s, s: 1 us (1 MHz) .. 1 s. The build's closed-loop runs hold seconds of
+#: signal (the 1 Hz row of the tracking table: 4 s, 4 million samples at 1 us), and the
+#: VHDL needs a clock cycle per node in every sample; above 1 s Nyquist (0.5 Hz) nears the
+#: analysis grid's lowest frequency (1 mHz).
+SAMPLE_TIME_MIN_S, SAMPLE_TIME_MAX_S = 1e-6, 1.0
+#: Every frequency of the design is at least this fraction of Nyquist: a section a million
+#: times slower than the sample rate has poles within 3e-6 of z = 1, beyond what a
+#: coefficient word resolves.
+FREQUENCY_MIN_FRACTION = 1e-6
+#: The NRC corner n f_1 is at least this fraction of Nyquist: the gamma table compares the
+#: direct form from 8 fraction bits, where a lower corner's pole rounds to z = 1.
+NRC_CORNER_MIN_FRACTION = 1e-3
+#: plant.gain, tracking.kp and |plant.modes[].weight|.
+GAIN_MIN, GAIN_MAX = 1e-6, 1e6
+#: The dimensionless ratios damping.n, damping.taming_l and the notches' q_num, q_den.
+RATIO_MIN, RATIO_MAX = 1e-3, 1e3
+#: gamma = k |G(0)|: at least GAMMA_MIN; above 1 only with accept.unstable_inner_loop, and
+#: at most GAMMA_MAX_ACCEPTED then.
+GAMMA_MIN, GAMMA_MAX_ACCEPTED = 1e-6, 10.0
+#: The mode weights must sum to at least this fraction of their magnitudes (the residues
+#: are divided by the sum so that G(0) = gain).
+WEIGHT_SUM_MIN_FRACTION = 1e-6
+#: States of the sampled plant: two per mode, one for the actuator, one per whole sample of
+#: plant.delay_s and one. The analysis computes the sampled loops' poles a few hundred
+#: times (O(states^3)): about 15 s at this size; the paper's plant sampled at 1 us has 152.
+MAX_PLANT_STATES = 256
+#: Modes of the plant, notches of the tracker, loaded-plant cases.
+MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA = 32, 16, 16
+#: Sections a design can have: pi, the notches, lowpass, nrc, nrc_taming.
+MAX_SECTIONS = MAX_NOTCHES + 4
+#: Smallest load case eta (the first mode at eta f_1: a load of 1/eta^2 - 1 = 99 times the
+#: moving mass).
+LOAD_ETA_MIN = 0.1
+#: vhdl.clock_hz, Hz.
+CLOCK_MIN_HZ, CLOCK_MAX_HZ = 1e3, 1e10
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+def _word_length(value: int) -> int:
+    if not WORD_MIN <= value <= WORD_MAX:
+        raise ValueError(f"must be in {WORD_MIN}..{WORD_MAX}, not {value!r}")
+    return value
+
+
+def _positive(value: float | None) -> float | None:
+    if value is not None and not value > 0:
+        raise ValueError(f"must be > 0, not {value!r}")
+    return value
+
+
+def _in_range(low: float, high: float) -> Any:
+    """A validator: ``value`` (or None) in [low, high]."""
+
+    def check(value: float | None) -> float | None:
+        if value is not None and not low <= value <= high:
+            raise ValueError(f"must be in [{low:g}, {high:g}], not {value!r}")
+        return value
+
+    return check
+
+
+def _at_most(count: int, what: str) -> BeforeValidator:
+    """Refuse a list (or mapping) of more than ``count`` entries before its entries are
+    validated."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, list | tuple | dict) and len(value) > count:
+            raise ValueError(f"must have at most {count} {what}, not {len(value)}")
+        return value
+
+    return BeforeValidator(check)
+
+
+class Mode(_Section):
+    """One second-order mode w * wm^2 / (s^2 + 2 zeta wm s + wm^2)."""
+
+    freq_hz: Finite
+    zeta: Finite
+    weight: Finite = 1.0
+
+    _freq = field_validator("freq_hz")(_positive)
+
+    @field_validator("zeta")
+    @classmethod
+    def _zeta(cls, value: float) -> float:
+        if not 0.0 < value < 1.0:
+            raise ValueError(f"must be in (0, 1), not {value!r}")
+        return value
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, value: float) -> float:
+        if value == 0.0:
+            raise ValueError(f"must be nonzero (omit the mode instead), not {value!r}")
+        if not GAIN_MIN <= abs(value) <= GAIN_MAX:
+            raise ValueError(f"must be in [{GAIN_MIN:g}, {GAIN_MAX:g}] in magnitude, not {value!r}")
+        return value
+
+    @property
+    def omega_rad_s(self) -> float:
+        return 2.0 * math.pi * self.freq_hz
+
+
+class Plant(_Section):
+    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau)."""
+
+    gain: Finite
+    modes: Annotated[tuple[Mode, ...], ListOf, _at_most(MAX_MODES, "modes"), Field(min_length=1)]
+    actuator_hz: Finite | None = None
+    delay_s: Finite = 0.0
+
+    _gain = field_validator("gain")(_positive)
+    _gain_range = field_validator("gain")(_in_range(GAIN_MIN, GAIN_MAX))
+    _actuator = field_validator("actuator_hz")(_positive)
+
+    @field_validator("delay_s")
+    @classmethod
+    def _delay(cls, value: float) -> float:
+        if value < 0.0:
+            raise ValueError(f"must be >= 0, not {value!r}")
+        return value
+
+    @property
+    def omega_1_rad_s(self) -> float:
+        """The dominant resonance the NRC is tuned to (the first mode)."""
+        return self.modes[0].omega_rad_s
+
+    @property
+    def actuator_rad_s(self) -> float | None:
+        return None if self.actuator_hz is None else 2.0 * math.pi * self.actuator_hz
+
+
+class Damping(_Section):
+    """NRC C_d(s) = k (s - wa)/(s + wa) [wl/(s + wl)], wa = n w1, wl = l w1 (Sec. III)."""
+
+    n: Finite
+    k: Finite | None = None
+    gamma: Finite | None = None
+    taming_l: Finite | None = None
+
+    _n = field_validator("n")(_positive)
+    _k = field_validator("k")(_positive)
+    _gamma = field_validator("gamma")(_positive)
+    _taming = field_validator("taming_l")(_positive)
+    _ratios = field_validator("n", "taming_l")(_in_range(RATIO_MIN, RATIO_MAX))
+
+
+class Notch(_Section):
+    """N(s) = ((s/wN)^2 + s/(q_num wN) + 1) / ((s/wN)^2 + s/(q_den wN) + 1)."""
+
+    freq_hz: Finite
+    q_num: Finite
+    q_den: Finite
+
+    _checks = field_validator("freq_hz", "q_num", "q_den")(_positive)
+    _q = field_validator("q_num", "q_den")(_in_range(RATIO_MIN, RATIO_MAX))
+
+    @property
+    def omega_rad_s(self) -> float:
+        return 2.0 * math.pi * self.freq_hz
+
+
+class Tracking(_Section):
+    """C_t(s) = kp (1 + wi/s) prod N_i(s) wlp/(s + wlp) (Sec. IV-A, V-D)."""
+
+    kp: Finite
+    wi_hz: Finite = 0.0
+    notches: Annotated[tuple[Notch, ...], ListOf, _at_most(MAX_NOTCHES, "notches")] = ()
+    lowpass_hz: Finite | None = None
+    integrator_limit: Finite | None = None
+
+    _kp = field_validator("kp")(_positive)
+    _kp_range = field_validator("kp")(_in_range(GAIN_MIN, GAIN_MAX))
+    _lowpass = field_validator("lowpass_hz")(_positive)
+    _limit = field_validator("integrator_limit")(_positive)
+
+    @field_validator("wi_hz")
+    @classmethod
+    def _wi(cls, value: float) -> float:
+        if value < 0.0:
+            raise ValueError(f"must be >= 0 (0: no integrator), not {value!r}")
+        return value
+
+    @property
+    def omega_i_rad_s(self) -> float:
+        return 2.0 * math.pi * self.wi_hz
+
+    @property
+    def lowpass_rad_s(self) -> float | None:
+        return None if self.lowpass_hz is None else 2.0 * math.pi * self.lowpass_hz
+
+
+class SectionDiscretization(_Section):
+    """A per-section override of the discretization (extension)."""
+
+    method: Method = "tustin"
+    prewarp_hz: Finite | None = None
+
+    _prewarp = field_validator("prewarp_hz")(_positive)
+
+
+class Discretization(_Section):
+    method: Method = "tustin"
+    prewarp_hz: Finite | None = None
+    sections: Annotated[dict[str, SectionDiscretization], _at_most(MAX_SECTIONS, "sections")] = (
+        Field(default_factory=dict)
+    )
+
+    _prewarp = field_validator("prewarp_hz")(_positive)
+
+
+class FormatSpec(_Section):
+    """A LabVIEW FXP type <signed, word length, integer word length (incl. sign bit)>."""
+
+    signed: bool = True
+    word: int
+    integer: int
+
+    _word = field_validator("word")(_word_length)
+
+    @field_validator("signed")
+    @classmethod
+    def _signed(cls, value: bool) -> bool:
+        if value is not True:
+            raise ValueError(
+                "must be true (the generated ports and arithmetic are two's complement; "
+                "for an offset-binary ADC or DAC, convert outside the controller core by "
+                f"inverting the MSB), not {value!r}"
+            )
+        return value
+
+    @field_validator("integer")
+    @classmethod
+    def _integer(cls, value: int, info: Any) -> int:
+        word = info.data.get("word")
+        if word is not None and value > word:
+            raise ValueError(f"must be at most word ({word}), not {value!r}")
+        if word is not None and value < -WORD_MAX:
+            raise ValueError(f"must be at least {-WORD_MAX}, not {value!r}")
+        return value
+
+    @property
+    def full_scale(self) -> float:
+        """Largest magnitude of the format, 2^(integer - 1) for signed (value units)."""
+        return 2.0 ** (self.integer - 1) if self.signed else 2.0**self.integer
+
+
+class CoefficientSpec(_Section):
+    word: int = 25
+
+    _word = field_validator("word")(_word_length)
+
+
+class SignalSpec(_Section):
+    max_word: int = 48
+
+    _word = field_validator("max_word")(_word_length)
+
+
+class InputBounds(_Section):
+    reference: Finite | None = None
+    measured: Finite | None = None
+
+    _bounds = field_validator("reference", "measured")(_positive)
+
+
+def _default_format(word: int) -> FormatSpec:
+    return FormatSpec(signed=True, word=word, integer=4)
+
+
+class FixedPoint(_Section):
+    reference: FormatSpec = Field(default_factory=lambda: _default_format(20))
+    measured: FormatSpec = Field(default_factory=lambda: _default_format(20))
+    command: FormatSpec = Field(default_factory=lambda: _default_format(16))
+    coefficients: CoefficientSpec = Field(default_factory=CoefficientSpec)
+    signals: SignalSpec = Field(default_factory=SignalSpec)
+    input_bounds: InputBounds | None = None
+    rounding: Rounding = "round-half-even"
+    overflow: Overflow = "saturate"
+    error_budget_lsb: Finite = 1.0
+    nrc_structure: NrcStructure = "auto"
+
+    _budget = field_validator("error_budget_lsb")(_positive)
+
+
+class Vhdl(_Section):
+    clock_hz: Finite = 40.0e6
+
+    _clock = field_validator("clock_hz")(_positive)
+    _clock_range = field_validator("clock_hz")(_in_range(CLOCK_MIN_HZ, CLOCK_MAX_HZ))
+
+
+class Accept(_Section):
+    """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
+
+    unstable_inner_loop: bool = False
+    latency_overrun: bool = False
+
+
+class AnalysisOptions(_Section):
+    """Options of the continuous analysis (extension)."""
+
+    pade_order: int | None = None
+    load_eta: Annotated[tuple[Finite, ...], ListOf, _at_most(MAX_LOAD_ETA, "values")] = (0.75, 0.5)
+    target_bandwidth_hz: Finite | None = None
+
+    _target = field_validator("target_bandwidth_hz")(_positive)
+
+    @field_validator("pade_order")
+    @classmethod
+    def _pade(cls, value: int | None) -> int | None:
+        if value is not None and not 1 <= value <= 10:
+            raise ValueError(f"must be in 1..10 or null (automatic), not {value!r}")
+        return value
+
+    @field_validator("load_eta")
+    @classmethod
+    def _eta(cls, value: tuple[float, ...]) -> tuple[float, ...]:
+        for eta in value:
+            if not 0.0 < eta <= 1.0:
+                raise ValueError(f"every value must be in (0, 1], not {eta!r}")
+            if eta < LOAD_ETA_MIN:
+                raise ValueError(f"every value must be in [{LOAD_ETA_MIN:g}, 1], not {eta!r}")
+        return value
+
+
+class Design(_Section):
+    """The whole design file; the one immutable object that flows through every stage."""
+
+    name: str
+    description: str = ""
+    sample_time_s: Finite
+    plant: Plant
+    damping: Damping
+    tracking: Tracking
+    discretization: Discretization = Field(default_factory=Discretization)
+    fixed_point: FixedPoint = Field(default_factory=FixedPoint)
+    targets: Annotated[tuple[Target, ...], ListOf] = ("c", "vhdl")
+    vhdl: Vhdl = Field(default_factory=Vhdl)
+    accept: Accept = Field(default_factory=Accept)
+    analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
+
+    _ts = field_validator("sample_time_s")(_positive)
+    _ts_range = field_validator("sample_time_s")(_in_range(SAMPLE_TIME_MIN_S, SAMPLE_TIME_MAX_S))
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value: str) -> str:
+        problem = identifier_problem(value)
+        if problem is not None:
+            raise ValueError(problem)
+        return value
+
+    @field_validator("targets")
+    @classmethod
+    def _targets(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if not value:
+            raise ValueError("must name at least one of 'c', 'vhdl', not []")
+        if len(set(value)) != len(value):
+            raise ValueError(f"must not repeat a target, not {list(value)!r}")
+        return value
+
+    # Derived quantities (rad/s inside) -------------------------------------------------
+    @property
+    def nyquist_hz(self) -> float:
+        return 0.5 / self.sample_time_s
+
+    @property
+    def omega_a_rad_s(self) -> float:
+        """NRC corner wa = n w1 (Eq. NMPC_n_eq)."""
+        return self.damping.n * self.plant.omega_1_rad_s
+
+    @property
+    def omega_l_rad_s(self) -> float | None:
+        """Tamed-NRC low-pass corner wl = l w1, or None (untamed)."""
+        l_factor = self.damping.taming_l
+        return None if l_factor is None else l_factor * self.plant.omega_1_rad_s
+
+    @property
+    def gamma(self) -> float:
+        """gamma = k |G(0)| (Eq. NMPC_Gain_Eq); |G(0)| = plant.gain by construction."""
+        if self.damping.gamma is not None:
+            return self.damping.gamma
+        assert self.damping.k is not None
+        return self.damping.k * self.plant.gain
+
+    @property
+    def k(self) -> float:
+        """NRC gain k = gamma / |G(0)|."""
+        if self.damping.k is not None:
+            return self.damping.k
+        assert self.damping.gamma is not None
+        return self.damping.gamma / self.plant.gain
+
+    @property
+    def section_names(self) -> tuple[str, ...]:
+        """Names of the controller sections, in cascade order (tracker, then damping)."""
+        names = ["pi", *(f"notch{i}" for i in range(len(self.tracking.notches)))]
+        if self.tracking.lowpass_hz is not None:
+            names.append("lowpass")
+        names.append("nrc")
+        if self.damping.taming_l is not None:
+            names.append("nrc_taming")
+        return tuple(names)
+
+    def section_discretization(self, section: str) -> tuple[Method, float | None]:
+        """(method, prewarp in rad/s or None) of one section: its override or the default."""
+        spec: SectionDiscretization | Discretization = self.discretization.sections.get(
+            section, self.discretization
+        )
+        prewarp = spec.prewarp_hz
+        return spec.method, None if prewarp is None else 2.0 * math.pi * prewarp
+
+    @property
+    def gamma_is_one(self) -> bool:
+        """The paper's tuning gamma = 1: the inner loop has a pole at s = 0."""
+        return abs(self.gamma - 1.0) <= GAMMA_ONE_TOLERANCE
+
+
+# ---------------------------------------------------------------------------------------
+# Loading and error messages
+
+#: Aliases a design file may use; a "billion laughs" file needs many more.
+MAX_YAML_ALIASES = 50
+#: Values (scalars, lists, mappings) a file may hold, counted while it is parsed, and may
+#: expand to through its aliases: a design has about a hundred, while 50 aliases nested
+#: two by two would make 2**25.
+MAX_YAML_VALUES = 10_000
+#: Bytes of a design file, checked before it is parsed (a design is a few kilobytes).
+MAX_FILE_BYTES = 1 << 20
+
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+_INT_TAG = "tag:yaml.org,2002:int"
+_BOOL_TAG = "tag:yaml.org,2002:bool"
+#: Plain scalars that YAML 1.1 (PyYAML's resolver) reads as numbers or booleans but YAML
+#: 1.2 does not, or reads otherwise: refused rather than guessed.
+_YAML11_TAG = "tag:nrcgen,2026:yaml11"
+_YAML12_FLOAT = re.compile(
+    r"""^(?:[-+]?[0-9]+\.[0-9]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9]+[eE][-+]?[0-9]+
+    |[-+]?\.[0-9]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.VERBOSE,
+)
+_YAML12_INT = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+_YAML12_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_YAML11_BOOL = re.compile(r"^(?:yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF)$")
+_YAML11_NUMBER = re.compile(
+    r"""^(?=[^0-9]*[0-9])(?:[-+]?0[0-9_]+(?:\.[0-9_]*)?(?:[eE][-+]?[0-9_]+)?
+    |[-+]?0[xXoObB][0-9a-fA-F_]*
+    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?
+    |[-+]?[0-9_]*_[0-9_]*(?:\.[0-9_]*)?(?:[eE][-+]?[0-9_]+)?
+    |[-+]?[0-9]*\.[0-9_]*_[0-9_]*(?:[eE][-+]?[0-9_]+)?
+    |[-+]?[0-9.]+[eE][-+]?[0-9]*_[0-9_]*)$""",
+    re.VERBOSE,
+)
+
+
+class _AliasLimitError(yaml.YAMLError):
+    """Raised by the loader when a file has too many aliases or values."""
+
+
+def _expansion_problem(root: yaml.Node) -> str | None:
+    """Why the node graph is refused: it expands to too many values, or is recursive.
+
+    Counts the values of the document as a tree (an alias counts its whole target each
+    time), memoised per node and without recursion, so a bomb is measured, not expanded.
+    """
+    sizes: dict[int, int] = {}
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, finished = stack.pop()
+        children: list[yaml.Node] = []
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [item for pair in node.value for item in pair]
+        if finished:
+            total = 1 + sum(sizes[id(child)] for child in children)
+            sizes[id(node)] = min(total, MAX_YAML_VALUES + 1)
+            continue
+        if id(node) in sizes:
+            if sizes[id(node)] < 0:  # still open: node is its own descendant
+                mark = node.start_mark
+                return f"line {mark.line + 1}: a recursive YAML alias (refused: not a design)"
+            continue
+        sizes[id(node)] = -1
+        stack.append((node, True))
+        stack.extend((child, False) for child in children)
+    if sizes[id(root)] > MAX_YAML_VALUES:
+        return (
+            f"the YAML expands to more than {MAX_YAML_VALUES} values through its aliases "
+            "(refused: an alias bomb or a file that is not a design)"
+        )
+    return None
+
+
+def _yaml11_reading(text: str) -> Any:
+    """What PyYAML's YAML 1.1 loader makes of a plain scalar (None if it cannot say)."""
+    if len(text) > 40:
+        return None
+    try:
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError):
+        return None
+
+
+def _yaml11_message(text: str) -> str:
+    """Why a YAML 1.1 scalar is refused, and how to write it in YAML 1.2."""
+    old = _yaml11_reading(text)
+    shown = _show.repr(text)
+    if _YAML11_BOOL.match(text):
+        word = "true" if old else "false"
+        return (
+            f"{shown} is not a YAML 1.2 boolean (YAML 1.1 reads it as {word}): write "
+            f"{word}, or quote it for text"
+        )
+    bare = text.replace("_", "")
+    if isinstance(old, int | float):
+        reads = f"YAML 1.1 reads it as {old!r}"
+    else:
+        reads = "YAML 1.1 reads it as text" if isinstance(old, str) else "ambiguous"
+    if "_" in text and (_YAML12_INT.match(bare) or _YAML12_FLOAT.match(bare)):
+        how = f"write {bare} (no '_' between digits)"
+    elif ":" in text:
+        how = f"write {old!r} in decimal" if isinstance(old, int | float) else "write it in decimal"
+    elif re.match(r"^[-+]?0[xXoObB]", bare):
+        try:
+            how = f"write {int(bare, 0)} in decimal"
+        except ValueError:
+            how = "write it in decimal"
+    else:  # a leading zero: octal in YAML 1.1 (020 is 16), decimal in YAML 1.2
+        digits = bare.lstrip("+-").lstrip("0") or "0"
+        sign = "-" if bare.startswith("-") else ""
+        decimal = sign + (digits if not digits.startswith((".", "e", "E")) else "0" + digits)
+        how = f"write {decimal} without the leading zero"
+        if isinstance(old, int) and str(old) != decimal:
+            how += f" (or {old} if octal was meant)"
+    return f"{shown} is not a YAML 1.2 number ({reads}): {how}, or quote it for text"
+
+
+def _yaml11_problem(root: yaml.Node) -> str | None:
+    """``yaml.path: why`` for the first plain scalar that YAML 1.1 and 1.2 read apart.
+
+    Visits every node once in document order (an alias's target once), without recursion.
+    """
+    seen: set[int] = set()
+    stack: list[tuple[yaml.Node, tuple[Any, ...]]] = [(root, ())]
+    while stack:
+        node, loc = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.ScalarNode):
+            if node.tag == _YAML11_TAG:
+                return f"{_yaml_path(loc)}: {_yaml11_message(node.value)}"
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((child, (*loc, i)) for i, child in reversed(list(enumerate(node.value))))
+        elif isinstance(node, yaml.MappingNode):
+            for key, value in reversed(node.value):
+                name = key.value if isinstance(key, yaml.ScalarNode) else "?"
+                stack.append((value, (*loc, name)))
+                stack.append((key, (*loc, name)))
+    return None
+
+
+class _DesignLoader(yaml.SafeLoader):
+    """SafeLoader (no object construction) with YAML 1.2 numbers and booleans, and limits.
+
+    PyYAML's YAML 1.1 resolver reads ``40.0e6`` or ``1e-5`` as strings, ``020`` as 16,
+    ``0x10``, ``1_000``, ``1:20`` (base 60) as numbers and ``yes``/``on`` as true; here
+    numbers are YAML 1.2 decimals (``40.0e6``, ``1e-5``, ``20``), booleans ``true`` and
+    ``false``, and the YAML 1.1-only forms are refused (:func:`_yaml11_message`). Values
+    are counted while the file is composed and aliases are counted, so that a large file
+    or an alias bomb fails fast.
+    """
+
+    yaml_implicit_resolvers = {
+        first: [
+            (tag, regexp)
+            for tag, regexp in resolvers
+            if tag not in (_FLOAT_TAG, _INT_TAG, _BOOL_TAG)
+        ]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._value_count = getattr(self, "_value_count", 0) + 1
+        if self._value_count > MAX_YAML_VALUES:
+            mark = self.peek_event().start_mark
+            raise _AliasLimitError(
+                f"line {mark.line + 1}: more than {MAX_YAML_VALUES} YAML values "
+                "(refused: not a design)"
+            )
+        if self.check_event(yaml.AliasEvent):
+            self._alias_count = getattr(self, "_alias_count", 0) + 1
+            if self._alias_count > MAX_YAML_ALIASES:
+                mark = self.peek_event().start_mark
+                raise _AliasLimitError(
+                    f"line {mark.line + 1}: more than {MAX_YAML_ALIASES} YAML aliases "
+                    "(refused: an alias bomb or a file that is not a design)"
+                )
+        return super().compose_node(parent, index)
+
+    def construct_document(self, node: Any) -> Any:
+        problem = _expansion_problem(node) or _yaml11_problem(node)
+        if problem is not None:
+            raise _AliasLimitError(problem)
+        return super().construct_document(node)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        """Refuse duplicate keys: PyYAML would silently keep the last one."""
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:
+                duplicate = False
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+        return super().construct_mapping(node, deep=deep)
+
+
+_DesignLoader.add_implicit_resolver(_BOOL_TAG, _YAML12_BOOL, list("tTfF"))
+_DesignLoader.add_implicit_resolver(_INT_TAG, _YAML12_INT, list("-+0123456789"))
+_DesignLoader.add_implicit_resolver(_FLOAT_TAG, _YAML12_FLOAT, list("-+0123456789."))
+_DesignLoader.add_implicit_resolver(_YAML11_TAG, _YAML11_BOOL, list("yYnNoO"))
+_DesignLoader.add_implicit_resolver(_YAML11_TAG, _YAML11_NUMBER, list("-+0123456789._"))
+
+
+_TYPE_WORDS = {
+    "float_type": "must be a number",
+    "int_type": "must be an integer",
+    "int_from_float": "must be an integer",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "finite_number": "must be a finite number",
+    "model_type": "must be a mapping",
+    "model_attributes_type": "must be a mapping",
+    "dict_type": "must be a mapping",
+    "tuple_type": "must be a list",
+    "list_type": "must be a list",
+}
+
+
+def _key_text(key: Any) -> str:
+    """A key of the file as it goes into a message: quoted and escaped unless plain ASCII
+    (a key may hold a line break, a terminal escape or a look-alike letter)."""
+    text = str(key)
+    return text if text.isascii() and text.isprintable() else ascii(text)
+
+
+#: Values quoted in messages are shortened: a message stays one readable line.
+_show = reprlib.Repr()
+_show.maxstring = _show.maxother = _show.maxlong = 80
+_show.maxlevel = 3
+
+
+def _yaml_path(loc: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        else:
+            parts.append(("." if parts else "") + _key_text(item))
+    return "".join(parts) or "(top level)"
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The pydantic model that owns the last key of ``loc`` (for listing valid keys)."""
+    model: Any = Design
+    for item in loc[:-1]:
+        if isinstance(item, int):
+            continue
+        field = model.model_fields.get(item)
+        if field is None:
+            return None
+        annotation = field.annotation
+        model = _inner_model(annotation)
+        if model is None:
+            return None
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _inner_model(annotation: Any) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in getattr(annotation, "__args__", ()) or ():
+        found = _inner_model(arg)
+        if found is not None:
+            return found
+    metadata_origin = getattr(annotation, "__origin__", None)
+    if metadata_origin is not None and metadata_origin is not annotation:
+        return _inner_model(metadata_origin)
+    return None
+
+
+def _first_error_message(error: ValidationError) -> str:
+    """One line for the first pydantic error: ``yaml.path: what must be, not actual``."""
+    errors = error.errors(include_url=False)
+    # An unknown key usually explains a "missing" one (a typo): report it first.
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    loc = tuple(err["loc"])
+    kind = err["type"]
+    value = err.get("input")
+    path = _yaml_path(loc)
+    if kind == "extra_forbidden":
+        owner = _model_at(loc)
+        valid = ", ".join(sorted(owner.model_fields)) if owner is not None else "?"
+        return f"{path}: unknown key {loc[-1]!r}; valid keys: {valid}"
+    if kind == "missing":
+        return f"{path}: missing required key"
+    if kind == "value_error":
+        message = str(err["msg"]).removeprefix("Value error, ")
+        return f"{path}: {message}"
+    if kind == "literal_error":
+        expected = err.get("ctx", {}).get("expected", "")
+        return f"{path}: must be one of {expected}, not {_show.repr(value)}"
+    if kind in ("too_short", "too_long"):
+        return f"{path}: {err['msg'].lower()}, not {_show.repr(value)}"
+    words = _TYPE_WORDS.get(kind, err["msg"].lower())
+    return f"{path}: {words}, not {_show.repr(value)}"
+
+
+_FILE_KINDS = (
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _not_regular(mode: int) -> str | None:
+    """Why a file of this mode is not read (None: a regular file)."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "cannot read: is a directory"
+    kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a regular file")
+    return f"cannot read: must be a regular file, not {kind}"
+
+
+def _read_text(path: Path) -> str:
+    """The file's text, read in bounded time and memory: only a regular file (a FIFO or a
+    device would block or never end; it is not even opened), at most MAX_FILE_BYTES."""
+    try:
+        problem = _not_regular(path.stat().st_mode)
+        if problem is not None:
+            raise DesignError(f"{path}: {problem}")
+        # non-blocking: a FIFO swapped in after the check does not hang the open
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        with os.fdopen(fd, "rb") as stream:
+            info = os.fstat(stream.fileno())
+            problem = _not_regular(info.st_mode)
+            if problem is not None:
+                raise DesignError(f"{path}: {problem}")
+            size = info.st_size
+            data = b"" if size > MAX_FILE_BYTES else stream.read(MAX_FILE_BYTES + 1)
+    except IsADirectoryError:
+        raise DesignError(f"{path}: cannot read: is a directory") from None
+    except OSError as exc:
+        raise DesignError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    size = max(size, len(data))
+    if size > MAX_FILE_BYTES:
+        raise DesignError(
+            f"{path}: the file must be at most {MAX_FILE_BYTES} bytes (a design is a few "
+            f"kilobytes), not {size} bytes"
+        )
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DesignError(
+            f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})"
+        ) from None
+
+
+def parse_design(text: str, source: str = "<design>") -> Design:
+    """Parse and validate design YAML text; ``source`` names it in error messages."""
+    if len(text) > MAX_FILE_BYTES:
+        raise DesignError(
+            f"{source}: the text must be at most {MAX_FILE_BYTES} characters (a design is "
+            f"a few kilobytes), not {len(text)}"
+        )
+    try:
+        raw = yaml.load(text, Loader=_DesignLoader)  # noqa: S506 (a SafeLoader)
+    except _AliasLimitError as exc:
+        raise DesignError(f"{source}: {exc}") from None
+    except RecursionError:
+        raise DesignError(f"{source}: YAML nested too deeply (refused: not a design)") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        reason = str(exc).split(";")[0]
+        raise DesignError(f"{source}: YAML value cannot be read: {reason}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise DesignError(f"{source}: {where}YAML syntax error: {problem}") from None
+    if raw is None:
+        raise DesignError(f"{source}: the file is empty (expected a design mapping)")
+    if not isinstance(raw, dict):
+        raise DesignError(
+            f"{source}: must be a YAML mapping of design keys, not {type(raw).__name__}"
+        )
+    bad_key = next((key for key in raw if not isinstance(key, str)), None)
+    if bad_key is not None:
+        raise DesignError(f"{source}: keys must be strings, not {bad_key!r}")
+    try:
+        design = Design.model_validate(raw)
+    except ValidationError as exc:
+        raise DesignError(f"{source}: {_first_error_message(exc)}") from None
+    problem = _check_design(design)
+    if problem is not None:
+        raise DesignError(f"{source}: {problem}")
+    return design
+
+
+def load_design(path: str | Path) -> Design:
+    """Read and validate a design file; raises :class:`DesignError` with one clear line."""
+    path = Path(path)
+    return parse_design(_read_text(path), str(path))
+
+
+def _design_frequencies(design: Design) -> list[tuple[str, float]]:
+    """Every frequency (Hz) of the design with its YAML path, for the Nyquist check."""
+    freqs: list[tuple[str, float]] = []
+    for index, mode in enumerate(design.plant.modes):
+        freqs.append((f"plant.modes[{index}].freq_hz", mode.freq_hz))
+    if design.plant.actuator_hz is not None:
+        freqs.append(("plant.actuator_hz", design.plant.actuator_hz))
+    f1 = design.plant.modes[0].freq_hz
+    freqs.append(("damping.n", design.damping.n * f1))
+    if design.damping.taming_l is not None:
+        freqs.append(("damping.taming_l", design.damping.taming_l * f1))
+    if design.tracking.wi_hz > 0:
+        freqs.append(("tracking.wi_hz", design.tracking.wi_hz))
+    for index, notch in enumerate(design.tracking.notches):
+        freqs.append((f"tracking.notches[{index}].freq_hz", notch.freq_hz))
+    if design.tracking.lowpass_hz is not None:
+        freqs.append(("tracking.lowpass_hz", design.tracking.lowpass_hz))
+    if design.discretization.prewarp_hz is not None:
+        freqs.append(("discretization.prewarp_hz", design.discretization.prewarp_hz))
+    for name, spec in design.discretization.sections.items():
+        if spec.prewarp_hz is not None:
+            freqs.append((f"discretization.sections.{name}.prewarp_hz", spec.prewarp_hz))
+    if design.analysis.target_bandwidth_hz is not None:
+        freqs.append(("analysis.target_bandwidth_hz", design.analysis.target_bandwidth_hz))
+    return freqs
+
+
+def _check_design(design: Design) -> str | None:
+    """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
+    nyquist = design.nyquist_hz
+    lowest = FREQUENCY_MIN_FRACTION * nyquist
+    for path, freq in _design_frequencies(design):
+        derived = path in ("damping.n", "damping.taming_l")
+        what = f"puts a corner at {freq:g} Hz, which" if derived else "must be"
+        verb = " must be" if derived else ""
+        if freq >= nyquist:
+            return (
+                f"{path}: {what}{verb} below Nyquist ({nyquist:g} Hz for sample_time_s "
+                f"{design.sample_time_s:g}), not {freq:g} Hz"
+            )
+        if freq < lowest:
+            return (
+                f"{path}: {what}{verb} at least {FREQUENCY_MIN_FRACTION:g} x Nyquist "
+                f"({lowest:g} Hz for sample_time_s {design.sample_time_s:g}), not {freq:g} Hz"
+            )
+    corner = design.damping.n * design.plant.modes[0].freq_hz
+    if corner < NRC_CORNER_MIN_FRACTION * nyquist:
+        return (
+            f"damping.n: puts the NRC corner at {corner:g} Hz, which must be at least "
+            f"{NRC_CORNER_MIN_FRACTION:g} x Nyquist ({NRC_CORNER_MIN_FRACTION * nyquist:g} Hz "
+            f"for sample_time_s {design.sample_time_s:g}), not {corner:g} Hz"
+        )
+    plant = design.plant
+    delay_samples = plant.delay_s / design.sample_time_s
+    others = 2 * len(plant.modes) + (plant.actuator_hz is not None) + 1
+    if others + delay_samples > MAX_PLANT_STATES:  # compared as a float: no int(1e300)
+        most = (MAX_PLANT_STATES - others) * design.sample_time_s
+        return (
+            f"plant.delay_s: must be at most {most:g} s ({MAX_PLANT_STATES - others} samples "
+            f"of sample_time_s {design.sample_time_s:g}: the sampled plant has a state per "
+            f"sample, at most {MAX_PLANT_STATES} states), not {plant.delay_s:g} s "
+            f"({delay_samples:.4g} samples)"
+        )
+    damping = design.damping
+    if (damping.k is None) == (damping.gamma is None):
+        which = "both" if damping.k is not None else "neither"
+        return f"damping: give exactly one of k and gamma, not {which}"
+    weights = sum(mode.weight for mode in design.plant.modes)
+    if not weights > 0:
+        return f"plant.modes: the weights must sum to > 0 (G(0) = gain), not {weights!r}"
+    magnitude = sum(abs(mode.weight) for mode in design.plant.modes)
+    if weights < WEIGHT_SUM_MIN_FRACTION * magnitude:
+        return (
+            f"plant.modes: the weights must sum to at least {WEIGHT_SUM_MIN_FRACTION:g} of "
+            f"the sum of their magnitudes ({magnitude:g}; the residues are divided by the "
+            f"sum), not {weights!r}"
+        )
+    which = "gamma" if damping.gamma is not None else "k"
+    if design.gamma < GAMMA_MIN:
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be at least {GAMMA_MIN:g} (below, "
+            f"the NRC does not damp), not {design.gamma:.6g}"
+        )
+    if design.gamma > 1.0 + GAMMA_ONE_TOLERANCE and not design.accept.unstable_inner_loop:
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be <= 1 (above 1 the inner loop is "
+            f"unstable; set accept.unstable_inner_loop: true to accept it), "
+            f"not {design.gamma:.6g}"
+        )
+    if design.gamma > GAMMA_MAX_ACCEPTED:
+        return (
+            f"damping.{which}: gamma = k*|G(0)| must be at most {GAMMA_MAX_ACCEPTED:g} "
+            f"(even with accept.unstable_inner_loop), not {design.gamma:.6g}"
+        )
+    if design.discretization.prewarp_hz is not None and design.discretization.method != "tustin":
+        return (
+            "discretization.prewarp_hz: must be null unless method is 'tustin', "
+            f"not {design.discretization.prewarp_hz!r} with {design.discretization.method!r}"
+        )
+    known = design.section_names
+    for name, spec in design.discretization.sections.items():
+        if name not in known:
+            return (
+                f"discretization.sections.{_key_text(name)}: unknown section {name!r}; "
+                f"this design's sections: {', '.join(known)}"
+            )
+        if spec.prewarp_hz is not None and spec.method != "tustin":
+            return (
+                f"discretization.sections.{name}.prewarp_hz: must be null unless method is "
+                f"'tustin', not {spec.prewarp_hz!r} with {spec.method!r}"
+            )
+    structure = design.fixed_point.nrc_structure
+    if structure == "allpass" and design.section_discretization("nrc")[0] == "zoh":
+        return (
+            "fixed_point.nrc_structure: must be 'auto', 'split' or 'df1' with method 'zoh' "
+            "(the ZOH NRC is not an all-pass), not 'allpass'"
+        )
+    limit = design.tracking.integrator_limit
+    if limit is not None and design.tracking.wi_hz == 0:
+        return f"tracking.integrator_limit: must be null without an integrator, not {limit!r}"
+    bounds = design.fixed_point.input_bounds
+    if bounds is not None:
+        for key in ("reference", "measured"):
+            bound = getattr(bounds, key)
+            full = getattr(design.fixed_point, key).full_scale
+            if bound is not None and bound > full:
+                return (
+                    f"fixed_point.input_bounds.{key}: must be at most the {key} format's "
+                    f"full scale ({full:g}), not {bound!r}"
+                )
+            fmt = getattr(design.fixed_point, key)
+            lsb = 2.0 ** (fmt.integer - fmt.word)
+            if bound is not None and bound < lsb:
+                return (
+                    f"fixed_point.input_bounds.{key}: must be at least one LSB of the {key} "
+                    f"format ({lsb:g}), not {bound!r}"
+                )
+    return None

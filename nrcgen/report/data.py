@@ -1,0 +1,238 @@
+"""Reports: deterministic JSON and the Markdown summary of a build (report/ of a build).
+
+Every number in report.md is report.json's value rounded for a person by the rule of
+:mod:`nrcgen.report.numbers`, so each is reproducible from the command that made it. The words
+shared by report.md, report.html and ``nrcgen analyze`` (the loops beside the paper's
+margin targets, the complete-damping rule beside what the real loop does) are made here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import jinja2
+
+from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
+from nrcgen.codegen.context import _environment
+from nrcgen.report import numbers
+from nrcgen.report.numbers import JSON_DIGITS, for_key, show
+
+
+def round_floats(value: object, digits: int = JSON_DIGITS) -> object:
+    """Round every float in a JSON-like structure to ``digits`` significant digits."""
+    if isinstance(value, float):
+        if value == 0.0 or not math.isfinite(value):
+            return value
+        return float(f"{value:.{digits}g}")
+    if isinstance(value, dict):
+        return {key: round_floats(item, digits) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [round_floats(item, digits) for item in value]
+    return value
+
+
+def to_json(data: object) -> str:
+    """Deterministic JSON: sorted keys, rounded floats, no NaN or infinity."""
+    return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def report_environment() -> jinja2.Environment:
+    """The template environment with the figure filters of :mod:`nrcgen.report.numbers`: the one
+    place they are registered, for report.md and report.html."""
+    env = _environment()
+    env.filters.update(numbers.FILTERS)
+    return env
+
+
+def render_markdown(report: dict[str, Any]) -> str:
+    """report.md: the tables of report.json for a person (its values, rounded by
+    :mod:`nrcgen.report.numbers`)."""
+    data: Any = round_floats(report)
+    tables = {
+        "loops": loop_rows(data),
+        "targets": PAPER_TARGETS,
+        "damping": damping_rows(data["inner_loop"], data["tuning"]["n"]),
+        "damping_rule": DAMPING_RULE_NOTE,
+        "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
+    }
+    return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
+
+
+def cell(value: Any, key: str = "") -> str:
+    """A table cell: the value by its report.json key (:func:`nrcgen.report.numbers.for_key`), a
+    mapping as 'key: value, ...' (e.g. event counts)."""
+    return for_key(key, value)
+
+
+#: The paper's margin targets as the reports name them (constants: nrcgen.analysis.tuning).
+PAPER_TARGETS = (
+    f"paper's targets GM >= {numbers.figure(PAPER_GAIN_MARGIN_DB)} dB, "
+    f"PM >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)} deg (Sec. IV-A-1)"
+)
+
+
+def margin_verdict(value: float | None, target: float, stable: bool) -> str:
+    """'met' or 'not met' for a margin against a target (an unstable loop meets none; no
+    crossing: nothing to compare)."""
+    if not stable:
+        return "not met (loop unstable)"
+    if value is None:
+        return "no crossing"
+    return "met" if value >= target else "not met"
+
+
+def margin_verdicts(outer: Mapping[str, Any]) -> tuple[str, str]:
+    """The verdicts of an outer loop's GM and PM against the paper's targets."""
+    stable = bool(outer["stable"])
+    return (
+        margin_verdict(outer.get("gain_margin_db"), PAPER_GAIN_MARGIN_DB, stable),
+        margin_verdict(outer.get("phase_margin_deg"), PAPER_PHASE_MARGIN_DEG, stable),
+    )
+
+
+def margin_targets(outer: Mapping[str, Any]) -> tuple[str, str]:
+    """(GM, PM) against the paper's targets: "paper's target >= 6 dB: not met"."""
+    gm, pm = margin_verdicts(outer)
+    return (
+        f"paper's target >= {numbers.figure(PAPER_GAIN_MARGIN_DB)} dB: {gm}",
+        f"paper's target >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)} deg: {pm}",
+    )
+
+
+def loop_rows(data: Mapping[str, Any]) -> list[list[str]]:
+    """The loops table of report.md and report.html: per loop (continuous, sampled with the
+    float and with the fixed-point controller) stability, margins, bandwidths, the peak of
+    |T_yr| and the margins against the paper's targets."""
+    rows = []
+    for label, loops in (
+        ("continuous", data),
+        ("sampled, float controller", data["discrete"]),
+        ("sampled, fixed-point controller", data["fixed"]),
+    ):
+        outer, dual = loops["outer_loop"], loops["dual_loop"]
+        gm, pm = margin_verdicts(outer)
+        rows.append(
+            [
+                label,
+                show(outer["stable"]),
+                numbers.db(outer.get("gain_margin_db")),
+                numbers.deg(outer.get("phase_margin_deg")),
+                numbers.hz(outer.get("crossover_hz")),
+                numbers.hz(dual.get("bandwidth_1db_hz")),
+                numbers.hz(dual.get("bandwidth_3db_hz")),
+                numbers.db(dual.get("peak_db")),
+                f"GM {gm}, PM {pm}",
+            ]
+        )
+    return rows
+
+
+#: What the complete-damping rows mean, for the reports.
+DAMPING_RULE_NOTE = (
+    "The rule n >= 2(sqrt2 + zeta) (paper Sec. III-A-3; with a load factor eta on the first "
+    "mode, n >= 2 eta (sqrt2 + zeta), Sec. III-B) is the condition for the ideal one-mode "
+    "plant (no delay, gamma = 1); zeta_d is what the real loop does: the damping ratio of "
+    "the resonant pair of G_d on this plant (continuous, delay as Pade)."
+)
+
+
+def _state(loop: Mapping[str, Any]) -> str:
+    if loop.get("marginal"):
+        return "marginal"
+    return "stable" if loop.get("stable") else "UNSTABLE"
+
+
+def damping_rows(inner: Mapping[str, Any], n: object) -> list[list[str]]:
+    """The complete-damping rule beside the real loop, nominal and per load factor eta:
+    [case, ideal one-mode rule, n, rule met, zeta_d on this plant, completely damped there,
+    inner-loop state]. The rule can be met while the real pair is not completely damped."""
+
+    def row(case: str, rule: str, n_min: Any, met: Any, loop: Mapping[str, Any]) -> list[str]:
+        return [
+            case,
+            f"{rule} = {numbers.figure(n_min)}",
+            numbers.figure(n),
+            "met" if met else "not met",
+            numbers.damping(loop.get("resonant_damping_ratio")),
+            show(bool(loop.get("resonant_completely_damped"))),
+            _state(loop),
+        ]
+
+    rows = [
+        row(
+            "nominal",
+            "n >= 2(sqrt2 + zeta)",
+            inner["complete_damping_n_min"],
+            inner["complete_damping_rule_met"],
+            inner,
+        )
+    ]
+    for load in inner.get("load_robustness", []):
+        rows.append(
+            row(
+                f"load eta = {numbers.figure(load['eta'])}",
+                "n >= 2 eta (sqrt2 + zeta)",
+                load["rule_n_min"],
+                load["rule_met"],
+                load,
+            )
+        )
+    return rows
+
+
+def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
+    """The limit-cycle runs (alone and in the loop) and the truncation-offset rows as
+    table cells, for report.md and report.html alike."""
+    if not isinstance(data, Mapping):
+        return None
+    columns = ("kind", "period", "amplitude_lsb", "command_last", "float_deviation_lsb", "moving")
+    runs = [
+        ["controller alone", show(case.get("input"))] + [cell(case.get(c), c) for c in columns]
+        for case in data.get("open_loop", [])
+    ] + [
+        ["closed loop", f"r = {show(case.get('reference'))}"]
+        + [cell(case.get(c), c) for c in columns]
+        for case in data.get("closed_loop", [])
+    ]
+    offset = data.get("truncation_offset")
+    rows = []
+    if isinstance(offset, Mapping):
+        keys = (
+            "gamma_effective",
+            "amplification",
+            "command_bias_lsb",
+            "command_dc_asymptote_lsb",
+            "measured_mean_lsb",
+            "predicted_mean_lsb",
+            "predicted_from_measured_bias_lsb",
+        )
+        for mode in ("truncate", "round-half-even"):
+            if isinstance(offset.get(mode), Mapping):
+                rows.append([mode] + [cell(offset[mode].get(k), k) for k in keys])
+        rows.append(
+            ["truncate - half-even", "", "", "", ""]
+            + [
+                cell(offset.get(k), k)
+                for k in (
+                    "measured_difference_lsb",
+                    "predicted_difference_lsb",
+                    "predicted_from_measured_bias_difference_lsb",
+                )
+            ]
+        )
+    return {
+        "rounding": show(data.get("rounding")),
+        "samples": show(data.get("samples")),
+        "window": show(data.get("window")),
+        "max_period": show(data.get("max_period")),
+        "runs": runs,
+        "offset": rows,
+        "dither_lsb": cell(offset.get("dither_lsb"), "dither_lsb")
+        if isinstance(offset, Mapping)
+        else "-",
+        "offset_window": show(offset.get("window")) if isinstance(offset, Mapping) else "-",
+        "offset_samples": show(offset.get("samples")) if isinstance(offset, Mapping) else "-",
+    }
