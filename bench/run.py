@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from nrcgen import vectors  # noqa: E402
 from nrcgen.build import build_files  # noqa: E402
-from nrcgen.codegen.context import build_context, render  # noqa: E402
+from nrcgen.codegen import arithmetic, render  # noqa: E402
 from nrcgen.controller.sections import discretize  # noqa: E402
 from nrcgen.design.schema import load_design, parse_design  # noqa: E402
 from nrcgen.fixed.design_analysis import analyze_design  # noqa: E402
@@ -460,7 +460,7 @@ def section_scaling(counts: list[int]) -> list[tuple[int, int, float, float, flo
             t1 = time.perf_counter()
             render(analysis.fixed)
             t2 = time.perf_counter()
-            nodes = len(build_context(analysis.fixed)["nodes"])
+            nodes = len(arithmetic(analysis.fixed).nodes)
             t3 = time.perf_counter()
             build_files(design)
             t4 = time.perf_counter()

@@ -34,7 +34,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from nrcgen import vectors  # noqa: E402
-from nrcgen.codegen.context import build_context  # noqa: E402
 from nrcgen.verify import mutation  # noqa: E402
 from nrcgen.verify.tools import TargetResult, verify_c, verify_sources, verify_vhdl  # noqa: E402
 from tests import source_mutants  # noqa: E402
@@ -79,7 +78,6 @@ def mutation_checks(run: ModelRun, rng: random.Random, vhdl_mutants: int) -> dic
     coverage = vectors.build_stimulus(run.fixed).mutation
     assert coverage is not None
     equivalent = {name for name, _ in coverage.equivalent}
-    context = build_context(run.fixed)
     found = [m for m in mutation.mutants(run.fixed) if m.kind == "code" and "exact" not in m.what]
     chosen = [("c", m) for m in found]
     chosen += [("vhdl", m) for m in rng.sample(found, min(vhdl_mutants, len(found)))]
@@ -91,7 +89,7 @@ def mutation_checks(run: ModelRun, rng: random.Random, vhdl_mutants: int) -> dic
         "failures": [],
     }
     for target, m in chosen:
-        path, text, line = source_mutants.edit(run.files, context, m, target)
+        path, text, line = source_mutants.edit(run.files, run.fixed, m, target)
         out["edits"][target] += 1
         first = coverage.first.get(m.name)
         with tempfile.TemporaryDirectory(prefix="nrcgen-soak-") as tmp:

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from nrcgen import __version__, _outdir
-from nrcgen.codegen.context import build_context, design_hash, render
+from nrcgen.codegen import design_hash, render, timing
 from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_loop
@@ -143,7 +143,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     say("limit cycles, the truncation offset and the plots")
     cycles = limitcycles.limit_cycles(fixed)
     images = plots.all_plots(analysis, trace, tracking)
-    context = build_context(fixed)
+    clocked = timing(fixed)
     digest = design_hash(fixed)
     report = analysis.to_dict()
     report["fixed"]["measured_error"] = measured_error(trace, fixed)
@@ -155,8 +155,8 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
         "version": __version__,
         "design_hash": digest,
         "files": sorted([*files, *REPORT_FILES, "design.yaml"]),
-        "latency_cycles": context["latency_cycles"],
-        "cycles_per_sample": context["cycles_per_sample"],
+        "latency_cycles": clocked.latency_cycles,
+        "cycles_per_sample": clocked.cycles_per_sample,
         "clock_hz": design.vhdl.clock_hz,
         "vector_samples": len(reference),
         "targets": list(design.targets),

@@ -10,9 +10,11 @@ build's vectors catch the edited file, as the model says they do.
 from __future__ import annotations
 
 import re
-from typing import Any
 
-from nrcgen.codegen.context import _bits, _c_shifted
+from nrcgen import codegen
+from nrcgen.codegen.c import shifted_literal
+from nrcgen.codegen.vhdl import bit_string
+from nrcgen.fixed.quantize import FixedDesign
 from nrcgen.verify.mutation import Mutant
 
 #: A printed C integer: -?INT64_C(n) or -?(INT64_C(n) << k)
@@ -36,12 +38,12 @@ def _replace(text: str, start: int, stop: int, new: str) -> tuple[str, int]:
 def _signed_bits(code: int, width: int) -> tuple[str, int]:
     """The code as a VHDL bit string of at least ``width`` bits (wider if it needs it)."""
     width = max(width, code.bit_length() + 1, 2)
-    return _bits(code, width), width
+    return bit_string(code, width), width
 
 
-def c_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int]:
+def c_edit(text: str, printed: codegen.Arithmetic, mutant: Mutant) -> tuple[str, int]:
     """The C source with ``mutant``'s literal changed, and the line it is on."""
-    index = next(i for i, n in enumerate(context["nodes"]) if n["name"] == mutant.node)
+    index = next(i for i, n in enumerate(printed.nodes) if n.name == mutant.node)
     start = text.index(f"    /* {mutant.node} (")
     stop = text.index(f"NRCGEN_OBSERVE({index},", start)
     block = text[start:stop]
@@ -51,9 +53,9 @@ def c_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int
         match = terms[mutant.term or 0]
         code, shift = _c_value(match)
         if mutant.kind == "code":
-            new = _c_shifted(code + mutant.delta, shift)
+            new = shifted_literal(code + mutant.delta, shift)
         else:
-            new = _c_shifted(code, shift + mutant.delta)
+            new = shifted_literal(code, shift + mutant.delta)
         return _replace(text, start + match.start(), start + match.end(), new)
     if mutant.kind.startswith("clamp"):
         line = block.index("/* anti-windup clamp */")
@@ -62,9 +64,9 @@ def c_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int
         match = low if mutant.kind.startswith("clamp_low") else high
         code, shift = _c_value(match)
         if mutant.kind.endswith("_shift"):
-            new = _c_shifted(code, shift + mutant.delta)
+            new = shifted_literal(code, shift + mutant.delta)
         else:
-            new = _c_shifted(code + mutant.delta, shift)
+            new = shifted_literal(code + mutant.delta, shift)
         return _replace(text, start + match.start(), start + match.end(), new)
     if mutant.kind == "shift":
         match = re.search(r"nrcgen_round\(acc, (\d+)\)", block)
@@ -76,7 +78,7 @@ def c_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int
         low, high = list(C_LITERAL.finditer(block, last))[:2]
         match = low if mutant.kind == "saturation_low" else high
         code, shift = _c_value(match)
-        new = _c_shifted(code + mutant.delta, shift)
+        new = shifted_literal(code + mutant.delta, shift)
         return _replace(text, start + match.start(), start + match.end(), new)
     if mutant.kind == "wrap":
         match = re.search(rf"{mutant.node} = nrcgen_wrap\((\w+), (\d+)\)", block)
@@ -86,16 +88,16 @@ def c_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int
     raise ValueError(f"no C edit for {mutant.name}")
 
 
-def vhdl_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, int]:
+def vhdl_edit(text: str, printed: codegen.Arithmetic, mutant: Mutant) -> tuple[str, int]:
     """The VHDL source with ``mutant``'s literal changed, and the line it is on."""
-    node = next(n for n in context["nodes"] if n["name"] == mutant.node)
+    node = next(n for n in printed.nodes if n.name == mutant.node)
     if mutant.kind == "code":
         line = re.compile(rf"  constant K_{mutant.node}_{mutant.term} : [^\n]*")
         found = line.search(text)
         assert found is not None
         match = VHDL_CODE.search(found.group(0))
         assert match is not None
-        code = node["terms"][mutant.term or 0]["code"]
+        code = node.terms[mutant.term or 0].code
         bits, width = _signed_bits(code + mutant.delta, int(match.group(1)) + 1)
         new = found.group(0).replace(match.group(0), f'signed({width - 1} downto 0) := "{bits}"')
         return _replace(text, found.start(), found.end(), new)
@@ -113,7 +115,8 @@ def vhdl_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, 
         )
         match = re.search(pattern, text)
         assert match is not None
-        code, shift = node["clamp_code"], node["clamp_shift"]
+        assert node.clamp_code is not None
+        code, shift = node.clamp_code, node.clamp_shift
         code = -code if name == "NEG_CLAMP" else code
         if mutant.kind.endswith("_shift"):
             bits, shift = match.group(2), shift + mutant.delta
@@ -132,11 +135,12 @@ def vhdl_edit(text: str, context: dict[str, Any], mutant: Mutant) -> tuple[str, 
 
 
 def edit(
-    files: dict[str, str], context: dict[str, Any], mutant: Mutant, target: str
+    files: dict[str, str], fixed: FixedDesign, mutant: Mutant, target: str
 ) -> tuple[str, str, int]:
-    """(relative path, edited text, line) of ``mutant`` in ``target`` (``c`` or ``vhdl``)."""
-    name = context["name"]
+    """(relative path, edited text, line) of ``mutant`` in ``target`` (``c`` or ``vhdl``)
+    of ``fixed``'s rendered ``files``."""
+    name = fixed.design.name
     path = f"c/{name}.c" if target == "c" else f"vhdl/{name}.vhd"
     change = c_edit if target == "c" else vhdl_edit
-    text, line = change(files[path], context, mutant)
+    text, line = change(files[path], codegen.arithmetic(fixed), mutant)
     return path, text, line

@@ -8,7 +8,7 @@ numbers, so both see exactly the same design logic.
 Every design passes the validator: all frequencies lie below 0.9 x Nyquist, gamma <= 1,
 ``df1`` comes with ``accept.unstable_inner_loop`` (round-to-nearest DF1 coefficients may
 give gamma_eff >= 1), ZOH never gets ``allpass``. Some designs are still refused by
-:func:`nrcgen.fixed.quantize.quantize` or :func:`nrcgen.codegen.context.render` (error
+:func:`nrcgen.fixed.quantize.quantize` or :func:`nrcgen.codegen.render` (error
 budget, node or accumulator too wide): :func:`classify_refusal` names the reason for the counts.
 """
 

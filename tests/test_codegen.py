@@ -1,8 +1,10 @@
-"""Code generation as data: context, determinism, escaping (no compiler needed here)."""
+"""Code generation as data: limits, contexts, determinism, escaping (no compiler needed)."""
 
 from __future__ import annotations
 
+import math
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -10,17 +12,40 @@ import jinja2
 import pytest
 
 from nrcgen import _cache as cache
-from nrcgen.codegen import context as codegen
-from nrcgen.codegen.context import build_context, comment_text, design_hash, render
+from nrcgen.codegen import (
+    OUTPUTS,
+    _environment,
+    arithmetic,
+    comment_text,
+    design_hash,
+    limits,
+    render,
+    timing,
+    vhdl,
+)
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import QuantizationError
-from nrcgen.fixed.quantize import quantize
+from nrcgen.fixed.arithmetic import FxFormat
+from nrcgen.fixed.quantize import FixedDesign, quantize
 from tests.conftest import design_from, example_dict
 
 
-def _fixed(**changes: object):
+def _fixed(**changes: object) -> FixedDesign:
     data = example_dict()
     data.update(changes)
+    return quantize(discretize(design_from(data)))
+
+
+def _with(**changes: Any) -> FixedDesign:
+    """p621 with ``fixed_point`` (and top-level) changes: ``reference_word=40`` etc."""
+    data = example_dict()
+    for key, value in changes.items():
+        if key == "coefficient_word":
+            data["fixed_point"]["coefficients"]["word"] = value
+        elif key == "reference_word":
+            data["fixed_point"]["reference"] = {"signed": True, "word": value, "integer": 24}
+        else:
+            data[key] = value
     return quantize(discretize(design_from(data)))
 
 
@@ -44,22 +69,30 @@ def test_files_and_headers() -> None:
 
 
 def test_constants_are_the_pre_shifted_codes() -> None:
-    """Each term's constant = gain x coefficient code x 2^(accumulator frac - term frac)."""
+    """Each term's constant = gain x coefficient code x 2^(accumulator frac - term frac);
+    the VHDL context prints the code itself and shifts the product by the alignment."""
     fixed = _fixed()
-    context = build_context(fixed)
-    for node, cnode in zip(fixed.program.nodes, context["nodes"], strict=True):
+    printed = arithmetic(fixed)
+    context = vhdl.context(fixed)
+    for node, anode, vnode in zip(
+        fixed.program.nodes, printed.nodes, context["nodes"], strict=True
+    ):
         qnode = fixed.node(node.name)
-        for term, cterm in zip(node.terms, cnode["terms"], strict=True):
+        acc_frac = max(qnode.accumulator_frac, qnode.fmt.frac)  # finer node: folded in
+        for term, aterm, vterm in zip(node.terms, anode.terms, vnode["terms"], strict=True):
             coef = fixed.coefficients[term.coefficient] if term.coefficient else None
             frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
             raw = term.gain * (coef.raw if coef else 1)
-            acc_frac = max(qnode.accumulator_frac, qnode.fmt.frac)  # finer node: folded in
-            assert cterm["constant"] == raw * 2 ** (acc_frac - frac)
-            bits = cterm["vhdl_constant"].strip('"')
+            assert aterm.constant == raw * 2 ** (acc_frac - frac)
+            bits = vterm["constant"].strip('"')
             value = int(bits, 2) - (1 << len(bits) if bits[0] == "1" else 0)
             assert value == raw  # VHDL: the code itself, the product shifted left
-            assert value * 2 ** cterm["vhdl_shift"] == cterm["constant"]
-        assert cnode["shift"] == max(qnode.accumulator_frac, qnode.fmt.frac) - qnode.fmt.frac
+            assert value * 2 ** vterm["shift"] == aterm.constant
+        assert anode.shift == vnode["shift"] == acc_frac - qnode.fmt.frac
+        if qnode.clamp_raw is not None:
+            assert anode.clamp_code is not None
+            assert anode.clamp_code % 2 == 1  # all trailing zeros in the shift
+            assert anode.clamp_code << anode.clamp_shift == qnode.clamp_raw
 
 
 def test_templates_hold_no_arithmetic() -> None:
@@ -87,17 +120,35 @@ def test_description_is_escaped_for_comments(text: str) -> None:
             assert generated.count("/*") == generated.count("*/"), path
 
 
+LATENCY = (
+    r"^vhdl\.clock_hz: the VHDL needs 13 clock cycles per sample, but 300000 Hz x 3e-05 s "
+    r"gives only 9$"
+)
+WIDE_PORT = r"^fixed_point\.reference\.word: the generated ports are at most 32 bits, not 40$"
+WIDE_ACCUMULATOR = (
+    r"^node '(\w+)': its accumulator needs (\d+) bits; the generated code supports 64 "
+    r"\(reduce coefficients\.word or signals\.max_word\)$"
+)
+
+
 def test_latency_is_checked_against_the_sample_period() -> None:
-    data = example_dict()
-    data["vhdl"] = {"clock_hz": 300000.0}  # 9 cycles per 30 us sample: too few
-    with pytest.raises(
-        QuantizationError,
-        match=r"^vhdl\.clock_hz: the VHDL needs 13 clock "
-        r"cycles per sample, but 300000 Hz x 3e-05 s gives only 9",
-    ):
-        render(quantize(discretize(design_from(data))))
-    data["accept"] = {"latency_overrun": True}
-    assert "vhdl/p621_nrc.vhd" in render(quantize(discretize(design_from(data))))
+    """300 kHz gives 9 cycles per 30 us sample; the schedule takes one per node plus two."""
+    fixed = _with(vhdl={"clock_hz": 300000.0})
+    schedule = timing(fixed)
+    assert schedule.cycles_per_sample == math.floor(300000.0 * 30e-6 + 1e-9) == 9
+    assert schedule.latency_cycles == len(fixed.program.nodes) + 2 == 13
+    problem = limits.latency_problem(fixed)
+    assert problem is not None and re.match(LATENCY, problem)
+    assert limits.problems(fixed, ("c",)) == []  # the C has no clock
+    assert limits.problems(fixed, ("vhdl",)) == [problem]
+    with pytest.raises(QuantizationError, match=LATENCY):
+        render(fixed)
+    accepted = _with(vhdl={"clock_hz": 300000.0}, accept={"latency_overrun": True})
+    assert limits.latency_problem(accepted) == problem  # still late, but accepted
+    assert limits.problems(accepted) == []
+    assert "vhdl/p621_nrc.vhd" in render(accepted)
+    fits = _with(vhdl={"clock_hz": 13 / 30e-6})  # exactly 13 cycles
+    assert timing(fits).cycles_per_sample == 13 and limits.latency_problem(fits) is None
 
 
 def test_targets_select_the_files() -> None:
@@ -108,14 +159,90 @@ def test_targets_select_the_files() -> None:
 
 
 def test_wide_ports_are_refused() -> None:
-    data = example_dict()
-    data["fixed_point"]["reference"] = {"signed": True, "word": 40, "integer": 24}
-    with pytest.raises(
-        QuantizationError,
-        match=r"^fixed_point\.reference\.word: the generated "
-        r"ports are at most 32 bits, not 40",
-    ):
-        render(quantize(discretize(design_from(data))))
+    fixed = _with(reference_word=40)
+    (problem,) = limits.port_problems(fixed)
+    assert re.match(WIDE_PORT, problem)
+    assert limits.problems(fixed, first=True) == [problem]  # before the accumulators
+    with pytest.raises(QuantizationError, match=WIDE_PORT):
+        render(fixed)
+    assert list(limits.port_problems(_with(reference_word=32))) == []
+
+
+def test_an_unsigned_32_bit_port_is_refused() -> None:
+    """int32_t holds a signed 32-bit code, an unsigned one up to 31 bits (the schema asks
+    for signed formats: a hand-built design may still have one)."""
+    fixed = _fixed()
+
+    def with_measured(word: int) -> FixedDesign:
+        fmt = FxFormat(signed=False, word=word, integer=0)
+        return replace(fixed, input_formats={**fixed.input_formats, "measured": fmt})
+
+    (problem,) = limits.port_problems(with_measured(32))
+    assert re.match(
+        r"^fixed_point\.measured: an unsigned port is at most 31 bits \(the generated ports "
+        r"are int32_t\), not 32$",
+        problem,
+    )
+    assert list(limits.port_problems(with_measured(31))) == []
+
+
+def test_wide_accumulators_are_refused() -> None:
+    """36-bit coefficients on p621: the nodes whose accumulator (exact products, the folded
+    left shift and the rounding bit) needs more than 64 bits, each named once."""
+    fixed = _with(coefficient_word=36)
+    found = list(limits.accumulator_problems(fixed))
+    assert found
+    named = {}
+    for problem in found:
+        match = re.match(WIDE_ACCUMULATOR, problem)
+        assert match, problem
+        named[match.group(1)] = int(match.group(2))
+    for qnode in fixed.nodes:  # the width recomputed from the quantized node
+        widened = max(qnode.fmt.frac - qnode.accumulator_frac, 0)
+        bits = max(qnode.accumulator_bits + widened, qnode.fmt.word) + 1
+        assert named.get(qnode.name) == (bits if bits > 64 else None), qnode.name
+    assert limits.problems(fixed) == found
+    with pytest.raises(QuantizationError, match=WIDE_ACCUMULATOR):
+        render(fixed)
+    assert list(limits.accumulator_problems(_fixed())) == []
+
+
+@pytest.mark.parametrize("name", ["int", "signal", "a__b", "x_"])
+def test_a_name_no_language_accepts_is_refused(name: str) -> None:
+    """The design file refuses such a name; a hand-built design is refused before rendering."""
+    fixed = _fixed()
+    bad = replace(fixed, design=fixed.design.model_copy(update={"name": name}))
+    (problem,) = limits.identifier_problems(bad)
+    assert re.match(rf"^name: must (not|match) .*{re.escape(repr(name))}$", problem), problem
+    assert limits.problems(bad, ("c",)) == [problem]
+    with pytest.raises(QuantizationError, match=r"^name: "):
+        render(bad)
+
+
+def test_every_problem_or_the_first() -> None:
+    """A design over every limit: all problems in order (name, ports, accumulators,
+    latency), or only the first; render raises the first."""
+    fixed = _with(reference_word=40, coefficient_word=36, vhdl={"clock_hz": 300000.0})
+    fixed = replace(fixed, design=fixed.design.model_copy(update={"name": "int"}))
+    every = limits.problems(fixed)
+    assert [p.split(":")[0] for p in every[:2]] == ["name", "fixed_point.reference.word"]
+    assert all(re.match(WIDE_ACCUMULATOR, p) for p in every[2:-1]) and len(every) > 3
+    assert re.match(LATENCY, every[-1])
+    assert limits.problems(fixed, first=True) == every[:1]
+    assert limits.problems(fixed, ("c",)) == every[:-1]
+    with pytest.raises(QuantizationError) as raised:
+        render(fixed)
+    assert str(raised.value) == every[0]
+    assert limits.problems(_fixed()) == []
+
+
+def test_the_outputs_table_names_each_file_once() -> None:
+    """Every row's template exists; a build of both targets renders every row."""
+    root = Path(__file__).resolve().parents[1] / "templates"
+    assert all((root / output.template).is_file() for output in OUTPUTS)
+    paths = [output.path.format(name="p621_nrc") for output in OUTPUTS]
+    assert sorted(render(_fixed())) == sorted(paths) and len(set(paths)) == len(paths)
+    assert {output.target for output in OUTPUTS} == {"c", "vhdl", None}
 
 
 def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
@@ -136,7 +263,7 @@ def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
     monkeypatch.setattr(jinja2.Environment, "compile", counting)
 
     def fresh_render() -> dict[str, str]:
-        codegen._environment.cache_clear()  # a new process: a new environment
+        _environment.environment.cache_clear()  # a new process: a new environment
         return render(fixed)
 
     first = fresh_render()
@@ -158,4 +285,4 @@ def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(
         compiled.clear()
         assert fresh_render() == first and compiled  # no cache: compiled, same text
     finally:
-        codegen._environment.cache_clear()
+        _environment.environment.cache_clear()

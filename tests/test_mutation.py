@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import nrcgen
-from nrcgen.codegen.context import build_context, render
+from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim import native
@@ -249,14 +249,13 @@ def test_each_vhdl_literal_edit_is_its_mutant(fixed: FixedDesign) -> None:
 
     base = mutation.schedule(fixed)
     files = render(fixed)
-    context = build_context(fixed)
     for m in mutation.mutants(fixed):
         if "vhdl" not in m.targets:
             continue
-        path, text, line = edit(files, context, m, "vhdl")
+        path, text, line = edit(files, fixed, m, "vhdl")
         assert parse_vhdl(text, base) == m.schedule, m.name
         assert text.splitlines()[line - 1] != files[path].splitlines()[line - 1], m.name
-        path, text, line = edit(files, context, m, "c")
+        path, text, line = edit(files, fixed, m, "c")
         assert parse_c(text, base) == m.schedule, m.name
 
 

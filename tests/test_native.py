@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import itertools
+import re
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
+import jinja2
 import numpy as np
 import pytest
 
 from nrcgen import _cache as cache
+from nrcgen import codegen
 from nrcgen.controller.sections import discretize
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim import closedloop, limitcycles, loops, native
 from nrcgen.sim.engine import rounding_shifts, simulate_bittrue, simulate_float
@@ -280,6 +284,52 @@ def test_loop_kernel_refuses_what_it_cannot_sum_exactly() -> None:
     widest = max(rounding_shifts(fixed).values())
     assert native.loop_possible(fixed, 2 ** (62 - widest) - 1)
     assert not native.loop_possible(fixed, 2 ** (62 - widest))
+
+
+def _over_limit(limit: str) -> FixedDesign:
+    """p621 over one limit of the generated code (or, for ``latency``, of the VHDL only)."""
+    data = example_dict()
+    if limit == "ports":
+        data["fixed_point"]["reference"] = {"signed": True, "word": 40, "integer": 24}
+    elif limit == "accumulators":
+        data["fixed_point"]["coefficients"]["word"] = 36
+    elif limit == "latency":
+        data["vhdl"] = {"clock_hz": 300000.0}
+    fixed = quantize(discretize(design_from(data)))
+    if limit == "identifier":  # the schema refuses the name: a hand-built design
+        fixed = replace(fixed, design=fixed.design.model_copy(update={"name": "static"}))
+    return fixed
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize("limit", ["identifier", "ports", "accumulators", "latency"])
+def test_the_fast_engine_asks_the_limit_check(limit: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """fast_possible is the C target's limit check (no template rendered to find out): off
+    for a design over the name, port or accumulator limits, on for a VHDL latency overrun
+    (the C has no clock), and ``fast`` is refused exactly where it is off."""
+    require_tool("cc")
+    fixed = _over_limit(limit)
+    problems = codegen.limits.problems(fixed, ("c",))
+    assert (problems == []) == (limit == "latency"), problems
+    assert codegen.limits.problems(fixed) != []  # every design here fails its build
+
+    def no_rendering(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a template was rendered")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(jinja2.Environment, "get_template", no_rendering)
+        assert native.fast_possible(fixed) == (limit == "latency")
+    reference, measured = vectors.stimulus(_over_limit("none"), 200)
+    if limit == "latency":
+        run = native.simulate(fixed, reference, measured, "fast")
+        _assert_same(run.command, simulate_bittrue(fixed, reference, measured).command)
+        return
+    with pytest.raises(NrcgenError, match=r"^the fast loop kernel does not apply here"):
+        native.simulate(fixed, reference, measured, "fast")
+    with pytest.raises(QuantizationError, match=re.escape(problems[0])):
+        native.kernel(fixed)
+    if limit != "identifier":  # the reference engine runs any design the model holds
+        assert native.simulate(fixed, reference, measured).engine == "reference"
 
 
 def test_a_design_beyond_the_generated_c_falls_back_to_the_python_loop() -> None:

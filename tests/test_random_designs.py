@@ -33,7 +33,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from nrcgen.codegen.context import render
+from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.fixed.quantize import FixedDesign, quantize

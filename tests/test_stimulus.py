@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from nrcgen import cli
-from nrcgen.codegen.context import render
+from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.quantize import FixedDesign, quantize

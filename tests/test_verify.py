@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from nrcgen.build import write_build
-from nrcgen.codegen.context import build_context, render
+from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim.engine import simulate_bittrue
@@ -150,7 +150,6 @@ def test_every_coefficient_change_in_the_c_fails_on_the_vectors(tmp_path: Path) 
     require_tool("cc")
     fixed = quantize(discretize(design_from(example_dict())))
     files = render(fixed)
-    context = build_context(fixed)
     stimulus, _, expected = _write(fixed, tmp_path, files=files)
     built = vectors.build_stimulus(fixed)
     assert built.mutation is not None
@@ -159,7 +158,7 @@ def test_every_coefficient_change_in_the_c_fails_on_the_vectors(tmp_path: Path) 
     assert len(found) == 2 * len(fixed.coefficients)
     source = tmp_path / "c" / "p621_nrc.c"
     for m in found:
-        path, text, line = source_mutants.edit(files, context, m, "c")
+        path, text, line = source_mutants.edit(files, fixed, m, "c")
         source.write_text(text)
         result = verify_c(tmp_path, "p621_nrc", stimulus, expected)
         assert not result.passed and result.first_mismatch is not None, m.name
@@ -198,7 +197,7 @@ def test_vhdl_constant_changes_fail_on_the_vectors(name: str, tmp_path: Path) ->
     )
     cut_expected = tmp_path / "cut_expected.txt"
     cut_expected.write_text(vectors.format_expected(expected[: first + 1]))
-    path, text, _ = source_mutants.edit(files, build_context(fixed), m, "vhdl")
+    path, text, _ = source_mutants.edit(files, fixed, m, "vhdl")
     (tmp_path / path).write_text(text)
     result = verify_vhdl(tmp_path, "p621_nrc", cut, cut_expected, first + 1)
     assert not result.passed and result.first_mismatch is not None, result.summary()
@@ -218,13 +217,12 @@ def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
     files = render(quantize(discretize(design)))
     name = design.name
     run = [sys.executable, "-m", "nrcgen", "verify", str(target)]
-    context = build_context(quantize(discretize(design)))
     alpha = next(
         m
         for m in mutation.mutants(quantize(discretize(design)))
         if m.name == "nrc_allpass.code[0]+1"
     )
-    _, text, line = source_mutants.edit(files, context, alpha, "c")
+    _, text, line = source_mutants.edit(files, quantize(discretize(design)), alpha, "c")
     edits = {
         f"c/{name}.c": (text, line),
         f"vhdl/{name}.vhd": (files[f"vhdl/{name}.vhd"].replace("-- Reset:", "-- reset:"), None),

@@ -16,7 +16,7 @@ from typing import Any
 import jinja2
 
 from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
-from nrcgen.codegen.context import _environment
+from nrcgen.codegen import environment
 from nrcgen.report import numbers
 from nrcgen.report.numbers import JSON_DIGITS, for_key, show
 
@@ -42,7 +42,7 @@ def to_json(data: object) -> str:
 def report_environment() -> jinja2.Environment:
     """The template environment with the figure filters of :mod:`nrcgen.report.numbers`: the one
     place they are registered, for report.md and report.html."""
-    env = _environment()
+    env = environment()
     env.filters.update(numbers.FILTERS)
     return env
 

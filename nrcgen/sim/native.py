@@ -1,6 +1,6 @@
 """A fast bit-true engine: the generated C itself, compiled once and called through ctypes.
 
-The kernel is ``c/NAME.c`` / ``c/NAME.h`` exactly as :func:`nrcgen.codegen.context.render` writes
+The kernel is ``c/NAME.c`` / ``c/NAME.h`` exactly as :func:`nrcgen.codegen.render` writes
 them (the sources ``nrcgen verify`` proves bit-exact against the reference engine) plus a
 batch wrapper rendered from ``templates/c/batch.c.j2``::
 
@@ -12,7 +12,8 @@ which initialises a state and steps ``n`` samples. It is compiled with
 (:func:`nrcgen._cache.private_cache_dir`: ``$XDG_CACHE_HOME/nrcgen-fast`` if set, else
 ``<tempdir>/nrcgen-fast-<uid>``, if private to the user), one shared
 library per sha256 of (generated sources, compiler, compiler version, flags); a second
-call with the same design reuses it, in this process without even touching the disk.
+call with the same design reuses it, in this process without rendering the sources again
+or touching the disk (the loaded kernels are looked up by the C context they print).
 
 The reference engine (:func:`nrcgen.sim.engine.simulate_bittrue`, Python ints) stays the
 oracle. The batch kernel computes the command codes only; the loop kernels
@@ -20,7 +21,8 @@ oracle. The batch kernel computes the command codes only; the loop kernels
 (events, traces, rounding residues) and step the plant, with :mod:`nrcgen.sim.loops` as their
 Python reference. :func:`simulate` with ``engine="auto"`` uses the batch kernel, or the
 observed one when traces or events are asked for, where a compiler exists and the design
-fits the generated C; otherwise the reference engine.
+fits the generated C (:func:`fast_possible`: :func:`nrcgen.codegen.limits.problems` for the
+C target); otherwise the reference engine.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -39,10 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__
+from nrcgen import __version__, codegen
 from nrcgen import _cache as cache
-from nrcgen import _memo as memo
-from nrcgen.codegen.context import _environment, build_context
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.quantize import FixedDesign
@@ -71,6 +72,9 @@ _FLOAT_KERNEL = "nrcgen_float_loop"
 #: How many shared libraries this process compiled (a cache hit does not count).
 compile_count = 0
 _loaded: dict[str, ctypes.CDLL] = {}
+#: (compiler, a design's C context as JSON) -> the key in _loaded of its kernel: the
+#: context and the templates (fixed for a process) determine the sources.
+_kernel_keys: dict[tuple[str, str], str] = {}
 _compiler_ids: dict[str, str] = {}
 
 
@@ -107,8 +111,12 @@ def sources(fixed: FixedDesign) -> dict[str, str]:
     Raises :class:`~nrcgen.errors.QuantizationError` when the design does not fit the
     generated C (ports over 32 bits, accumulators over 64), as ``nrcgen build`` would.
     """
-    context = build_context(fixed)
-    env = _environment()
+    codegen.limits.check(fixed, ("c",))
+    return _sources(codegen.c.context(fixed))
+
+
+def _sources(context: dict[str, Any]) -> dict[str, str]:
+    env = codegen.environment()
     name = context["name"]
     files = {
         path.format(name=name): env.get_template(t).render(context)
@@ -180,9 +188,19 @@ def _load(
 
 def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
     """The loaded shared library of a design and its design name (compiled if needed).
-    The sources of a design object are rendered once (:mod:`nrcgen._memo`)."""
+
+    The C context is built on every call; the C target's limits are checked and the
+    sources rendered only when no kernel of that context is loaded in this process.
+    Raises :class:`~nrcgen.errors.QuantizationError` for a design the generated C does
+    not support.
+    """
     cc = compiler()
     name = fixed.design.name
+    context = codegen.c.context(fixed)
+    key = (cc, json.dumps(context, sort_keys=True))
+    loaded = _loaded.get(_kernel_keys.get(key, ""))
+    if loaded is not None:
+        return loaded, name
 
     def configure(lib: ctypes.CDLL) -> None:
         run = getattr(lib, f"{name}_run")
@@ -200,7 +218,9 @@ def kernel(fixed: FixedDesign) -> tuple[ctypes.CDLL, str]:
         observe.argtypes = [ctypes.c_int64, pointer, pointer, ctypes.c_void_p, pointer, _I64]
         observe.restype = None
 
-    files = memo.per_object("kernel sources", fixed, None, lambda: sources(fixed))
+    codegen.limits.check(fixed, ("c",))
+    files = _sources(context)
+    _kernel_keys[key] = _cache_key(files, cc)
     return _load(files, name, cc, configure), name
 
 
@@ -227,8 +247,7 @@ def simulate_fast(
     """Raw command codes (numpy int32), equal to ``simulate_bittrue(...).command``.
 
     Inputs are checked against their formats as the reference engine checks them. The
-    kernel of a design object is looked up once (its sources rendered and hashed) and then
-    remembered for that object: do not mutate a FixedDesign between calls.
+    kernel is looked up by the design's C context (:func:`kernel`).
     """
     if len(reference) != len(measured):
         raise ValueError("reference and measured must have the same length")
@@ -261,18 +280,9 @@ def use_fast(implementation: str, possible: Callable[[], bool], what: str) -> bo
 
 
 def fast_possible(fixed: FixedDesign) -> bool:
-    """A compiler exists and the design fits the generated C."""
-    if not available():
-        return False
-
-    def fits() -> bool:
-        try:
-            build_context(fixed)
-        except NrcgenError:
-            return False
-        return True
-
-    return memo.per_object("fits the generated C", fixed, None, fits)
+    """A compiler exists and the design fits the generated C (no problem for the C target
+    in :func:`nrcgen.codegen.limits.problems`: identifier, ports, accumulators)."""
+    return available() and not codegen.limits.problems(fixed, ("c",), first=True)
 
 
 def simulate(
@@ -553,7 +563,7 @@ def float_kernel() -> ctypes.CDLL:
         function.argtypes = _FLOAT_ARGTYPES
         function.restype = ctypes.c_int
 
-    text = _environment().get_template(_FLOAT_TEMPLATE).render(version=__version__)
+    text = codegen.environment().get_template(_FLOAT_TEMPLATE).render(version=__version__)
     return _load({f"{_FLOAT_KERNEL}.c": text}, _FLOAT_KERNEL, compiler(), configure)
 
 

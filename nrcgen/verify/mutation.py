@@ -2,8 +2,8 @@
 
 A certificate ("N samples bit-exact") is only as good as its vectors: vectors that cannot
 tell a one-code change of a coefficient from the original would pass a C or VHDL file with
-that change. :func:`schedule` reads the arithmetic from the context the templates print
-(:func:`nrcgen.codegen.context.build_context`): per node its terms (operand, delay, coefficient
+that change. :func:`schedule` reads the arithmetic the templates print
+(:func:`nrcgen.codegen.arithmetic`): per node its terms (operand, delay, coefficient
 code and the left shift that aligns it, printed as such in both languages), the
 anti-windup clamp (code and shift too), the rounding shift and the overflow limits.
 :func:`mutants` changes each printed integer by +1 and by -1; the saturation limits and
@@ -35,9 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import __version__
+from nrcgen import __version__, codegen
 from nrcgen import _memo as memo
-from nrcgen.codegen.context import _environment, build_context
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.arithmetic import Rounding
@@ -167,38 +166,41 @@ def _proof(name: str) -> str:
 
 
 def schedule(fixed: FixedDesign) -> Schedule:
-    """The arithmetic of the emitted C and VHDL, read from the context the templates print.
+    """The arithmetic of the emitted C and VHDL, as the templates print it.
 
     Raises :class:`~nrcgen.errors.QuantizationError` for a design the generated code does not
-    support (as :func:`nrcgen.codegen.context.render` does).
+    support (as :func:`nrcgen.codegen.render` does).
     """
-    return memo.per_object(
-        "schedule", fixed, None, lambda: _schedule(build_context(fixed), fixed.rounding)
-    )
+    return memo.per_object("schedule", fixed, None, lambda: _schedule(_printed(fixed), fixed))
 
 
-def _schedule(context: dict[str, Any], rounding: Rounding) -> Schedule:
-    nodes = context["nodes"]
-    signals = (*INPUTS, *(node["name"] for node in nodes))
+def _printed(fixed: FixedDesign) -> codegen.Arithmetic:
+    """What the C and VHDL print, for a design they support."""
+    codegen.limits.check(fixed, ("c",))
+    return codegen.arithmetic(fixed)
+
+
+def _schedule(printed: codegen.Arithmetic, fixed: FixedDesign) -> Schedule:
+    signals = (*INPUTS, *(node.name for node in printed.nodes))
     index = {name: i for i, name in enumerate(signals)}
     ops = []
-    for node in nodes:
-        terms = tuple(Term(index[t["operand"]], t["delay"], t["constant"]) for t in node["terms"])
-        clamp = None if node["clamp"] is None else (-node["clamp"], node["clamp"])
-        word = node["word"]
+    for node in printed.nodes:
+        terms = tuple(Term(index[t.operand], t.delay, t.constant) for t in node.terms)
+        clamp = None if node.clamp is None else (-node.clamp, node.clamp)
+        word = node.fmt.word
         ops.append(
             Op(
-                node["name"],
+                node.name,
                 terms,
                 clamp,
-                node["shift"],
+                node.shift,
                 -(1 << (word - 1)),
                 (1 << (word - 1)) - 1,
-                word if node["overflow"] == "wrap" else None,
+                word if node.overflow == "wrap" else None,
             )
         )
-    words = tuple(port["word"] for port in context["inputs"])
-    return Schedule(signals, tuple(ops), rounding, words)
+    words = tuple(fixed.fmt(name).word for name in INPUTS)
+    return Schedule(signals, tuple(ops), fixed.rounding, words)
 
 
 def _with_op(base: Schedule, position: int, op: Op) -> Schedule:
@@ -223,8 +225,8 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
     wrap width. Two changes that give the same arithmetic are one mutant. Order: the
     schedule's nodes; per node its terms, then the clamp, limits and shift.
     """
-    context = build_context(fixed)
-    base = _schedule(context, fixed.rounding)
+    printed = _printed(fixed)
+    base = _schedule(printed, fixed)
     found: dict[Schedule, Mutant] = {}
 
     def add(
@@ -243,10 +245,10 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
         found.setdefault(sched, mutant)
 
     both = ("c", "vhdl")
-    for position, (node, op) in enumerate(zip(context["nodes"], base.ops, strict=True)):
-        for j, t in enumerate(node["terms"]):
-            label = f"{t['coefficient']} x {t['operand']}"
-            code, align = t["code"], t["align"]
+    for position, (node, op) in enumerate(zip(printed.nodes, base.ops, strict=True)):
+        for j, t in enumerate(node.terms):
+            label = f"{t.coefficient} x {t.operand}"
+            code, align = t.code, t.align
             for delta in (1, -1):
                 add(
                     position,
@@ -269,8 +271,8 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                     f"alignment shift of {label}",
                     _with_term(base, position, j, code << (align + delta)),
                 )
-        if op.clamp is not None:
-            code, shift = node["clamp_code"], node["clamp_shift"]
+        if op.clamp is not None and node.clamp_code is not None:  # both or neither
+            code, shift = node.clamp_code, node.clamp_shift
             for side, sign in (("clamp_low", -1), ("clamp_high", 1)):
                 for delta in (1, -1):
                     value = (sign * code + delta) << shift
@@ -573,7 +575,7 @@ def kernel() -> ctypes.CDLL:
         run.argtypes = [ctypes.POINTER(_Batch), ctypes.c_int64, _I32, _I32, _I64, _I64]
         run.restype = None
 
-    text = _environment().get_template(_TEMPLATE).render(version=__version__)
+    text = codegen.environment().get_template(_TEMPLATE).render(version=__version__)
     return native._load({f"{_KERNEL}.c": text}, _KERNEL, native.compiler(), configure)
 
 

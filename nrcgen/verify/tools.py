@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from nrcgen._files import directory_lock, write_atomically
-from nrcgen.codegen.context import render
+from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.design.schema import load_design
 from nrcgen.errors import VerificationError
@@ -134,7 +134,7 @@ def _show(line: str | None) -> str:
 
 def verify_sources(build_dir: Path, files: dict[str, str]) -> TargetResult:
     """Every emitted source of the build (C, VHDL, LabVIEW constants) as ``files`` (what
-    :func:`nrcgen.codegen.context.render` gives for the build's design.yaml): the first file that
+    :func:`nrcgen.codegen.render` gives for the build's design.yaml): the first file that
     differs, with its first differing line (1-based) and both texts."""
     for relative in sorted(files):
         path = build_dir / relative
