@@ -25,7 +25,14 @@ LAYERS = (
     "report",
 )
 #: Modules every layer may use: the error hierarchy and the private file utilities.
-BASE = {"nrcgen.errors", "nrcgen._cache", "nrcgen._files", "nrcgen._outdir"}
+BASE = {
+    "nrcgen.errors",
+    "nrcgen._cache",
+    "nrcgen._files",
+    "nrcgen._outdir",
+    "nrcgen._json",
+    "nrcgen._memo",
+}
 #: Orchestration: may import anything, and nothing imports it.
 TOP = {"nrcgen", "nrcgen.__main__", "nrcgen.cli", "nrcgen.build"}
 
@@ -51,9 +58,12 @@ def _imports(path: Path, module: str) -> list[tuple[int, str]]:
                 source = ".".join([*base, node.module] if node.module else base)
             else:
                 source = node.module or ""
-            # "from nrcgen.x import y" names the module x.y when there is one, else x
+            # "from nrcgen.x import y" names the module x.y when there is one, else x;
+            # the package root's __version__ is not an import of the API
             for alias in node.names:
                 dotted = f"{source}.{alias.name}"
+                if source == "nrcgen" and alias.name == "__version__":
+                    continue
                 found.append((node.lineno, dotted if dotted in MODULES else source))
     return [(line, name) for line, name in found if name.split(".")[0] == "nrcgen"]
 
@@ -101,11 +111,7 @@ def test_no_module_imports_a_later_stage(module: str) -> None:
         if target is None or target == module:
             continue
         if target == "nrcgen" and module not in TOP:
-            # the package root is the public API (and holds __version__): only the version
-            text = path.read_text().splitlines()[line - 1]
-            if "import __version__" in text and text.count(",") == 0:
-                continue
-            problems.append(f"line {line}: imports the package root ({text.strip()})")
+            problems.append(f"line {line}: imports the package root (the public API)")
             continue
         if target in TOP and module not in TOP:
             problems.append(f"line {line}: imports {target}, which orchestrates")

@@ -8,35 +8,16 @@ margin targets, the complete-damping rule beside what the real loop does) are ma
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import jinja2
 
+from nrcgen._json import round_floats
 from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
 from nrcgen.codegen import environment
 from nrcgen.report import numbers
-from nrcgen.report.numbers import JSON_DIGITS, for_key, show
-
-
-def round_floats(value: object, digits: int = JSON_DIGITS) -> object:
-    """Round every float in a JSON-like structure to ``digits`` significant digits."""
-    if isinstance(value, float):
-        if value == 0.0 or not math.isfinite(value):
-            return value
-        return float(f"{value:.{digits}g}")
-    if isinstance(value, dict):
-        return {key: round_floats(item, digits) for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [round_floats(item, digits) for item in value]
-    return value
-
-
-def to_json(data: object) -> str:
-    """Deterministic JSON: sorted keys, rounded floats, no NaN or infinity."""
-    return json.dumps(round_floats(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+from nrcgen.report.numbers import for_key, show
 
 
 def report_environment() -> jinja2.Environment:

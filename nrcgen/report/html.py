@@ -2,7 +2,7 @@
 
 No script and no external resource (it reads offline); the figures are the inline SVG of
 :mod:`nrcgen.report.figures`; every number is a value of report.json
-(:func:`nrcgen.report.data.round_floats`) rounded for reading by
+(:func:`nrcgen._json.round_floats`) rounded for reading by
 :mod:`nrcgen.report.numbers`, so each is reproducible from the command that made it.
 """
 

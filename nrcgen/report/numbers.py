@@ -33,10 +33,7 @@ from typing import Any
 
 import numpy as np
 
-#: Significant digits of floats in JSON output (:func:`nrcgen.report.data.round_floats`): keeps
-#: output stable across BLAS builds (eigenvalues differ in the last bits) while far finer
-#: than any engineering use. No figure for a person has more: they would be invented.
-JSON_DIGITS = 10
+from nrcgen._json import JSON_DIGITS
 
 
 def _special(value: object) -> str | None:

@@ -22,12 +22,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from nrcgen._files import directory_lock, write_atomically
+from nrcgen._json import to_json
 from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.design.schema import load_design
 from nrcgen.errors import VerificationError
 from nrcgen.fixed.quantize import quantize
-from nrcgen.report.data import to_json
 from nrcgen.sim.engine import simulate_bittrue
 from nrcgen.sim.stimulus import read_stimulus
 from nrcgen.verify.vectors import format_expected, format_vectors
