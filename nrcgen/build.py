@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 
 from nrcgen import __version__, _outdir
+from nrcgen._json import to_json
 from nrcgen.codegen import design_hash, render, timing
 from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
@@ -28,7 +29,7 @@ from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_lo
 from nrcgen.fixed.quantize import FixedDesign
 from nrcgen.report import figures as plots
 from nrcgen.report import html as html_report
-from nrcgen.report.data import render_markdown, to_json
+from nrcgen.report.data import render_markdown
 from nrcgen.sim import closedloop, limitcycles
 from nrcgen.verify import vectors
 

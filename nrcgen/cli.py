@@ -20,6 +20,7 @@ import numpy as np
 
 from nrcgen import __version__
 from nrcgen._files import atomic_output, check_output
+from nrcgen._json import to_json
 from nrcgen.analysis.continuous import Analysis
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.controller.sections import discretize
@@ -29,7 +30,7 @@ from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.report import numbers
-from nrcgen.report.data import damping_rows, margin_targets, to_json
+from nrcgen.report.data import damping_rows, margin_targets
 from nrcgen.sim import native
 from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
 

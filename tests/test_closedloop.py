@@ -12,12 +12,12 @@ import pytest
 import scipy.signal
 
 import nrcgen
+from nrcgen._json import to_json
 from nrcgen.controller.program import OUTPUT
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.lti.plant import plant_ss
-from nrcgen.report.data import to_json
 from nrcgen.sim import closedloop as cl
 from nrcgen.sim.engine import BitTrueStepper, FloatStepper, simulate_bittrue, simulate_float
 from tests.conftest import ROOT, design_from, example_dict, example_with

@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from nrcgen._json import to_json
 from nrcgen.controller.sections import discretize
 from nrcgen.fixed.quantize import FixedDesign, quantize
-from nrcgen.report.data import to_json
 from nrcgen.sim.closedloop import simulate_closed_loop
 from nrcgen.sim.limitcycles import (
     _with_rounding,

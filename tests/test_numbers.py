@@ -17,11 +17,12 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from nrcgen._json import round_floats
 from nrcgen.cli import format_analysis, format_fixed, format_gamma, format_sampled
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
 from nrcgen.report import html as html_report
 from nrcgen.report import numbers
-from nrcgen.report.data import render_markdown, round_floats
+from nrcgen.report.data import render_markdown
 from tests.conftest import design_from, example_build, example_dict
 
 EXAMPLE_NAMES = ("p621_nrc", "textbook_nrc")

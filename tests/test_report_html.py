@@ -16,11 +16,12 @@ from typing import Any
 
 import pytest
 
+from nrcgen._json import round_floats
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
 from nrcgen.report import figures as plots
 from nrcgen.report import html as html_report
 from nrcgen.report import svgplot
-from nrcgen.report.data import render_markdown, round_floats
+from nrcgen.report.data import render_markdown
 from nrcgen.verify import vectors
 from tests.conftest import design_from, example_build, example_dict, require_tool
 from tests.test_numbers import NUMBER, far_from_report
