@@ -19,7 +19,7 @@ from nrcgen.errors import NrcgenError
 try:
     import fcntl
 except ImportError:  # Windows: no lock (see directory_lock)
-    fcntl = None  # type: ignore[assignment]
+    fcntl = None  # type: ignore[assignment]  # the module, or None where there is none
 
 
 def file_kind(mode: int) -> str | None:

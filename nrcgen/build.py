@@ -146,9 +146,11 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     context = build_context(fixed)
     digest = design_hash(fixed)
     report = analysis.to_dict()
-    report["fixed"]["measured_error"] = measured_error(trace, fixed)
+    fixed_part = analysis.fixed_dict()
+    fixed_part["measured_error"] = measured_error(trace, fixed)
     if built.mutation is not None:
-        report["fixed"]["mutation_coverage"] = built.mutation.to_dict()
+        fixed_part["mutation_coverage"] = built.mutation.to_dict()
+    report["fixed"] = fixed_part
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
     report["build"] = {

@@ -20,7 +20,8 @@ import numpy as np
 
 from nrcgen import __version__
 from nrcgen._files import atomic_output, check_output
-from nrcgen.analysis.continuous import Analysis
+from nrcgen.analysis.continuous import Analysis, OuterLoop
+from nrcgen.analysis.sampled import SampledAnalysis, SampledInnerLoop
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.controller.sections import discretize
 from nrcgen.design.schema import Design, load_design
@@ -29,28 +30,27 @@ from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.report import numbers
-from nrcgen.report.data import damping_rows, margin_targets, to_json
+from nrcgen.report.data import analysis_damping_rows, loop_state, margin_targets, to_json
 from nrcgen.sim import native
 from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
 
 
-def _state(loop: dict[str, Any]) -> str:
-    if loop.get("marginal"):
-        return "marginal"
-    return "stable" if loop["stable"] else "UNSTABLE"
+def _state(loop: SampledInnerLoop) -> str:
+    return loop_state(loop.stable, loop.marginal)
 
 
 def _at(where: float | None) -> str:
     return f" at {numbers.hz(where)} Hz" if where else ""
 
 
-def _margins(outer: dict[str, Any]) -> tuple[str, str]:
+def _margins(outer: OuterLoop) -> tuple[str, str]:
     """'5.65 dB at 744.7 Hz (paper's target >= 6 dB: not met)' and the PM's likewise."""
-    gm_target, pm_target = margin_targets(outer)
+    gm_target, pm_target = margin_targets(
+        outer.gain_margin_db, outer.phase_margin_deg, outer.stable
+    )
     return (
-        f"{numbers.db(outer['gain_margin_db'])} dB{_at(outer.get('gain_margin_hz'))} ({gm_target})",
-        f"{numbers.deg(outer['phase_margin_deg'])} deg{_at(outer.get('crossover_hz'))}"
-        f" ({pm_target})",
+        f"{numbers.db(outer.gain_margin_db)} dB{_at(outer.gain_margin_hz)} ({gm_target})",
+        f"{numbers.deg(outer.phase_margin_deg)} deg{_at(outer.crossover_hz)} ({pm_target})",
     )
 
 
@@ -58,8 +58,7 @@ def format_analysis(result: Analysis) -> str:
     """A readable summary of the continuous analysis for a person (figures rounded by
     :mod:`nrcgen.report.numbers`)."""
     inner, outer, dual = result.inner_loop, result.outer_loop, result.dual_loop
-    tune: dict[str, Any] = result.tuning
-    data: dict[str, Any] = result.to_dict()
+    tune = result.tuning
     if inner.marginal:
         inner_state = "marginal (pole at s = 0: gamma = 1)"
     else:
@@ -79,7 +78,7 @@ def format_analysis(result: Analysis) -> str:
         ("  resonant poles", poles),
     ]
     # the paper's rule is the ideal one-mode condition; beside it, what the real loop does
-    for case, rule, n, met, zeta, complete, state in damping_rows(data["inner_loop"], tune["n"]):
+    for case, rule, n, met, zeta, complete, state in analysis_damping_rows(inner, tune.n):
         what = "complete damping" if case == "nominal" else case
         rows.append((f"  {what}, ideal one-mode rule", f"{rule}: {met} (n = {n})"))
         rows.append(
@@ -89,7 +88,7 @@ def format_analysis(result: Analysis) -> str:
                 + f" (zeta_d = {zeta}), {state}",
             )
         )
-    gain_margin, phase_margin = _margins(data["outer_loop"])
+    gain_margin, phase_margin = _margins(outer)
     rows += [
         (
             "  DC gain g/(1 - gamma)",
@@ -120,9 +119,9 @@ def format_analysis(result: Analysis) -> str:
         ("  peak |T_yr|", f"{numbers.db(dual.peak_db)} dB{_at(dual.peak_hz)}"),
         ("  peak |S_yn|", f"{numbers.db(dual.sensitivity_peak_db)} dB"),
     ]
-    if "nu" in tune:
-        n_range = tune["n_range_pm60"]
-        rows.append(("  nu = f1/f_crossover", numbers.figure(tune["nu"])))
+    if tune.ideal_loop is not None:
+        n_range = tune.ideal_loop.n_range_pm60
+        rows.append(("  nu = f1/f_crossover", numbers.figure(tune.ideal_loop.nu)))
         rows.append(
             (
                 f"  ideal-loop n range for PM >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)}",
@@ -131,12 +130,12 @@ def format_analysis(result: Analysis) -> str:
                 else "none",
             )
         )
-    if "kp_loop" in tune:
+    if tune.bandwidth is not None:
+        kp = tune.bandwidth
         rows.append(
             (
-                f"  kp for {numbers.hz(tune['target_bandwidth_hz'])} Hz crossover",
-                f"{numbers.figure(tune['kp_loop'])} "
-                f"(paper's 1/|G_d|: {numbers.figure(tune['kp_paper'])})",
+                f"  kp for {numbers.hz(kp.target_bandwidth_hz)} Hz crossover",
+                f"{numbers.figure(kp.kp_loop)} (paper's 1/|G_d|: {numbers.figure(kp.kp_paper)})",
             )
         )
     width = max(len(label) for label, _ in rows)
@@ -146,20 +145,20 @@ def format_analysis(result: Analysis) -> str:
 def format_gamma(gamma: GammaMatching) -> str:
     """The gamma ~ 1 section of the readable output."""
     fmt = gamma.k_format
-    sampled = "stable" if gamma.inner_loop["stable"] else "UNSTABLE"
-    unstable_df1 = [row["frac_bits"] for row in gamma.gamma_table if not row["df1_round_stable"]]
+    sampled = "stable" if gamma.inner_loop.stable else "UNSTABLE"
+    unstable_df1 = [row.frac_bits for row in gamma.gamma_table if not row.df1_round_stable]
     lines = [
         "",
         "gamma ~ 1 in fixed point (NRC all-pass, directed rounding)",
         f"  gamma requested / effective      {numbers.gamma(gamma.gamma_requested)} / "
         f"{numbers.gamma(gamma.gamma_effective)}  "
         f"(1 - gamma_eff = {numbers.ratio(gamma.one_minus_gamma_effective)})",
-        f"  k -> k_q                         {numbers.coefficient(gamma.k, fmt)} -> "
-        f"{numbers.coefficient(gamma.k_quantized, fmt)} "
-        f"(code {gamma.k_quantized_raw}, {fmt['label']})",
+        f"  k -> k_q                         {numbers.coefficient(gamma.k, fmt.frac)} -> "
+        f"{numbers.coefficient(gamma.k_quantized, fmt.frac)} "
+        f"(code {gamma.k_quantized_raw}, {fmt.label})",
         f"  rounding                         {gamma.directed_rounding}",
         f"  sampled inner loop               {sampled}"
-        f", slow pole {numbers.hz(gamma.inner_loop['slow_pole_hz'])} Hz",
+        f", slow pole {numbers.hz(gamma.inner_loop.slow_pole_hz)} Hz",
         f"  plant DC-gain error tolerated    {numbers.ratio(gamma.plant_dc_gain_error_tolerated)}",
         "  DF1 round-to-nearest unstable at "
         + (
@@ -175,7 +174,7 @@ def format_fixed(fixed: FixedDesign) -> str:
     """Node formats, proven ranges and the command error bound, for a person."""
     lines = [
         "",
-        f"fixed point ({fixed.rounding.value}, {fixed.overflow}; "
+        f"fixed point ({fixed.rounding.value}, {fixed.overflow.value}; "
         f"NRC {fixed.program.nrc_structure})",
         f"  |u_fixed - u_float| <= {numbers.lsb(fixed.error_bound_command_lsb)} command LSB "
         f"(budget {numbers.lsb(fixed.design.fixed_point.error_budget_lsb)})",
@@ -191,22 +190,22 @@ def format_fixed(fixed: FixedDesign) -> str:
     return "\n".join(lines) + "\n"
 
 
-def format_sampled(title: str, loops: dict[str, Any]) -> str:
+def format_sampled(title: str, loops: SampledAnalysis) -> str:
     """Sampled-loop margins and bandwidths (float discrete or quantized controller)."""
-    inner, outer, dual = loops["inner_loop"], loops["outer_loop"], loops["dual_loop"]
+    inner, outer, dual = loops.inner_loop, loops.outer_loop, loops.dual_loop
     gain_margin, phase_margin = _margins(outer)
     return (
         "\n".join(
             [
                 "",
                 title,
-                f"  inner loop {_state(inner)}, slow pole {numbers.hz(inner['slow_pole_hz'])} Hz, "
-                f"resonant damping ratio {numbers.damping(inner['resonant_damping_ratio'])}",
-                f"  outer loop {'stable' if outer['stable'] else 'UNSTABLE'}",
+                f"  inner loop {_state(inner)}, slow pole {numbers.hz(inner.slow_pole_hz)} Hz, "
+                f"resonant damping ratio {numbers.damping(inner.resonant_damping_ratio)}",
+                f"  outer loop {'stable' if outer.stable else 'UNSTABLE'}",
                 f"    GM {gain_margin}",
                 f"    PM {phase_margin}",
-                f"  dual loop: +-1 dB {numbers.hz(dual['bandwidth_1db_hz'])} Hz, +-3 dB "
-                f"{numbers.hz(dual['bandwidth_3db_hz'])} Hz, peak {numbers.db(dual['peak_db'])} dB",
+                f"  dual loop: +-1 dB {numbers.hz(dual.bandwidth_1db_hz)} Hz, +-3 dB "
+                f"{numbers.hz(dual.bandwidth_3db_hz)} Hz, peak {numbers.db(dual.peak_db)} dB",
             ]
         )
         + "\n"

@@ -94,8 +94,8 @@ def test_load_condition(eta: float) -> None:
     for n, damped in [(n_min * (1 - 1e-3), False), (n_min * (1 + 1e-3), True)]:
         design = one_mode_design(n=n, zeta=zeta, analysis={"load_eta": [eta]})
         load = analyze(design).inner_loop.load_robustness[0]
-        assert load["rule_met"] == damped
-        assert load["resonant_completely_damped"] == damped
+        assert load.rule_met == damped
+        assert load.resonant_completely_damped == damped
 
 
 def _two_mode(alpha: float, beta: float, n: float, gamma: float, zeta: float):
@@ -165,10 +165,10 @@ def test_margins_match_python_control(
         system = control.frd(loop, omega) if method == "frd" else loop
         gm, pm, _, wpc, wgc, _ = control.stability_margins(system, method=method)
     ours = analysis.margins(lambda w: analysis.loop_responses(design, w, order or None)["L"], omega)
-    assert ours["phase_margin_deg"] == pytest.approx(pm, abs=tol_deg)
-    assert ours["crossover_hz"] == pytest.approx(wgc / TWO_PI, rel=tol_rel)
-    assert ours["gain_margin_db"] == pytest.approx(20 * math.log10(gm), abs=tol_deg)
-    assert ours["gain_margin_hz"] == pytest.approx(wpc / TWO_PI, rel=tol_rel)
+    assert ours.phase_margin_deg == pytest.approx(pm, abs=tol_deg)
+    assert ours.crossover_hz == pytest.approx(wgc / TWO_PI, rel=tol_rel)
+    assert ours.gain_margin_db == pytest.approx(20 * math.log10(gm), abs=tol_deg)
+    assert ours.gain_margin_hz == pytest.approx(wpc / TWO_PI, rel=tol_rel)
 
 
 def test_exact_delay_margins_close_to_pade() -> None:
@@ -176,8 +176,8 @@ def test_exact_delay_margins_close_to_pade() -> None:
     outer = analyze(design).outer_loop
     omega = analysis.frequency_grid_rad_s(design)
     pade = analysis.margins(lambda w: analysis.loop_responses(design, w, 10)["L"], omega)
-    assert outer.phase_margin_deg == pytest.approx(pade["phase_margin_deg"], abs=1e-6)
-    assert outer.gain_margin_db == pytest.approx(pade["gain_margin_db"], abs=1e-6)
+    assert outer.phase_margin_deg == pytest.approx(pade.phase_margin_deg, abs=1e-6)
+    assert outer.gain_margin_db == pytest.approx(pade.gain_margin_db, abs=1e-6)
 
 
 def test_bandwidths_against_independent_interpolation(p621) -> None:

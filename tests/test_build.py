@@ -158,7 +158,7 @@ def test_a_dual_loop_unstable_only_when_sampled_is_refused() -> None:
     design = design_from(SAMPLED_ONLY_UNSTABLE)
     analysis = analyze_design(design)
     assert analysis.continuous.dual_loop.stable
-    assert not analysis.discrete["dual_loop"]["stable"]  # type: ignore[index]
+    assert not analysis.discrete.dual_loop.stable
     with pytest.raises(
         DesignError,
         match=r"^sample_time_s: the sampled dual loop with the float controller is unstable "
@@ -214,8 +214,8 @@ FIXED_ONLY_UNSTABLE = {
 def test_a_dual_loop_unstable_only_with_the_fixed_point_controller_is_refused() -> None:
     design = design_from(FIXED_ONLY_UNSTABLE)
     analysis = analyze_design(design)
-    assert analysis.discrete["dual_loop"]["stable"]  # type: ignore[index]
-    assert not analysis.fixed_loops["dual_loop"]["stable"]  # type: ignore[index]
+    assert analysis.discrete.dual_loop.stable
+    assert not analysis.fixed_loops.dual_loop.stable
     with pytest.raises(
         DesignError,
         match=r"^fixed_point: the sampled dual loop with the fixed-point controller is unstable",
@@ -224,7 +224,7 @@ def test_a_dual_loop_unstable_only_with_the_fixed_point_controller_is_refused() 
     # with more coefficient bits the same design builds
     wider = copy.deepcopy(FIXED_ONLY_UNSTABLE)
     wider["fixed_point"]["coefficients"] = {"word": 16}  # type: ignore[index]
-    assert analyze_design(design_from(wider)).fixed_loops["dual_loop"]["stable"]  # type: ignore[index]
+    assert analyze_design(design_from(wider)).fixed_loops.dual_loop.stable
 
 
 #: Distinct accepted random designs built completely (analysis, vectors, closed loop,

@@ -38,16 +38,16 @@ def _df1_closed_form(g: float, k: float, alpha: float, bits: int) -> float:
 def test_table_against_closed_forms(p621) -> None:
     result = gm.analyze_gamma(discretize(p621))
     alpha = nrc_allpass_alpha(p621.omega_a_rad_s, p621.sample_time_s)
-    assert [row["frac_bits"] for row in result.gamma_table] == list(range(8, 33))
+    assert [row.frac_bits for row in result.gamma_table] == list(range(8, 33))
     for row in result.gamma_table:
-        bits = row["frac_bits"]
+        bits = row.frac_bits
         expected = _df1_closed_form(0.5236, 1.9095, alpha, bits)
-        assert row["df1_round_gamma_effective"] == pytest.approx(expected, rel=1e-15)
+        assert row.df1_round_gamma_effective == pytest.approx(expected, rel=1e-15)
         # all-pass + directed rounding: gamma_eff = g floor(k 2^f)/2^f exactly
         k_q = Fraction(math.floor(1.9095 * 2**bits), 2**bits)
-        assert row["chosen_gamma_effective"] == float(Fraction(0.5236) * k_q)
-        assert row["chosen_gamma_effective"] <= result.gamma_requested
-        assert row["chosen_stable"]
+        assert row.chosen_gamma_effective == float(Fraction(0.5236) * k_q)
+        assert row.chosen_gamma_effective <= result.gamma_requested
+        assert row.chosen_stable
 
 
 def test_df1_rounding_sign_is_random_in_the_width() -> None:
@@ -57,27 +57,27 @@ def test_df1_rounding_sign_is_random_in_the_width() -> None:
     (ERRATA prints +4.6e-5 at 12 bits; with 12 fraction bits on every coefficient the
     closed form gives +3.85e-5: the convention behind its figure is not stated.)"""
     result = gm.analyze_gamma(discretize(_gamma_one_p621()))
-    rows = {row["frac_bits"]: row for row in result.gamma_table}
+    rows = {row.frac_bits: row for row in result.gamma_table}
     k, alpha = 1 / 0.5236, nrc_allpass_alpha(2 * math.pi * 8 * 739.0, 30e-6)
-    assert rows[12]["df1_round_gamma_effective"] == pytest.approx(
+    assert rows[12].df1_round_gamma_effective == pytest.approx(
         _df1_closed_form(0.5236, k, alpha, 12), rel=1e-15
     )
-    assert rows[12]["df1_round_gamma_effective"] > 1
-    assert not rows[12]["df1_round_stable"]
-    signs = {row["df1_round_gamma_effective"] > 1 for row in result.gamma_table}
+    assert rows[12].df1_round_gamma_effective > 1
+    assert not rows[12].df1_round_stable
+    signs = {row.df1_round_gamma_effective > 1 for row in result.gamma_table}
     assert signs == {True, False}
     for row in result.gamma_table:
-        assert row["df1_round_stable"] == (row["df1_round_gamma_effective"] < 1)
-        assert row["chosen_gamma_effective"] < 1 and row["chosen_stable"]
+        assert row.df1_round_stable == (row.df1_round_gamma_effective < 1)
+        assert row.chosen_gamma_effective < 1 and row.chosen_stable
 
 
 def test_gamma_one_requested_stays_strictly_below_one() -> None:
     data = example_dict("textbook_nrc")  # g = 1, k = 1: rounding alone would keep gamma = 1
     result = gm.analyze_gamma(discretize(design_from(data)))
     fmt = result.k_format
-    lsb = 2.0 ** -(fmt["word"] - fmt["integer"])
+    lsb = 2.0 ** -(fmt.word - fmt.integer)
     assert result.gamma_effective == 1 - lsb
-    assert result.inner_loop["stable"]
+    assert result.inner_loop.stable
     assert "one LSB below 1" in result.directed_rounding
 
 
@@ -85,14 +85,14 @@ def test_slow_pole_and_steady_state_error(p621) -> None:
     """The sampled slow pole matches the continuous -(1 - gamma)/(gamma T_sum) estimate,
     and e_ss = (1 - gamma')/(1 - gamma' + g kp) (ERRATA 9)."""
     result = gm.analyze_gamma(discretize(p621))
-    z = complex(*result.inner_loop["slow_pole_z"])
+    z = complex(*result.inner_loop.slow_pole_z)
     s = np.log(z) / p621.sample_time_s
     g, kp, ge = 0.5236, 1.1257, result.gamma_effective
     assert result.steady_state_error_p_only == pytest.approx((1 - ge) / (1 - ge + g * kp))
     assert result.dc_gain_inner_loop == pytest.approx(g / (1 - ge))
     assert result.plant_dc_gain_error_tolerated == pytest.approx(1 / ge - 1)
-    assert result.inner_loop["time_constant_s"] == pytest.approx(-1 / s.real)
-    assert 1.0 < result.inner_loop["time_constant_s"] < 3.0  # continuous: 1.83 s
+    assert result.inner_loop.time_constant_s == pytest.approx(-1 / s.real)
+    assert 1.0 < result.inner_loop.time_constant_s < 3.0  # continuous: 1.83 s
 
 
 def test_sampled_plant_matches_lsim_on_the_sample_instants(p621) -> None:

@@ -505,11 +505,11 @@ def test_analyze_shows_the_paper_targets_beside_the_margins(
     assert len(found) == 6  # continuous, sampled float and fixed point: GM and PM
     loops = [
         analysis.continuous.outer_loop.gain_margin_db,
-        analysis.discrete["outer_loop"]["gain_margin_db"],  # type: ignore[index]
-        analysis.fixed_loops["outer_loop"]["gain_margin_db"],  # type: ignore[index]
+        analysis.discrete.outer_loop.gain_margin_db,
+        analysis.fixed_loops.outer_loop.gain_margin_db,
         analysis.continuous.outer_loop.phase_margin_deg,
-        analysis.discrete["outer_loop"]["phase_margin_deg"],  # type: ignore[index]
-        analysis.fixed_loops["outer_loop"]["phase_margin_deg"],  # type: ignore[index]
+        analysis.discrete.outer_loop.phase_margin_deg,
+        analysis.fixed_loops.outer_loop.phase_margin_deg,
     ]
     for (shown, verdict), value, target in zip(found, loops, [6.0] * 3 + [60.0] * 3, strict=True):
         assert shown == numbers.decimals(value, 2)
@@ -551,7 +551,7 @@ def _damping_expectations(analysis: DesignAnalysis, design_data: dict[str, Any])
     inner = analysis.continuous.inner_loop
     cases = [(1.0, inner.resonant_damping_ratio, inner.resonant_completely_damped)]
     cases += [
-        (load["eta"], load["resonant_damping_ratio"], load["resonant_completely_damped"])
+        (load.eta, load.resonant_damping_ratio, load.resonant_completely_damped)
         for load in inner.load_robustness
     ]
     out = []
@@ -607,13 +607,13 @@ def test_the_example_says_the_figures_its_plant_gives() -> None:
     from tests.conftest import ROOT
 
     analysis = analyze_design(design_from(example_dict()))
-    sampled: Any = analysis.fixed_loops
-    discrete: Any = analysis.discrete
-    assert numbers.db(sampled["outer_loop"]["gain_margin_db"]) == numbers.db(
-        discrete["outer_loop"]["gain_margin_db"]
+    sampled = analysis.fixed_loops
+    discrete = analysis.discrete
+    assert numbers.db(sampled.outer_loop.gain_margin_db) == numbers.db(
+        discrete.outer_loop.gain_margin_db
     )
-    gm, pm = sampled["outer_loop"]["gain_margin_db"], sampled["outer_loop"]["phase_margin_deg"]
-    bw1, bw3 = sampled["dual_loop"]["bandwidth_1db_hz"], sampled["dual_loop"]["bandwidth_3db_hz"]
+    gm, pm = sampled.outer_loop.gain_margin_db, sampled.outer_loop.phase_margin_deg
+    bw1, bw3 = sampled.dual_loop.bandwidth_1db_hz, sampled.dual_loop.bandwidth_3db_hz
     c_outer, c_dual = analysis.continuous.outer_loop, analysis.continuous.dual_loop
     yaml_text = re.sub(r"\n\s*#\s*", " ", (ROOT / "examples" / "p621_nrc.yaml").read_text())
     assert (
@@ -627,7 +627,7 @@ def test_the_example_says_the_figures_its_plant_gives() -> None:
         f"+-1 dB {numbers.hz(c_dual.bandwidth_1db_hz)} Hz, +-3 dB "
         f"{numbers.hz(c_dual.bandwidth_3db_hz)} Hz"
     ) in yaml_text
-    assert f"crosses over at {numbers.hz(sampled['outer_loop']['crossover_hz'])} Hz" in yaml_text
+    assert f"crosses over at {numbers.hz(sampled.outer_loop.crossover_hz)} Hz" in yaml_text
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (
         f"GM {numbers.db(gm)} dB, PM {numbers.deg(pm)}°, ±1/±3 dB bandwidths "

@@ -278,12 +278,12 @@ def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
     design = analysis.fixed.design
     rows = plots.gamma_sweep(discretize(design))
     table = analysis.gamma.gamma_table  # the report's table: the same widths
-    assert [r["frac_bits"] for r in rows] == [r["frac_bits"] for r in table]
+    assert [r.frac_bits for r in rows] == [r.frac_bits for r in table]
     g = Fraction(design.plant.gain)
     requested = Fraction(analysis.gamma.gamma_requested)
     b0, b1, pole = gamma_matching.nrc_discrete(discretize(design))
     for row in rows:
-        bits = int(row["frac_bits"])  # type: ignore[call-overload]
+        bits = row.frac_bits
         scale = 2**bits
 
         def nearest(x: float, scale: int = scale) -> Fraction:
@@ -291,24 +291,23 @@ def test_gamma_sweep_is_the_gamma_table(analysis: DesignAnalysis) -> None:
 
         # DF1, every coefficient to nearest: gamma_eff = -|G(0)| (b0 + b1)/(1 + a1) at z = 1
         dc = (nearest(design.k * b0) + nearest(design.k * b1)) / (1 + nearest(-pole))
-        assert row["df1_round_gamma_effective"] == pytest.approx(float(-g * dc), rel=1e-15)
+        assert row.gamma_effective["df1_round"] == pytest.approx(float(-g * dc), rel=1e-15)
         # chosen: the largest k_q = m / 2^bits with |G(0)| k_q <= gamma (and < 1 for gamma = 1)
         m = math.floor(requested / g * scale)
         if design.gamma_is_one and g * Fraction(m, scale) >= 1:
             m -= 1
-        assert row["chosen_gamma_effective"] == pytest.approx(
+        assert row.gamma_effective["chosen"] == pytest.approx(
             float(g * Fraction(m, scale)), rel=1e-15
         )
         # a slow pole that grows (sigma < 0) is an unstable loop
         for kind in ("df1_round", "chosen"):
-            if row[f"{kind}_slow_pole_sigma_hz"] < 0:  # type: ignore[operator]
-                assert not row[f"{kind}_stable"]
+            if row.slow_pole[kind].sigma_hz < 0:
+                assert not row.slow_pole[kind].stable
     frac = analysis.fixed.coefficients["nrc_k"].fmt.frac
-    chosen = next(r for r in rows if r["frac_bits"] == frac)
-    assert chosen["chosen_gamma_effective"] == analysis.fixed.gamma_effective
-    assert chosen["chosen_slow_pole_z"] == pytest.approx(
-        analysis.gamma.inner_loop["slow_pole_z"][0],  # type: ignore[index]
-        abs=1e-12,
+    chosen = next(r for r in rows if r.frac_bits == frac)
+    assert chosen.gamma_effective["chosen"] == analysis.fixed.gamma_effective
+    assert chosen.slow_pole["chosen"].z_real == pytest.approx(
+        analysis.gamma.inner_loop.slow_pole_z[0], abs=1e-12
     )
 
 

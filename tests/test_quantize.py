@@ -140,26 +140,26 @@ def test_coefficient_effects_against_long_impulse_responses() -> None:
     quantized = fixed_controller(fixed)
     impulse = np.zeros(100000)
     impulse[0] = 1.0
-    rows = {row["name"]: row for row in effects["sections"]}
+    rows = {row.name: row for row in effects.sections}
     names = ["pi", "notch0", "notch1", "lowpass"]
     for name, q_sec, i_sec in zip(names, quantized.tracker, ideal.tracker, strict=True):
         if name == "pi":
-            assert rows[name]["difference_wcpg"] is None  # integrator: no finite bound
+            assert rows[name].difference_wcpg is None  # integrator: no finite bound
             continue
         diff = scipy.signal.lfilter(q_sec.b, q_sec.a, impulse) - scipy.signal.lfilter(
             i_sec.b, i_sec.a, impulse
         )
-        assert rows[name]["difference_wcpg"] == pytest.approx(np.sum(np.abs(diff)), rel=1e-6)
+        assert rows[name].difference_wcpg == pytest.approx(np.sum(np.abs(diff)), rel=1e-6)
     q_nrc, i_nrc = quantized.damping[0], ideal.damping[0]
     diff = scipy.signal.lfilter(q_nrc.b, q_nrc.a, impulse) - scipy.signal.lfilter(
         i_nrc.b, i_nrc.a, impulse
     )
     expected = np.sum(np.abs(diff)) * fixed.input_bounds["measured"]
-    assert effects["damping_path_bound"] == pytest.approx(expected, rel=1e-6)
-    assert effects["tracker_path_bound"] is None
+    assert effects.damping_path_bound == pytest.approx(expected, rel=1e-6)
+    assert effects.tracker_path_bound is None
     ki = fixed.coefficients["pi_ki"]
-    assert effects["integrator_gain_relative_error"] == (ki.quantized - ki.value) / ki.value
-    assert rows["nrc"]["dc_gain_quantized"] == -fixed.coefficients["nrc_k"].quantized
+    assert effects.integrator_gain_relative_error == (ki.quantized - ki.value) / ki.value
+    assert rows["nrc"].dc_gain_quantized == -fixed.coefficients["nrc_k"].quantized
 
 
 def _discrete_controller(design):

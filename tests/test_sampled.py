@@ -9,6 +9,7 @@ in the limit T -> 0.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -232,9 +233,9 @@ def _simulate_step(design: nrcgen.Design, steps: int) -> np.ndarray:
 
 
 def test_dual_loop_stability_agrees_with_simulation(shipped, shipped_result) -> None:
-    dual = shipped_result["dual_loop"]
-    radius = max(math.hypot(*p) for p in dual["poles_z"])
-    assert dual["stable"] and shipped_result["outer_loop"]["stable"] and radius < 1
+    dual = shipped_result.dual_loop
+    radius = max(math.hypot(*p) for p in dual.poles_z)
+    assert dual.stable and shipped_result.outer_loop.stable and radius < 1
     y = _simulate_step(shipped, 6000)
     assert np.max(np.abs(y)) < 2.0
     # slowest dual-loop pole |z| = radius: after 5000 samples the error is below radius^5000
@@ -242,8 +243,8 @@ def test_dual_loop_stability_agrees_with_simulation(shipped, shipped_result) -> 
 
     unstable = _modified(tracking__kp=3 * 1.1257)
     result = sp.analyze_sampled(unstable, _discrete_controller(unstable))
-    assert not result["dual_loop"]["stable"] and not result["outer_loop"]["stable"]
-    radius = max(math.hypot(*p) for p in result["dual_loop"]["poles_z"])
+    assert not result.dual_loop.stable and not result.outer_loop.stable
+    radius = max(math.hypot(*p) for p in result.dual_loop.poles_z)
     assert radius > 1.0
     window, steps = 400, 2400
     y = _simulate_step(unstable, steps)
@@ -262,20 +263,20 @@ def test_shipped_sampled_loop_crosses_over_near_280_hz(shipped, shipped_result) 
     """design file: "the sampled dual loop crosses over near 280 Hz". "Near 280" is read
     as 280 to its two significant figures (+-5 Hz); the continuous loop crosses at 293 Hz,
     outside that band, so the sampling (hold lag, Tustin) must really be in the loop."""
-    outer = shipped_result["outer_loop"]
+    outer = shipped_result.outer_loop
     print("sampled outer loop:", outer)
-    print("sampled dual loop:", shipped_result["dual_loop"] | {"poles_z": "..."})
-    assert abs(outer["crossover_hz"] - 280.0) < 5.0
+    print("sampled dual loop:", replace(shipped_result.dual_loop, poles_z=[]))
+    assert abs(outer.crossover_hz - 280.0) < 5.0
     continuous = nrcgen.analyze(shipped).outer_loop.crossover_hz
-    assert continuous - outer["crossover_hz"] > 5.0
-    assert outer["stable"] and outer["phase_margin_deg"] > 45 and outer["gain_margin_db"] > 3
-    inner = shipped_result["inner_loop"]
-    assert inner["stable"] and "marginal" not in inner
-    s = np.log(complex(*inner["slow_pole_z"])) / shipped.sample_time_s
-    assert inner["time_constant_s"] == pytest.approx(-1 / s.real)
-    assert inner["slow_pole_hz"] == pytest.approx(abs(s) / (2 * math.pi))
+    assert continuous - outer.crossover_hz > 5.0
+    assert outer.stable and outer.phase_margin_deg > 45 and outer.gain_margin_db > 3
+    inner = shipped_result.inner_loop
+    assert inner.stable and "marginal" not in inner.to_dict()
+    s = np.log(complex(*inner.slow_pole_z)) / shipped.sample_time_s
+    assert inner.time_constant_s == pytest.approx(-1 / s.real)
+    assert inner.slow_pole_hz == pytest.approx(abs(s) / (2 * math.pi))
     # the continuous estimate of the slow pole: -(1 - gamma)/(gamma T_sum), same order
-    assert 1.0 < inner["time_constant_s"] < 3.0
+    assert 1.0 < inner.time_constant_s < 3.0
 
 
 def test_gamma_one_is_marginal_and_one_lsb_below_is_stable() -> None:
@@ -284,20 +285,18 @@ def test_gamma_one_is_marginal_and_one_lsb_below_is_stable() -> None:
     data["damping"]["gamma"] = 1.0
     design = design_from(data)
     ctrl = _discrete_controller(design)
-    inner = sp.analyze_sampled(design, ctrl)["inner_loop"]
-    assert inner["stable"] is False and inner["marginal"] is True
-    assert inner["slow_pole_hz"] == 0.0 and inner["time_constant_s"] is None
+    inner = sp.analyze_sampled(design, ctrl).inner_loop
+    assert inner.stable is False and inner.marginal is True
+    assert inner.slow_pole_hz == 0.0 and inner.time_constant_s is None
     # a "quantized" NRC: gain one 2^-20 step below -> gamma_eff < 1, the pole moves inside
     (nrc,) = ctrl.damping
     scale = (design.k - 2.0**-20) / design.k
     lower = DiscreteSection(tuple(b * scale for b in nrc.b), nrc.a, nrc.sample_time_s, "x")
-    inner = sp.analyze_sampled(design, DiscreteController(ctrl.tracker, (lower,), 30e-6))[
-        "inner_loop"
-    ]
-    assert inner["stable"] is True and "marginal" not in inner
+    inner = sp.analyze_sampled(design, DiscreteController(ctrl.tracker, (lower,), 30e-6)).inner_loop
+    assert inner.stable is True and not inner.marginal
     # slow pole ~ -(1 - gamma_eff)/(gamma T_sum): 1 - gamma_eff = g 2^-20 = 5.0e-7 and
     # T_sum = 1.9 s * (1 - 0.99981) = 3.6e-4 s (the shipped design's slow pole) -> ~730 s
-    assert 300 < inner["time_constant_s"] < 3000
+    assert 300 < inner.time_constant_s < 3000
 
 
 def test_small_sample_time_approaches_the_continuous_analysis() -> None:
@@ -306,22 +305,22 @@ def test_small_sample_time_approaches_the_continuous_analysis() -> None:
     design = _modified(sample_time_s=1e-6)
     result = sp.analyze_sampled(design, _discrete_controller(design))
     cont = nrcgen.analyze(design)
-    outer, dual, inner = result["outer_loop"], result["dual_loop"], result["inner_loop"]
+    outer, dual, inner = result.outer_loop, result.dual_loop, result.inner_loop
     pairs = [
-        (outer["crossover_hz"], cont.outer_loop.crossover_hz, 0.01),
-        (outer["phase_margin_deg"], cont.outer_loop.phase_margin_deg, 0.01),
-        (outer["gain_margin_db"], cont.outer_loop.gain_margin_db, 0.01),
-        (outer["gain_margin_hz"], cont.outer_loop.gain_margin_hz, 0.01),
-        (dual["bandwidth_1db_hz"], cont.dual_loop.bandwidth_1db_hz, 0.01),
-        (dual["bandwidth_3db_hz"], cont.dual_loop.bandwidth_3db_hz, 0.01),
-        (dual["peak_db"], cont.dual_loop.peak_db, 0.02),
-        (dual["sensitivity_peak_db"], cont.dual_loop.sensitivity_peak_db, 0.01),
-        (inner["slow_pole_hz"], cont.inner_loop.slow_pole_hz, 0.01),
-        (inner["resonant_damping_ratio"], cont.inner_loop.resonant_damping_ratio, 0.02),
+        (outer.crossover_hz, cont.outer_loop.crossover_hz, 0.01),
+        (outer.phase_margin_deg, cont.outer_loop.phase_margin_deg, 0.01),
+        (outer.gain_margin_db, cont.outer_loop.gain_margin_db, 0.01),
+        (outer.gain_margin_hz, cont.outer_loop.gain_margin_hz, 0.01),
+        (dual.bandwidth_1db_hz, cont.dual_loop.bandwidth_1db_hz, 0.01),
+        (dual.bandwidth_3db_hz, cont.dual_loop.bandwidth_3db_hz, 0.01),
+        (dual.peak_db, cont.dual_loop.peak_db, 0.02),
+        (dual.sensitivity_peak_db, cont.dual_loop.sensitivity_peak_db, 0.01),
+        (inner.slow_pole_hz, cont.inner_loop.slow_pole_hz, 0.01),
+        (inner.resonant_damping_ratio, cont.inner_loop.resonant_damping_ratio, 0.02),
     ]
     for got, expected, rel in pairs:
         assert got == pytest.approx(expected, rel=rel)
-    assert outer["stable"] == cont.outer_loop.stable and inner["stable"]
+    assert outer.stable == cont.outer_loop.stable and inner.stable
 
 
 # ---------------------------------------------------------------------------------------
@@ -331,22 +330,22 @@ def test_small_sample_time_approaches_the_continuous_analysis() -> None:
 def test_section_errors_names_and_closed_forms(shipped) -> None:
     design = _modified(damping__taming_l=4.0)
     rows = sp.section_errors(discretize(design))
-    assert [r["name"] for r in rows] == ["pi", "notch0", "notch1", "lowpass", "nrc", "nrc_taming"]
+    assert [r.name for r in rows] == ["pi", "notch0", "notch1", "lowpass", "nrc", "nrc_taming"]
     t = design.sample_time_s
-    nrc = next(r for r in rows if r["name"] == "nrc")
+    nrc = next(r for r in rows if r.name == "nrc")
     wa, w1 = design.omega_a_rad_s, design.plant.omega_1_rad_s
-    assert nrc["warped_corner_hz"] == pytest.approx(
+    assert nrc.warped_corner_hz == pytest.approx(
         (2 / t) * math.atan(wa * t / 2) / (2 * math.pi), rel=1e-12
     )
-    assert nrc["max_mag_error_db"] < 1e-9  # Tustin keeps the all-pass magnitude
+    assert nrc.max_mag_error_db < 1e-9  # Tustin keeps the all-pass magnitude
     # Tustin: H_d(e^{jwT}) = H_c(j (2/T) tan(wT/2)); the all-pass phase is -2 atan(w/wa)
     warped = (2 / t) * math.tan(w1 * t / 2)
     expected = math.degrees(-2 * math.atan(warped / wa) + 2 * math.atan(w1 / wa))
-    assert nrc["phase_error_at_f1_deg"] == pytest.approx(expected, rel=1e-9)
+    assert nrc.phase_error_at_f1_deg == pytest.approx(expected, rel=1e-9)
     for row in rows:
-        assert row["f_max_hz"] == pytest.approx(0.45 / t)
-        assert row["max_rel_error"] >= 0 and row["max_phase_error_deg"] >= 0
-    assert "warped_corner_hz" not in rows[0]
+        assert row.f_max_hz == pytest.approx(0.45 / t)
+        assert row.max_rel_error >= 0 and row.max_phase_error_deg >= 0
+    assert rows[0].corner_hz is None and "warped_corner_hz" not in rows[0].to_dict()
 
 
 def test_per_section_override_prewarps_a_notch_at_its_centre() -> None:
@@ -391,11 +390,11 @@ def test_the_resonant_pair_is_a_conjugate_pair_when_a_real_pole_is_nearer() -> N
     """The continuation ends on the slow pole here; the pair is then the other branch and
     its conjugate, not the nearest other pole (z = 0, whose ln z has no value)."""
     design = design_from(POLE_AT_ZERO_NEARBY)
-    inner = sp.analyze_sampled(design, _discrete_controller(design))["inner_loop"]
-    upper, lower = (complex(*p) for p in inner["resonant_poles_z"])  # type: ignore[index]
+    inner = sp.analyze_sampled(design, _discrete_controller(design)).inner_loop
+    upper, lower = (complex(*p) for p in inner.resonant_poles_z)
     assert abs(upper.imag) > 0.1
     assert lower == upper.conjugate()
-    assert 0.0 < inner["resonant_damping_ratio"] < 1.0  # type: ignore[index, operator]
+    assert 0.0 < inner.resonant_damping_ratio < 1.0
 
 
 def _discrete_controller(design):

@@ -23,6 +23,7 @@ import numpy as np
 from nrcgen.analysis import _roots as roots
 from nrcgen.analysis import tuning
 from nrcgen.analysis.loops import loop_functions
+from nrcgen.analysis.tuning import Tuning
 from nrcgen.controller.sections import Sections
 from nrcgen.controller.sections import sections as controller_sections
 from nrcgen.design.schema import Design, Plant
@@ -45,6 +46,19 @@ INTEGRATOR_TOLERANCE = 1e-7
 
 
 @dataclass(frozen=True)
+class LoadCase:
+    """The inner loop with the first mode at eta f_1 (a load on the moving mass, Sec. III-B)."""
+
+    eta: float
+    rule_n_min: float
+    rule_met: bool
+    resonant_damping_ratio: float
+    resonant_completely_damped: bool
+    stable: bool
+    marginal: bool
+
+
+@dataclass(frozen=True)
 class InnerLoop:
     poles_rad_s: list[list[float]]
     zeros_rad_s: list[list[float]]
@@ -62,18 +76,32 @@ class InnerLoop:
     routh_gamma_range: list[float]
     delay_pade_order: int
     delay_pade_phase_error_deg: float
-    load_robustness: list[dict[str, float | bool]]
+    load_robustness: tuple[LoadCase, ...]
 
 
 @dataclass(frozen=True)
-class OuterLoop:
+class Margins:
+    """Gain and phase margins of a loop (:func:`margins`): the smallest of each, None
+    without a crossing, and every crossing frequency (Hz)."""
+
     gain_margin_db: float | None
     gain_margin_hz: float | None
     phase_margin_deg: float | None
     crossover_hz: float | None
     gain_crossings_hz: list[float]
     phase_crossings_hz: list[float]
+
+
+@dataclass(frozen=True)
+class OuterLoop(Margins):
+    """The outer loop L = C_t G_d: its margins, and stability from the dual closed loop's
+    poles (continuous or sampled)."""
+
     stable: bool
+
+    @classmethod
+    def of(cls, margins: Margins, stable: bool) -> OuterLoop:
+        return cls(**asdict(margins), stable=stable)
 
 
 @dataclass(frozen=True)
@@ -96,10 +124,13 @@ class Analysis:
     inner_loop: InnerLoop
     outer_loop: OuterLoop
     dual_loop: DualLoop
-    tuning: dict[str, object]
+    tuning: Tuning
 
     def to_dict(self) -> dict[str, object]:
-        return asdict(self)
+        """``nrcgen analyze --json``'s continuous part (docs/report.md)."""
+        out = asdict(self)
+        out["tuning"] = self.tuning.to_dict()
+        return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -141,7 +172,7 @@ def _response_fn(
 # Margins and bandwidths
 
 
-def margins(response: Response, omega_rad_s: Array) -> dict[str, object]:
+def margins(response: Response, omega_rad_s: Array) -> Margins:
     """Gain/phase margins of a loop over every crossing on the grid, refined by brentq.
 
     Like python-control's ``stability_margins``: the gain margin of smallest |dB| and the
@@ -167,32 +198,32 @@ def margins(response: Response, omega_rad_s: Array) -> dict[str, object]:
 
     gain_w = [refine(log_gain, int(i)) for i in gain_idx]
     phase_w = []
-    for i in phase_idx:
+    for index in phase_idx:
         # Im L changes sign where the phase passes -180 (mod 360) between the two points.
         try:
-            phase_w.append(refine(imag_part, int(i)))
+            phase_w.append(refine(imag_part, int(index)))
         except ValueError:
-            phase_w.append(float(omega_rad_s[i]))
+            phase_w.append(float(omega_rad_s[index]))
     pms = []
     for w in gain_w:
         angle = math.degrees(np.angle(response(np.array([w]))[0]))
         pms.append((angle + 180.0 + 180.0) % 360.0 - 180.0)
     gms = [-20.0 * math.log10(abs(response(np.array([w]))[0])) for w in phase_w]
-    result: dict[str, object] = {
-        "gain_margin_db": None,
-        "gain_margin_hz": None,
-        "phase_margin_deg": None,
-        "crossover_hz": None,
-        "gain_crossings_hz": [hz(w) for w in gain_w],
-        "phase_crossings_hz": [hz(w) for w in phase_w],
-    }
+    gain_margin_db = gain_margin_hz = phase_margin_deg = crossover_hz = None
     if gms:
         i = int(np.argmin(np.abs(gms)))
-        result["gain_margin_db"], result["gain_margin_hz"] = gms[i], hz(phase_w[i])
+        gain_margin_db, gain_margin_hz = gms[i], hz(phase_w[i])
     if pms:
         i = int(np.argmin(np.abs(pms)))
-        result["phase_margin_deg"], result["crossover_hz"] = pms[i], hz(gain_w[i])
-    return result
+        phase_margin_deg, crossover_hz = pms[i], hz(gain_w[i])
+    return Margins(
+        gain_margin_db=gain_margin_db,
+        gain_margin_hz=gain_margin_hz,
+        phase_margin_deg=phase_margin_deg,
+        crossover_hz=crossover_hz,
+        gain_crossings_hz=[hz(w) for w in gain_w],
+        phase_crossings_hz=[hz(w) for w in phase_w],
+    )
 
 
 def band_exit_hz(
@@ -336,10 +367,10 @@ def track_pair(
     slow = int(np.argmin(np.abs(poles - slow_point)))
     if slow in tracked or tracked[0] == tracked[1]:
         keep = tracked[1] if tracked[0] == slow else tracked[0]
-        others = [i for i in range(poles.size) if i not in (slow, keep)]
+        candidates = [i for i in range(poles.size) if i not in (slow, keep)]
         # the partner: the conjugate of a complex pole, the nearest other of a real one
         partner = poles[keep].conjugate()
-        tracked = [keep, min(others, key=lambda i: abs(poles[i] - partner))]
+        tracked = [keep, min(candidates, key=lambda i: abs(poles[i] - partner))]
     return poles[tracked]
 
 
@@ -431,15 +462,15 @@ def analyze_inner_loop(
         loaded_stable, loaded_marginal, _ = _stability(loaded_poles, w1, design.gamma_is_one)
         n_min = complete_damping_n_min(zeta1, eta)
         load.append(
-            {
-                "eta": eta,
-                "rule_n_min": n_min,
-                "rule_met": design.damping.n >= n_min,
-                "resonant_damping_ratio": loaded_zeta,
-                "resonant_completely_damped": loaded_complete,
-                "stable": loaded_stable,
-                "marginal": loaded_marginal,
-            }
+            LoadCase(
+                eta=eta,
+                rule_n_min=n_min,
+                rule_met=design.damping.n >= n_min,
+                resonant_damping_ratio=loaded_zeta,
+                resonant_completely_damped=loaded_complete,
+                stable=loaded_stable,
+                marginal=loaded_marginal,
+            )
         )
     n_min = complete_damping_n_min(zeta1)
     slow_is_integrator = marginal and abs(slow) <= INTEGRATOR_TOLERANCE * w1
@@ -462,7 +493,7 @@ def analyze_inner_loop(
         routh_gamma_range=list(routh_gamma_range(design.damping.n, zeta1)),
         delay_pade_order=pade_order,
         delay_pade_phase_error_deg=pade_error,
-        load_robustness=load,
+        load_robustness=tuple(load),
     )
 
 
@@ -481,8 +512,7 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     inner = analyze_inner_loop(design, omega, parts)
     poles = dual_loop_poles(design, inner.delay_pade_order, parts)
     closed_stable = bool(np.all(poles.real < 0.0))
-    m = margins(_response_fn(design, "L", parts), omega)
-    outer = OuterLoop(stable=closed_stable, **m)  # type: ignore[arg-type]
+    outer = OuterLoop.of(margins(_response_fn(design, "L", parts), omega), closed_stable)
     t_db = _db(_response_fn(design, "T_yr", parts))
     peak, peak_f = peak_db(t_db, omega)
     s_peak, _ = peak_db(_db(_response_fn(design, "S_yn", parts)), omega)

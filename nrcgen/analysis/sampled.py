@@ -26,10 +26,12 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from nrcgen.analysis import continuous as analysis
+from nrcgen.analysis.continuous import OuterLoop
 from nrcgen.analysis.loops import loop_functions
 from nrcgen.controller.sections import DiscreteController, DiscreteDesign
 from nrcgen.design.schema import Design
@@ -51,6 +53,100 @@ SECTION_ERROR_FRACTION_FS = 0.45
 #: A magnitude error this small (dB) is rounding noise (a Tustin all-pass has |H| = 1
 #: exactly): it has no frequency of its own, which the report gives as null.
 MAG_ERROR_NOISE_DB = 1e-9
+
+
+# ---------------------------------------------------------------------------------------
+# Results
+
+
+@dataclass(frozen=True)
+class SampledInnerLoop:
+    """The sampled inner loop u = d - C_d(z) y (Sec. III): poles as [re, im] in the
+    z-plane, the slow pole (nearest z = 1; ``time_constant_s`` None when it does not decay)
+    and the resonant pair's damping ratio. ``marginal``: the only pole on or outside the
+    unit circle is z = 1 (gamma = 1 with a DC-exact NRC); not stable then."""
+
+    stable: bool
+    poles_z: list[list[float]]
+    resonant_poles_z: list[list[float]]
+    resonant_damping_ratio: float
+    slow_pole_z: list[float]
+    slow_pole_hz: float
+    time_constant_s: float | None
+    marginal: bool = False
+
+    def to_dict(self) -> dict[str, object]:
+        """report.json's sampled ``inner_loop``: ``marginal`` only when true."""
+        out = asdict(self)
+        if not self.marginal:
+            del out["marginal"]
+        return out
+
+
+@dataclass(frozen=True)
+class SampledDualLoop:
+    """The sampled dual loop (Sec. II): +-1/+-3 dB bandwidths (None: |T_yr| stays in the
+    band below Nyquist), peaks of |T_yr| and |S_yn|, stability and poles (z-plane)."""
+
+    bandwidth_1db_hz: float | None
+    bandwidth_3db_hz: float | None
+    peak_db: float
+    peak_hz: float
+    sensitivity_peak_db: float
+    stable: bool
+    poles_z: list[list[float]]
+
+
+@dataclass(frozen=True)
+class SampledAnalysis:
+    """Inner, outer and dual-loop metrics of a sampled loop (:func:`analyze_sampled`)."""
+
+    method: str
+    prewarp_hz: float | None
+    inner_loop: SampledInnerLoop
+    outer_loop: OuterLoop
+    dual_loop: SampledDualLoop
+
+    def loops(self) -> dict[str, object]:
+        """The three loops as report.json has them (``inner_loop``, ``outer_loop``,
+        ``dual_loop``)."""
+        return {
+            "inner_loop": self.inner_loop.to_dict(),
+            "outer_loop": asdict(self.outer_loop),
+            "dual_loop": asdict(self.dual_loop),
+        }
+
+    def to_dict(self) -> dict[str, object]:
+        return {"method": self.method, "prewarp_hz": self.prewarp_hz, **self.loops()}
+
+
+@dataclass(frozen=True)
+class SectionError:
+    """One section's discrete response against the continuous one (:func:`section_errors`):
+    the worst relative / magnitude (dB) / phase (deg) errors and their frequencies (Hz;
+    ``f_max_mag_error_hz`` None when the magnitude error is rounding noise), the grid, the
+    phase error at f_1. For the NRC (``corner_hz`` not None) its corner f_a and where Tustin
+    puts it (``warped_corner_hz``; None for other methods)."""
+
+    name: str
+    max_rel_error: float
+    f_max_rel_error_hz: float
+    max_mag_error_db: float
+    f_max_mag_error_hz: float | None
+    max_phase_error_deg: float
+    f_max_phase_error_hz: float
+    f_min_hz: float
+    f_max_hz: float
+    phase_error_at_f1_deg: float
+    corner_hz: float | None = None
+    warped_corner_hz: float | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """report.json's ``discrete.sections`` row: the corner keys for the NRC only."""
+        out = asdict(self)
+        if self.corner_hz is None:
+            del out["corner_hz"], out["warped_corner_hz"]
+        return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -96,7 +192,7 @@ def resonant_pair_z(design: Design, plant: LTI, damping: LTI) -> Array:
     )
 
 
-def _inner_loop(design: Design, plant: LTI, damping: LTI) -> dict[str, object]:
+def _inner_loop(design: Design, plant: LTI, damping: LTI) -> SampledInnerLoop:
     t = design.sample_time_s
     poles = plant.feedback(damping).poles()
     distance = np.abs(poles - 1.0)
@@ -109,24 +205,22 @@ def _inner_loop(design: Design, plant: LTI, damping: LTI) -> dict[str, object]:
     stable = inside and not marginal_pole
     pair = resonant_pair_z(design, plant, damping)
     zeta = min(analysis.damping_ratio(_s_of_z(complex(p), t)) for p in pair)
-    result: dict[str, object] = {
-        "stable": stable,
-        "poles_z": _pairs_z(poles),
-        "resonant_poles_z": _pairs_z(pair),
-        "resonant_damping_ratio": float(zeta),
-    }
     if marginal_pole:
-        result |= {"slow_pole_z": [1.0, 0.0], "slow_pole_hz": 0.0, "time_constant_s": None}
+        slow_z, slow_hz, tau = [1.0, 0.0], 0.0, None
     else:
         s = _s_of_z(slow, t)
-        result |= {
-            "slow_pole_z": [slow.real, slow.imag],
-            "slow_pole_hz": hz(abs(s)),
-            "time_constant_s": -1.0 / s.real if s.real < 0.0 else None,
-        }
-    if marginal:
-        result["marginal"] = True
-    return result
+        slow_z, slow_hz = [slow.real, slow.imag], hz(abs(s))
+        tau = -1.0 / s.real if s.real < 0.0 else None
+    return SampledInnerLoop(
+        stable=stable,
+        poles_z=_pairs_z(poles),
+        resonant_poles_z=_pairs_z(pair),
+        resonant_damping_ratio=float(zeta),
+        slow_pole_z=slow_z,
+        slow_pole_hz=slow_hz,
+        time_constant_s=tau,
+        marginal=marginal,
+    )
 
 
 def sampled_loop_responses(
@@ -159,12 +253,11 @@ def sampled_loop_responses(
     return evaluate
 
 
-def analyze_sampled(design: Design, controller: DiscreteController) -> dict[str, object]:
+def analyze_sampled(design: Design, controller: DiscreteController) -> SampledAnalysis:
     """Inner, outer and dual-loop metrics of the sampled loop (paper Sec. II-IV).
 
-    Frequencies in Hz, poles as [re, im] in the z-plane. ``inner_loop`` gets
-    ``"marginal": True`` when the only pole on or outside the unit circle is z = 1
-    (gamma = 1 with a DC-exact NRC).
+    Frequencies in Hz, poles as [re, im] in the z-plane. ``inner_loop.marginal`` when the
+    only pole on or outside the unit circle is z = 1 (gamma = 1 with a DC-exact NRC).
     """
     _check_times(design, controller)
     plant = sampled_plant(design).system()
@@ -180,64 +273,63 @@ def analyze_sampled(design: Design, controller: DiscreteController) -> dict[str,
     def pick(key: str) -> Response:
         return lambda w: loops(w)[key]
 
-    outer = analysis.margins(pick("L"), omega) | {"stable": closed_stable}
+    outer = OuterLoop.of(analysis.margins(pick("L"), omega), closed_stable)
     t_db = _db(pick("T_yr"))
     peak, peak_f = analysis.peak_db(t_db, omega)
     s_peak, _ = analysis.peak_db(_db(pick("S_yn")), omega)
-    dual = {
-        "bandwidth_1db_hz": analysis.band_exit_hz(t_db, omega, 1.0),
-        "bandwidth_3db_hz": analysis.band_exit_hz(t_db, omega, 3.0),
-        "peak_db": peak,
-        "peak_hz": peak_f,
-        "sensitivity_peak_db": s_peak,
-        "stable": closed_stable,
-        "poles_z": _pairs_z(dual_poles),
-    }
-    return {
-        "method": design.discretization.method,
-        "prewarp_hz": design.discretization.prewarp_hz,
-        "inner_loop": inner,
-        "outer_loop": outer,
-        "dual_loop": dual,
-    }
+    dual = SampledDualLoop(
+        bandwidth_1db_hz=analysis.band_exit_hz(t_db, omega, 1.0),
+        bandwidth_3db_hz=analysis.band_exit_hz(t_db, omega, 3.0),
+        peak_db=peak,
+        peak_hz=peak_f,
+        sensitivity_peak_db=s_peak,
+        stable=closed_stable,
+        poles_z=_pairs_z(dual_poles),
+    )
+    return SampledAnalysis(
+        method=design.discretization.method,
+        prewarp_hz=design.discretization.prewarp_hz,
+        inner_loop=inner,
+        outer_loop=outer,
+        dual_loop=dual,
+    )
 
 
-def section_errors(discrete: DiscreteDesign) -> list[dict[str, object]]:
-    """Per section, the discrete response against the continuous one up to 0.45 fs.
-
-    Keys: ``name``, the worst relative / magnitude (dB) / phase (deg) errors and their
-    frequencies (Hz), the phase error at f_1 (the first mode, where the NRC acts, Sec. III),
-    and for the NRC its corner f_a and where Tustin puts it (``warped_corner_hz``; None for
-    other methods). The gain kept apart from a section (the NRC's k) changes none of them.
+def section_errors(discrete: DiscreteDesign) -> tuple[SectionError, ...]:
+    """Per section, the discrete response against the continuous one up to 0.45 fs
+    (:class:`SectionError`): the phase error at f_1 is where the NRC acts (Sec. III). The
+    gain kept apart from a section (the NRC's k) changes none of them.
     """
     design = discrete.design
     t = design.sample_time_s
     w_max = 2.0 * math.pi * SECTION_ERROR_FRACTION_FS / t
     w1 = design.plant.omega_1_rad_s
-    rows: list[dict[str, object]] = []
+    rows: list[SectionError] = []
     for item in discrete.discretized:
         cont, section = item.section, item.unit
         err = frequency_response_error(section, cont.num, cont.den, w_max)
-        row: dict[str, object] = {
-            "name": cont.name,
-            "max_rel_error": err["max_rel_error"],
-            "f_max_rel_error_hz": hz(err["omega_max_rel_error_rad_s"]),
-            "max_mag_error_db": err["max_mag_error_db"],
-            "f_max_mag_error_hz": hz(err["omega_max_mag_error_rad_s"])
-            if err["max_mag_error_db"] > MAG_ERROR_NOISE_DB
-            else None,
-            "max_phase_error_deg": err["max_phase_error_deg"],
-            "f_max_phase_error_hz": hz(err["omega_max_phase_error_rad_s"]),
-            "f_min_hz": hz(err["omega_min_rad_s"]),
-            "f_max_hz": hz(err["omega_max_rad_s"]),
-            "phase_error_at_f1_deg": phase_error_deg(section, cont.num, cont.den, w1),
-        }
+        corner = warped = None
         if cont.name == "nrc":
             method, prewarp = design.section_discretization("nrc")
-            tustin = method == "tustin"
-            row["corner_hz"] = hz(design.omega_a_rad_s)
-            row["warped_corner_hz"] = (
-                hz(warped_corner_rad_s(design.omega_a_rad_s, t, prewarp)) if tustin else None
+            corner = hz(design.omega_a_rad_s)
+            if method == "tustin":
+                warped = hz(warped_corner_rad_s(design.omega_a_rad_s, t, prewarp))
+        rows.append(
+            SectionError(
+                name=cont.name,
+                max_rel_error=err["max_rel_error"],
+                f_max_rel_error_hz=hz(err["omega_max_rel_error_rad_s"]),
+                max_mag_error_db=err["max_mag_error_db"],
+                f_max_mag_error_hz=hz(err["omega_max_mag_error_rad_s"])
+                if err["max_mag_error_db"] > MAG_ERROR_NOISE_DB
+                else None,
+                max_phase_error_deg=err["max_phase_error_deg"],
+                f_max_phase_error_hz=hz(err["omega_max_phase_error_rad_s"]),
+                f_min_hz=hz(err["omega_min_rad_s"]),
+                f_max_hz=hz(err["omega_max_rad_s"]),
+                phase_error_at_f1_deg=phase_error_deg(section, cont.num, cont.den, w1),
+                corner_hz=corner,
+                warped_corner_hz=warped,
             )
-        rows.append(row)
-    return rows
+        )
+    return tuple(rows)

@@ -9,6 +9,7 @@ phase margin at w_b obeys tan PM = 2 n nu^3 / (n^2 nu^2 - 2 nu^2 + 1) (ERRATA 7:
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -80,24 +81,59 @@ def n_range_for_phase_margin(
     return max(lo, 0.0), hi
 
 
-def summary(
-    design: Design, crossover_hz: float | None, parts: Sections | None = None
-) -> dict[str, object]:
+@dataclass(frozen=True)
+class IdealLoop:
+    """The paper's ideal loop at the real loop's crossover: nu = f_1/f_crossover, the n
+    range for PM >= 60 deg (None: no n gives it) and the ideal loop's PM at this n."""
+
+    nu: float
+    n_range_pm60: list[float] | None
+    n_in_pm60_range: bool
+    ideal_phase_margin_deg: float
+
+
+@dataclass(frozen=True)
+class BandwidthGain:
+    """kp for a crossover at the target bandwidth (:func:`kp_for_bandwidth`)."""
+
+    target_bandwidth_hz: float
+    kp_paper: float
+    kp_loop: float
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """Tuning figures for the report: n, the ideal loop (None: the outer loop has no
+    crossover) and kp for ``analysis.target_bandwidth_hz`` (None: not given)."""
+
+    n: float
+    ideal_loop: IdealLoop | None
+    bandwidth: BandwidthGain | None
+
+    def to_dict(self) -> dict[str, object]:
+        """One flat mapping: ``n``, then the fields of each part that exists."""
+        out: dict[str, object] = {"n": self.n}
+        for part in (self.ideal_loop, self.bandwidth):
+            if part is not None:
+                out.update(asdict(part))
+        return out
+
+
+def summary(design: Design, crossover_hz: float | None, parts: Sections | None = None) -> Tuning:
     """Tuning figures for the report: nu, the PM-60 n-range, kp for the target bandwidth."""
-    out: dict[str, object] = {"n": design.damping.n}
+    ideal = None
     if crossover_hz:
         nu = design.plant.modes[0].freq_hz / crossover_hz
         n_range = n_range_for_phase_margin(nu)
-        out.update(
-            {
-                "nu": nu,
-                "n_range_pm60": list(n_range) if n_range else None,
-                "n_in_pm60_range": bool(n_range and n_range[0] <= design.damping.n <= n_range[1]),
-                "ideal_phase_margin_deg": ideal_phase_margin_deg(design.damping.n, nu),
-            }
+        ideal = IdealLoop(
+            nu=nu,
+            n_range_pm60=list(n_range) if n_range else None,
+            n_in_pm60_range=bool(n_range and n_range[0] <= design.damping.n <= n_range[1]),
+            ideal_phase_margin_deg=ideal_phase_margin_deg(design.damping.n, nu),
         )
     target = design.analysis.target_bandwidth_hz
+    bandwidth = None
     if target is not None:
-        out["target_bandwidth_hz"] = target
-        out.update(kp_for_bandwidth(design, 2.0 * math.pi * target, parts))
-    return out
+        kp = kp_for_bandwidth(design, 2.0 * math.pi * target, parts)
+        bandwidth = BandwidthGain(target, kp["kp_paper"], kp["kp_loop"])
+    return Tuning(n=design.damping.n, ideal_loop=ideal, bandwidth=bandwidth)

@@ -111,7 +111,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 f"(the generated ports are int32_t), not {fmt.word}"
             )
     history = _history(fixed)
-    nodes = []
+    nodes: list[dict[str, Any]] = []
     for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
         # A node whose LSB is finer than its accumulator's gets an exact left shift in the
         # model: fold it into the constants, so the generated code only ever shifts right.
@@ -177,7 +177,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
                 "acc_bits": acc_bits,
                 "acc_msb": acc_bits - 1,
                 "terms": terms,
-                "overflow": "saturate" if is_command else fixed.overflow,
+                "overflow": "saturate" if is_command else fixed.overflow.value,
                 "c_min": _c_int(fmt.raw_min),
                 "c_max": _c_int(fmt.raw_max),
                 "clamp": qnode.clamp_raw,
@@ -210,7 +210,7 @@ def build_context(fixed: FixedDesign) -> dict[str, Any]:
         "description": comment_text(design.description),
         "rounding": fixed.rounding.value.replace("-", "_"),
         "rounding_label": fixed.rounding.value,
-        "overflow": fixed.overflow,
+        "overflow": fixed.overflow.value,
         "inputs": [
             {
                 "name": n,

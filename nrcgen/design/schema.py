@@ -11,6 +11,7 @@ Hz and seconds at the file's edge; the ``*_rad_s`` properties give rad/s for the
 
 from __future__ import annotations
 
+import enum
 import math
 import os
 import re
@@ -28,6 +29,7 @@ from pydantic import (
     ValidationError,
     field_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from nrcgen.design.identifiers import identifier_problem
 from nrcgen.errors import DesignError
@@ -41,8 +43,57 @@ def _list_to_tuple(value: Any) -> Any:
 
 
 ListOf = BeforeValidator(_list_to_tuple)
-Rounding = Literal["truncate", "round-half-up", "round-half-even"]
-Overflow = Literal["saturate", "wrap"]
+
+
+class _Mode(str, enum.Enum):
+    """A mode named by a string in the design file: a member compares, hashes and formats
+    as its value (``f"{Rounding.TRUNCATE}"`` is ``truncate`` on every Python version)."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self.value), spec)
+
+
+class Rounding(_Mode):
+    """How a value is brought to a coarser LSB (LabVIEW's rounding modes)."""
+
+    TRUNCATE = "truncate"
+    """Floor, toward -inf (drop the low bits of the two's-complement code)."""
+    ROUND_HALF_UP = "round-half-up"
+    """Nearest, ties toward +inf: ``floor(x + LSB/2)``."""
+    ROUND_HALF_EVEN = "round-half-even"
+    """Nearest, ties to the even code (convergent rounding)."""
+
+
+class Overflow(_Mode):
+    """What happens to a value outside a format's range (LabVIEW's overflow modes)."""
+
+    SATURATE = "saturate"
+    """Clamp to the nearest of ``raw_min`` / ``raw_max``."""
+    WRAP = "wrap"
+    """Keep the low ``word`` bits: two's complement (signed) or modulo ``2**word`` (unsigned)."""
+
+
+def _mode_field(kind: type[_Mode]) -> BeforeValidator:
+    """The file's string (or a member) as a member of ``kind``; anything else is the error
+    a ``Literal`` of the values gives (strict mode takes only members: YAML gives strings)."""
+    values = [member.value for member in kind]
+    expected = " or ".join([", ".join(map(repr, values[:-1])), repr(values[-1])])
+
+    def member(value: Any) -> Any:
+        if isinstance(value, kind):
+            return value
+        if isinstance(value, str) and value in values:
+            return kind(value)
+        raise PydanticCustomError(
+            "literal_error", "Input should be {expected}", {"expected": expected}
+        )
+
+    return BeforeValidator(member)
+
+
 Method = Literal["tustin", "zoh", "matched"]
 Target = Literal["c", "vhdl"]
 NrcStructure = Literal["auto", "allpass", "split", "df1"]
@@ -333,8 +384,8 @@ class FixedPoint(_Section):
     coefficients: CoefficientSpec = Field(default_factory=CoefficientSpec)
     signals: SignalSpec = Field(default_factory=SignalSpec)
     input_bounds: InputBounds | None = None
-    rounding: Rounding = "round-half-even"
-    overflow: Overflow = "saturate"
+    rounding: Annotated[Rounding, _mode_field(Rounding)] = Rounding.ROUND_HALF_EVEN
+    overflow: Annotated[Overflow, _mode_field(Overflow)] = Overflow.SATURATE
     error_budget_lsb: Finite = 1.0
     nrc_structure: NrcStructure = "auto"
 

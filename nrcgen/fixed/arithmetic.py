@@ -10,16 +10,18 @@ Format notation follows LabVIEW: ``<±word,integer>`` (signed) and ``<+word,inte
 (all bits fractional, with implied leading sign/zero bits) or equal to the word length (no
 fraction bits).  Quantization first rounds to the LSB of the target format, then applies the
 overflow mode to the target range, as LabVIEW FPGA does.  Modes are :class:`Rounding` /
-:class:`Overflow` members; their string values ("truncate", "wrap", ...) are accepted too.
+:class:`Overflow` members (the design file's enums, :mod:`nrcgen.design.schema`); their
+string values ("truncate", "wrap", ...) are accepted too.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 import numbers
 from dataclasses import dataclass
 from fractions import Fraction
+
+from nrcgen.design.schema import Overflow, Rounding
 
 __all__ = [
     "MAX_WORD",
@@ -38,26 +40,6 @@ __all__ = [
 #: Largest word length (and largest ``|integer|`` for negative integer lengths) FxFormat accepts.
 #: The design validator restricts formats much further; this only guards against absurd sizes.
 MAX_WORD = 1024
-
-
-class Rounding(str, enum.Enum):
-    """How a value is brought to a coarser LSB (LabVIEW's rounding modes)."""
-
-    TRUNCATE = "truncate"
-    """Floor, toward -inf (drop the low bits of the two's-complement code)."""
-    ROUND_HALF_UP = "round-half-up"
-    """Nearest, ties toward +inf: ``floor(x + LSB/2)``."""
-    ROUND_HALF_EVEN = "round-half-even"
-    """Nearest, ties to the even code (convergent rounding)."""
-
-
-class Overflow(str, enum.Enum):
-    """What happens to a value outside a format's range (LabVIEW's overflow modes)."""
-
-    SATURATE = "saturate"
-    """Clamp to the nearest of ``raw_min`` / ``raw_max``."""
-    WRAP = "wrap"
-    """Keep the low ``word`` bits: two's complement (signed) or modulo ``2**word`` (unsigned)."""
 
 
 def _is_int(value: object) -> bool:

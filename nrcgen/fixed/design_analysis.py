@@ -9,33 +9,55 @@ is the build's refusal of a dual loop without a steady state (``analyze`` report
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from nrcgen.analysis.continuous import Analysis, analyze
-from nrcgen.analysis.sampled import analyze_sampled, section_errors
+from nrcgen.analysis.sampled import SampledAnalysis, SectionError, analyze_sampled, section_errors
 from nrcgen.controller.sections import DiscreteDesign, discretize
 from nrcgen.design.schema import Design
 from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.fixed.gamma import GammaMatching, analyze_gamma
-from nrcgen.fixed.quantize import FixedDesign, coefficient_effects, fixed_controller, quantize
+from nrcgen.fixed.quantize import (
+    CoefficientEffects,
+    FixedDesign,
+    coefficient_effects,
+    fixed_controller,
+    quantize,
+)
 
 
 @dataclass(frozen=True)
 class DesignAnalysis:
+    """Every analysis of one design: ``discrete`` and ``fixed_loops`` are the sampled loops
+    with the float discretized and with the quantized controller, ``sections`` the float
+    sections' discretization errors."""
+
     discretized: DiscreteDesign
     continuous: Analysis
-    discrete: dict[str, object]
+    discrete: SampledAnalysis
+    sections: tuple[SectionError, ...]
     gamma: GammaMatching
     fixed: FixedDesign
-    fixed_loops: dict[str, object]
-    coefficient_effects: dict[str, object]
+    fixed_loops: SampledAnalysis
+    coefficient_effects: CoefficientEffects
+
+    def discrete_dict(self) -> dict[str, object]:
+        """report.json's ``discrete``: the sampled loops with the float controller and the
+        sections' discretization errors."""
+        return self.discrete.to_dict() | {"sections": [row.to_dict() for row in self.sections]}
+
+    def fixed_dict(self) -> dict[str, object]:
+        """report.json's ``fixed`` (as far as the analysis goes): gamma matching, formats,
+        the sampled loops with the quantized controller, the coefficients' effects."""
+        fixed = self.gamma.to_dict() | self.fixed.to_dict() | self.fixed_loops.loops()
+        fixed["coefficient_effects"] = self.coefficient_effects.to_dict()
+        return fixed
 
     def to_dict(self) -> dict[str, object]:
-        fixed = self.gamma.to_dict() | self.fixed.to_dict()
-        for key in ("inner_loop", "outer_loop", "dual_loop"):
-            fixed[key] = self.fixed_loops[key]
-        fixed["coefficient_effects"] = self.coefficient_effects
-        return self.continuous.to_dict() | {"discrete": self.discrete, "fixed": fixed}
+        """``nrcgen analyze --json`` (report.json without the build's sections)."""
+        return self.continuous.to_dict() | {
+            "discrete": self.discrete_dict(),
+            "fixed": self.fixed_dict(),
+        }
 
 
 def analyze_design(design: Design) -> DesignAnalysis:
@@ -44,19 +66,18 @@ def analyze_design(design: Design) -> DesignAnalysis:
     continuous = analyze(design, discretized.sections)
     controller = discretized.controller
     discrete = analyze_sampled(design, controller)
-    discrete["sections"] = section_errors(discretized)
+    sections = section_errors(discretized)
     gamma = analyze_gamma(discretized)
     fixed = quantize(discretized)
     loops = analyze_sampled(design, fixed_controller(fixed))
-    inner = loops["inner_loop"]
-    if not inner["stable"] and not design.accept.unstable_inner_loop:  # type: ignore[index]
+    if not loops.inner_loop.stable and not design.accept.unstable_inner_loop:
         raise QuantizationError(
             "fixed_point: the quantized inner loop is unstable on the sampled plant "
             f"(gamma_eff = {fixed.gamma_effective:.9g}); set accept.unstable_inner_loop: true "
             "to accept it"
         )
     effects = coefficient_effects(fixed, controller)
-    return DesignAnalysis(discretized, continuous, discrete, gamma, fixed, loops, effects)
+    return DesignAnalysis(discretized, continuous, discrete, sections, gamma, fixed, loops, effects)
 
 
 def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:
@@ -77,9 +98,9 @@ def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:
         (analysis.discrete, "with the float controller", "sample_time_s"),
         (analysis.fixed_loops, "with the fixed-point controller", "fixed_point"),
     ):
-        dual: Any = loops["dual_loop"]
-        if not dual["stable"]:
-            radius = max(abs(complex(*p)) for p in dual["poles_z"])
+        dual = loops.dual_loop
+        if not dual.stable:
+            radius = max(abs(complex(*p)) for p in dual.poles_z)
             raise DesignError(
                 f"{field}: the sampled dual loop {what} is unstable (pole at |z| = "
                 f"{radius:.9g}) although the continuous one is stable; nrcgen analyze "

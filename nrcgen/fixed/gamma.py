@@ -27,7 +27,7 @@ import numpy as np
 
 from nrcgen.controller.sections import DiscreteDesign
 from nrcgen.design.schema import Design
-from nrcgen.fixed.arithmetic import FxFormat, Rounding, integer_bits_for, quantize_value
+from nrcgen.fixed.arithmetic import FxFormat, Overflow, Rounding, integer_bits_for, quantize_value
 from nrcgen.lti.plant import inner_loop_poles_z, sampled_plant
 
 TABLE_FRAC_BITS = tuple(range(8, 33))
@@ -68,13 +68,10 @@ def _fmt_frac(value: float, frac_bits: int) -> FxFormat:
 
 def directed_gain(design: Design, fmt: FxFormat) -> tuple[int, Fraction]:
     """k_q rounded toward zero so that |G(0)| k_q <= gamma requested, and < 1 for gamma = 1."""
-    raw, _ = quantize_value(design.k, fmt, Rounding.TRUNCATE, "saturate")
+    raw, _ = quantize_value(design.k, fmt, Rounding.TRUNCATE, Overflow.SATURATE)
     gain = Fraction(design.plant.gain)
-    limit = (
-        Fraction(design.damping.gamma)
-        if design.damping.gamma is not None
-        else (gain * Fraction(design.damping.k))
-    )
+    requested = design.damping.gamma
+    limit = Fraction(requested) if requested is not None else gain * Fraction(design.k)
     while raw > 0 and (
         gain * raw * fmt.lsb > limit or (design.gamma_is_one and gain * raw * fmt.lsb >= 1)
     ):
@@ -91,24 +88,66 @@ def df1_gamma_effective(
     q = {}
     for name, value in coeffs.items():
         fmt = _fmt_frac(value, frac_bits)
-        raw, _ = quantize_value(value, fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+        raw, _ = quantize_value(value, fmt, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)
         q[name] = raw * fmt.lsb
     dc = (q["b0"] + q["b1"]) / (1 + q["a1"])
     gamma_eff = float(-Fraction(design.plant.gain) * dc)
     return gamma_eff, ((float(q["b0"]), float(q["b1"])), (1.0, float(q["a1"])))
 
 
-def _slow_pole(poles: np.ndarray, sample_time_s: float) -> dict[str, object]:
+@dataclass(frozen=True)
+class GammaInnerLoop:
+    """The sampled first-order inner loop of the quantized NRC (untamed) around the ZOH
+    plant: stability and its slow pole (nearest z = 1; ``time_constant_s`` None when it
+    does not decay)."""
+
+    stable: bool
+    slow_pole_z: list[float]
+    slow_pole_hz: float
+    time_constant_s: float | None
+
+
+def _inner_loop(poles: np.ndarray, sample_time_s: float) -> GammaInnerLoop:
     slow = poles[int(np.argmin(np.abs(poles - 1.0)))]
     s = complex(np.log(slow)) / sample_time_s
-    return {
-        "slow_pole_z": [float(slow.real), float(slow.imag)],
-        "slow_pole_hz": abs(s) / (2 * math.pi),
-        "time_constant_s": (-1.0 / s.real) if s.real < 0 else None,
-    }
+    return GammaInnerLoop(
+        stable=bool(np.all(np.abs(poles) < 1.0)),
+        slow_pole_z=[float(slow.real), float(slow.imag)],
+        slow_pole_hz=abs(s) / (2 * math.pi),
+        time_constant_s=(-1.0 / s.real) if s.real < 0 else None,
+    )
 
 
-def width_sweep(discrete: DiscreteDesign) -> list[dict[str, object]]:
+@dataclass(frozen=True)
+class GammaRow:
+    """One coefficient fraction width of the gamma table: gamma_eff and inner-loop stability
+    of DF1 with every coefficient rounded to nearest and of the chosen all-pass form."""
+
+    frac_bits: int
+    df1_round_gamma_effective: float
+    df1_round_stable: bool
+    chosen_gamma_effective: float
+    chosen_stable: bool
+
+
+@dataclass(frozen=True)
+class WidthRow(GammaRow):
+    """A :class:`GammaRow` with the inner-loop poles (z-plane) of both forms."""
+
+    df1_round_poles_z: np.ndarray
+    chosen_poles_z: np.ndarray
+
+    def table_row(self) -> GammaRow:
+        return GammaRow(
+            self.frac_bits,
+            self.df1_round_gamma_effective,
+            self.df1_round_stable,
+            self.chosen_gamma_effective,
+            self.chosen_stable,
+        )
+
+
+def width_sweep(discrete: DiscreteDesign) -> list[WidthRow]:
     """Per coefficient fraction width (8..32): DF1 with every coefficient rounded to nearest
     versus the all-pass/split form with k toward zero: gamma_eff, the sampled first-order
     inner loop's poles (z-plane) and stability. The gamma table and its plot both use it."""
@@ -116,26 +155,26 @@ def width_sweep(discrete: DiscreteDesign) -> list[dict[str, object]]:
     b0, b1, alpha = nrc_discrete(discrete)
     plant = sampled_plant(design)
     gain = Fraction(design.plant.gain)
-    rows: list[dict[str, object]] = []
+    rows: list[WidthRow] = []
     for bits in TABLE_FRAC_BITS:
         df1_gamma, (b, a) = df1_gamma_effective(design, bits, b0, b1, alpha)
         df1_poles = inner_loop_poles_z(plant, b, a)
         _, tk = directed_gain(design, _fmt_frac(design.k, bits))
         ta_fmt = _fmt_frac(alpha, bits)
-        ta_raw, _ = quantize_value(alpha, ta_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+        ta_raw, _ = quantize_value(alpha, ta_fmt, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)
         ta = float(ta_raw * ta_fmt.lsb)
         t0, t1 = split_form(b0, ta)
         chosen_poles = inner_loop_poles_z(plant, (float(tk) * t0, float(tk) * t1), (1.0, -ta))
         rows.append(
-            {
-                "frac_bits": bits,
-                "df1_round_gamma_effective": df1_gamma,
-                "df1_round_stable": bool(np.all(np.abs(df1_poles) < 1.0)),
-                "df1_round_poles_z": df1_poles,
-                "chosen_gamma_effective": float(gain * tk),
-                "chosen_stable": bool(np.all(np.abs(chosen_poles) < 1.0)),
-                "chosen_poles_z": chosen_poles,
-            }
+            WidthRow(
+                frac_bits=bits,
+                df1_round_gamma_effective=df1_gamma,
+                df1_round_stable=bool(np.all(np.abs(df1_poles) < 1.0)),
+                chosen_gamma_effective=float(gain * tk),
+                chosen_stable=bool(np.all(np.abs(chosen_poles) < 1.0)),
+                df1_round_poles_z=df1_poles,
+                chosen_poles_z=chosen_poles,
+            )
         )
     return rows
 
@@ -148,17 +187,20 @@ class GammaMatching:
     k: float
     k_quantized: float
     k_quantized_raw: int
-    k_format: dict[str, object]
+    k_format: FxFormat
     nrc_structure: str
     directed_rounding: str
-    inner_loop: dict[str, object]
+    inner_loop: GammaInnerLoop
     dc_gain_inner_loop: float | None
     steady_state_error_p_only: float
     plant_dc_gain_error_tolerated: float
-    gamma_table: list[dict[str, object]]
+    gamma_table: tuple[GammaRow, ...]
 
     def to_dict(self) -> dict[str, object]:
-        return asdict(self)
+        """report.json's gamma fields of ``fixed`` (``k_format`` with its label)."""
+        out = asdict(self)
+        out["k_format"] = self.k_format.to_dict() | {"label": self.k_format.label}
+        return out
 
 
 def analyze_gamma(discrete: DiscreteDesign) -> GammaMatching:
@@ -173,25 +215,12 @@ def analyze_gamma(discrete: DiscreteDesign) -> GammaMatching:
     gamma_eff = float(gain * k_q)
     plant = sampled_plant(design)
     alpha_q_fmt = coefficient_format(alpha, word)
-    alpha_raw, _ = quantize_value(alpha, alpha_q_fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+    alpha_raw, _ = quantize_value(alpha, alpha_q_fmt, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)
     alpha_q = float(alpha_raw * alpha_q_fmt.lsb)
     kq = float(k_q)
     n0, n1 = split_form(b0, alpha_q)
     poles = inner_loop_poles_z(plant, (kq * n0, kq * n1), (1.0, -alpha_q))
-    stable = bool(np.all(np.abs(poles) < 1.0))
-    table = [
-        {
-            key: row[key]
-            for key in (
-                "frac_bits",
-                "df1_round_gamma_effective",
-                "df1_round_stable",
-                "chosen_gamma_effective",
-                "chosen_stable",
-            )
-        }
-        for row in width_sweep(discrete)
-    ]
+    table = tuple(row.table_row() for row in width_sweep(discrete))
     g = design.plant.gain
     kp = design.tracking.kp
     return GammaMatching(
@@ -201,14 +230,14 @@ def analyze_gamma(discrete: DiscreteDesign) -> GammaMatching:
         k=k,
         k_quantized=kq,
         k_quantized_raw=raw,
-        k_format=fmt.to_dict() | {"label": fmt.label},
+        k_format=fmt,
         nrc_structure="allpass",
         directed_rounding=(
             "k rounded toward zero; gamma = 1 requested: one LSB below 1"
             if design.gamma_is_one
             else "k rounded toward zero"
         ),
-        inner_loop={"stable": stable, **_slow_pole(poles, design.sample_time_s)},
+        inner_loop=_inner_loop(poles, design.sample_time_s),
         dc_gain_inner_loop=g / (1 - gamma_eff) if gamma_eff < 1 else None,
         steady_state_error_p_only=(1 - gamma_eff) / (1 - gamma_eff + g * kp),
         plant_dc_gain_error_tolerated=1 / gamma_eff - 1,

@@ -16,7 +16,7 @@ integer bits come from the range bound. docs/fixed-point.md states the contract.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from fractions import Fraction
 
 import numpy as np
@@ -30,7 +30,7 @@ from nrcgen.controller.sections import (
 )
 from nrcgen.design.schema import Design, FormatSpec
 from nrcgen.errors import QuantizationError
-from nrcgen.fixed.arithmetic import FxFormat, Rounding, integer_bits_for, quantize_value
+from nrcgen.fixed.arithmetic import FxFormat, Overflow, Rounding, integer_bits_for, quantize_value
 from nrcgen.fixed.gamma import directed_gain
 from nrcgen.lti.discretize import DiscreteSection
 from nrcgen.lti.system import LTI
@@ -79,7 +79,7 @@ class FixedDesign:
     input_formats: dict[str, FxFormat]
     input_bounds: dict[str, float]
     rounding: Rounding
-    overflow: str
+    overflow: Overflow
     error_bound_command: float
     gamma_effective: float
 
@@ -104,7 +104,7 @@ class FixedDesign:
         return {
             "nrc_structure": self.program.nrc_structure,
             "rounding": self.rounding.value,
-            "overflow": self.overflow,
+            "overflow": self.overflow.value,
             "gamma_effective": self.gamma_effective,
             "error_bound_command": self.error_bound_command,
             "error_bound_command_lsb": self.error_bound_command_lsb,
@@ -262,7 +262,7 @@ def quantize_coefficients(design: Design, program: Program) -> dict[str, QCoeffi
         if name == "nrc_k":
             raw, _ = directed_gain(design, fmt)
         else:
-            raw, _ = quantize_value(value, fmt, Rounding.ROUND_HALF_EVEN, "saturate")
+            raw, _ = quantize_value(value, fmt, Rounding.ROUND_HALF_EVEN, Overflow.SATURATE)
         out[name] = QCoefficient(name, value, raw, fmt)
     return out
 
@@ -287,7 +287,7 @@ def quantize(discrete: DiscreteDesign) -> FixedDesign:
     design = discrete.design
     program = build_program(discrete)
     fp = design.fixed_point
-    rounding = Rounding(fp.rounding)
+    rounding = fp.rounding
     rho = _rho(rounding)
     coeffs = quantize_coefficients(design, program)
     gamma_eff = gamma_effective(design, program, coeffs)
@@ -547,7 +547,37 @@ def _difference_wcpg(quantized: LTI, ideal: LTI) -> float | None:
         return None
 
 
-def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> dict[str, object]:
+@dataclass(frozen=True)
+class SectionEffect:
+    """One section's coefficient quantization: the l1 norm of H_q - H (None: a pole on the
+    unit circle, no finite bound) and the DC gains (None: infinite, an integrator)."""
+
+    name: str
+    difference_wcpg: float | None
+    dc_gain_quantized: float | None
+    dc_gain_ideal: float | None
+
+
+@dataclass(frozen=True)
+class CoefficientEffects:
+    """The exact effect of coefficient quantization (:func:`coefficient_effects`): per
+    section, and the bound it gives at the command per path (None: no finite bound);
+    ``integrator_gain_relative_error`` for a design with a PI integrator (else None)."""
+
+    sections: tuple[SectionEffect, ...]
+    damping_path_bound: float | None
+    tracker_path_bound: float | None
+    integrator_gain_relative_error: float | None = None
+
+    def to_dict(self) -> dict[str, object]:
+        """report.json's ``fixed.coefficient_effects``: the integrator's error only with one."""
+        out = asdict(self)
+        if self.integrator_gain_relative_error is None:
+            del out["integrator_gain_relative_error"]
+        return out
+
+
+def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> CoefficientEffects:
     """The exact effect of coefficient quantization: the difference filters H_q - H.
 
     Per section, the l1 norm of H_q - H (the worst-case output difference per unit input
@@ -567,14 +597,14 @@ def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> dict[s
     )
     for name, q_section, i_section in pairs:
         sections.append(
-            {
-                "name": name,
-                "difference_wcpg": _difference_wcpg(
+            SectionEffect(
+                name=name,
+                difference_wcpg=_difference_wcpg(
                     section_system(q_section), section_system(i_section)
                 ),
-                "dc_gain_quantized": _finite_or_none(q_section.dc_gain()),
-                "dc_gain_ideal": _finite_or_none(i_section.dc_gain()),
-            }
+                dc_gain_quantized=_finite_or_none(q_section.dc_gain()),
+                dc_gain_ideal=_finite_or_none(i_section.dc_gain()),
+            )
         )
     bounds = fixed.input_bounds
     damping = _difference_wcpg(
@@ -583,14 +613,15 @@ def coefficient_effects(fixed: FixedDesign, ideal: DiscreteController) -> dict[s
     tracker = _difference_wcpg(
         section_cascade(quantized.tracker, t), section_cascade(ideal.tracker, t)
     )
-    out: dict[str, object] = {
-        "sections": sections,
-        "damping_path_bound": None if damping is None else damping * bounds["measured"],
-        "tracker_path_bound": None
-        if tracker is None
-        else tracker * (bounds["reference"] + bounds["measured"]),
-    }
+    integrator = None
     if "pi_ki" in fixed.coefficients:
         ki = fixed.coefficients["pi_ki"]
-        out["integrator_gain_relative_error"] = (ki.quantized - ki.value) / ki.value
-    return out
+        integrator = (ki.quantized - ki.value) / ki.value
+    return CoefficientEffects(
+        sections=tuple(sections),
+        damping_path_bound=None if damping is None else damping * bounds["measured"],
+        tracker_path_bound=None
+        if tracker is None
+        else tracker * (bounds["reference"] + bounds["measured"]),
+        integrator_gain_relative_error=integrator,
+    )

@@ -15,6 +15,7 @@ from typing import Any
 
 import jinja2
 
+from nrcgen.analysis.continuous import InnerLoop
 from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
 from nrcgen.codegen.context import _environment
 from nrcgen.report import numbers
@@ -84,18 +85,21 @@ def margin_verdict(value: float | None, target: float, stable: bool) -> str:
     return "met" if value >= target else "not met"
 
 
-def margin_verdicts(outer: Mapping[str, Any]) -> tuple[str, str]:
+def margin_verdicts(
+    gain_margin_db: float | None, phase_margin_deg: float | None, stable: bool
+) -> tuple[str, str]:
     """The verdicts of an outer loop's GM and PM against the paper's targets."""
-    stable = bool(outer["stable"])
     return (
-        margin_verdict(outer.get("gain_margin_db"), PAPER_GAIN_MARGIN_DB, stable),
-        margin_verdict(outer.get("phase_margin_deg"), PAPER_PHASE_MARGIN_DEG, stable),
+        margin_verdict(gain_margin_db, PAPER_GAIN_MARGIN_DB, stable),
+        margin_verdict(phase_margin_deg, PAPER_PHASE_MARGIN_DEG, stable),
     )
 
 
-def margin_targets(outer: Mapping[str, Any]) -> tuple[str, str]:
+def margin_targets(
+    gain_margin_db: float | None, phase_margin_deg: float | None, stable: bool
+) -> tuple[str, str]:
     """(GM, PM) against the paper's targets: "paper's target >= 6 dB: not met"."""
-    gm, pm = margin_verdicts(outer)
+    gm, pm = margin_verdicts(gain_margin_db, phase_margin_deg, stable)
     return (
         f"paper's target >= {numbers.figure(PAPER_GAIN_MARGIN_DB)} dB: {gm}",
         f"paper's target >= {numbers.figure(PAPER_PHASE_MARGIN_DEG)} deg: {pm}",
@@ -113,7 +117,9 @@ def loop_rows(data: Mapping[str, Any]) -> list[list[str]]:
         ("sampled, fixed-point controller", data["fixed"]),
     ):
         outer, dual = loops["outer_loop"], loops["dual_loop"]
-        gm, pm = margin_verdicts(outer)
+        gm, pm = margin_verdicts(
+            outer.get("gain_margin_db"), outer.get("phase_margin_deg"), bool(outer["stable"])
+        )
         rows.append(
             [
                 label,
@@ -139,32 +145,59 @@ DAMPING_RULE_NOTE = (
 )
 
 
-def _state(loop: Mapping[str, Any]) -> str:
-    if loop.get("marginal"):
+def loop_state(stable: object, marginal: object) -> str:
+    """'marginal', 'stable' or 'UNSTABLE'."""
+    if marginal:
         return "marginal"
-    return "stable" if loop.get("stable") else "UNSTABLE"
+    return "stable" if stable else "UNSTABLE"
+
+
+#: The complete-damping rules (Sec. III-A-3, Sec. III-B) as the damping rows name them.
+NOMINAL_RULE = "n >= 2(sqrt2 + zeta)"
+LOAD_RULE = "n >= 2 eta (sqrt2 + zeta)"
+
+
+def load_case(eta: object) -> str:
+    return f"load eta = {numbers.figure(eta)}"
+
+
+def damping_row(
+    case: str,
+    rule: str,
+    n_min: object,
+    n: object,
+    met: object,
+    zeta: object,
+    completely_damped: object,
+    state: str,
+) -> list[str]:
+    """One row of :func:`damping_rows`: [case, ideal one-mode rule, n, rule met, zeta_d on
+    this plant, completely damped there, inner-loop state]."""
+    return [
+        case,
+        f"{rule} = {numbers.figure(n_min)}",
+        numbers.figure(n),
+        "met" if met else "not met",
+        numbers.damping(zeta),
+        show(bool(completely_damped)),
+        state,
+    ]
 
 
 def damping_rows(inner: Mapping[str, Any], n: object) -> list[list[str]]:
-    """The complete-damping rule beside the real loop, nominal and per load factor eta:
-    [case, ideal one-mode rule, n, rule met, zeta_d on this plant, completely damped there,
-    inner-loop state]. The rule can be met while the real pair is not completely damped."""
+    """The complete-damping rule beside the real loop, nominal and per load factor eta, from
+    report.json's ``inner_loop`` (:func:`damping_row`). The rule can be met while the real
+    pair is not completely damped."""
 
     def row(case: str, rule: str, n_min: Any, met: Any, loop: Mapping[str, Any]) -> list[str]:
-        return [
-            case,
-            f"{rule} = {numbers.figure(n_min)}",
-            numbers.figure(n),
-            "met" if met else "not met",
-            numbers.damping(loop.get("resonant_damping_ratio")),
-            show(bool(loop.get("resonant_completely_damped"))),
-            _state(loop),
-        ]
+        zeta, complete = loop.get("resonant_damping_ratio"), loop.get("resonant_completely_damped")
+        state = loop_state(loop.get("stable"), loop.get("marginal"))
+        return damping_row(case, rule, n_min, n, met, zeta, complete, state)
 
     rows = [
         row(
             "nominal",
-            "n >= 2(sqrt2 + zeta)",
+            NOMINAL_RULE,
             inner["complete_damping_n_min"],
             inner["complete_damping_rule_met"],
             inner,
@@ -172,12 +205,36 @@ def damping_rows(inner: Mapping[str, Any], n: object) -> list[list[str]]:
     ]
     for load in inner.get("load_robustness", []):
         rows.append(
-            row(
-                f"load eta = {numbers.figure(load['eta'])}",
-                "n >= 2 eta (sqrt2 + zeta)",
-                load["rule_n_min"],
-                load["rule_met"],
-                load,
+            row(load_case(load["eta"]), LOAD_RULE, load["rule_n_min"], load["rule_met"], load)
+        )
+    return rows
+
+
+def analysis_damping_rows(inner: InnerLoop, n: float) -> list[list[str]]:
+    """:func:`damping_rows` of the continuous analysis itself (``nrcgen analyze``)."""
+    rows = [
+        damping_row(
+            "nominal",
+            NOMINAL_RULE,
+            inner.complete_damping_n_min,
+            n,
+            inner.complete_damping_rule_met,
+            inner.resonant_damping_ratio,
+            inner.resonant_completely_damped,
+            loop_state(inner.stable, inner.marginal),
+        )
+    ]
+    for load in inner.load_robustness:
+        rows.append(
+            damping_row(
+                load_case(load.eta),
+                LOAD_RULE,
+                load.rule_n_min,
+                n,
+                load.rule_met,
+                load.resonant_damping_ratio,
+                load.resonant_completely_damped,
+                loop_state(load.stable, load.marginal),
             )
         )
     return rows

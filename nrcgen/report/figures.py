@@ -24,7 +24,7 @@ import numpy as np
 from nrcgen import _memo as memo
 from nrcgen.analysis.continuous import loop_responses
 from nrcgen.analysis.sampled import sampled_loop_responses
-from nrcgen.controller.sections import DiscreteController, DiscreteDesign
+from nrcgen.controller.sections import DiscreteController, DiscreteDesign, Part
 from nrcgen.design.schema import Design
 from nrcgen.fixed.design_analysis import DesignAnalysis
 from nrcgen.fixed.gamma import width_sweep
@@ -48,7 +48,7 @@ SEGMENT_LABEL_FRACTION = 0.02
 CONTINUOUS = {"color": "black", "dash": "-", "label": "continuous design"}
 FLOAT = {"color": "tab:blue", "dash": "--", "label": "sampled, float controller"}
 FIXED = {"color": "tab:red", "dash": ":", "label": "sampled, fixed-point controller"}
-WHOLE_CONTROLLER = {"C_t": "tracker", "C_d": "damping"}
+WHOLE_CONTROLLER: dict[str, Part] = {"C_t": "tracker", "C_d": "damping"}
 
 
 # ---------------------------------------------------------------------------------------
@@ -366,11 +366,11 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> str:
     the resonant pair and one at z = 1 on the slow pole."""
     design = analysis.fixed.design
     t = design.sample_time_s
-    float_loop: Any = analysis.discrete["inner_loop"]
-    fixed_loop: Any = analysis.fixed_loops["inner_loop"]
+    float_loop = analysis.discrete.inner_loop
+    fixed_loop = analysis.fixed_loops.inner_loop
     poles = {
-        "float": _as_complex(float_loop["poles_z"]),
-        "fixed": _as_complex(fixed_loop["poles_z"]),
+        "float": _as_complex(float_loop.poles_z),
+        "fixed": _as_complex(fixed_loop.poles_z),
     }
     zeros = {
         "float": _zeros_z(design, analysis.discretized.controller),
@@ -402,7 +402,7 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> str:
     full.legend_loc = "lower left"
 
     resonant = fig.panel(cells[0][1])
-    pair = _as_complex(fixed_loop["resonant_poles_z"])
+    pair = _as_complex(fixed_loop.resonant_poles_z)
     upper = pair[int(np.argmax(pair.imag))]
     reach = max(0.12, 1.5 * (1.0 - abs(upper)))
     box = (upper.real - reach, upper.real + reach, upper.imag - reach, upper.imag + reach)
@@ -414,14 +414,14 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> str:
     resonant.ylabel = "Im z"
     resonant.title = (
         "zoom on the resonant pair (first mode)\ndamping ratio "
-        f"{float_loop['resonant_damping_ratio']:.6g} float, "
-        f"{fixed_loop['resonant_damping_ratio']:.6g} fixed"
+        f"{float_loop.resonant_damping_ratio:.6g} float, "
+        f"{fixed_loop.resonant_damping_ratio:.6g} fixed"
     )
 
     zoom = fig.panel(cells[1][1])
     slow = {
-        "float": complex(*float_loop["slow_pole_z"]),
-        "fixed": complex(*fixed_loop["slow_pole_z"]),
+        "float": complex(*float_loop.slow_pole_z),
+        "fixed": complex(*fixed_loop.slow_pole_z),
     }
     cont_slow = cmath.exp(complex(*analysis.continuous.inner_loop.slow_pole_rad_s) * t)
     reach = max(max(abs(1.0 - p.real) for p in (*slow.values(), cont_slow)), 1e-12)
@@ -453,12 +453,12 @@ def inner_loop_poles_plot(analysis: DesignAnalysis) -> str:
     zoom.title = "zoom at z = 1: the slow (near-integrator) pole"
     lines = []
     for key, loop in (("float", float_loop), ("fixed", fixed_loop)):
-        tau = loop.get("time_constant_s")
+        tau = loop.time_constant_s
         tau_text = "-" if tau is None else f"{tau:.6g} s"
         lines.append(
-            f"{key}: z = {loop['slow_pole_z'][0]:.10g}, "
-            f"{loop['slow_pole_hz']:.6g} Hz, tau = {tau_text}, stable: "
-            f"{'yes' if loop['stable'] else 'no'}"
+            f"{key}: z = {loop.slow_pole_z[0]:.10g}, "
+            f"{loop.slow_pole_hz:.6g} Hz, tau = {tau_text}, stable: "
+            f"{'yes' if loop.stable else 'no'}"
         )
     zoom.text(0.02, 0.03, "\n".join(lines), "axes", size_pt=7.0, ha="left", va="bottom", frame=True)
     zoom.legend_loc = "upper left"
@@ -515,40 +515,55 @@ def dual_loop_plot(analysis: DesignAnalysis) -> str:
 # 4. gamma ~ 1: gamma_eff and the slow pole per coefficient width
 
 
-def _slow(poles: Array, sample_time_s: float) -> dict[str, object]:
+@dataclass(frozen=True)
+class SlowPole:
+    """The inner-loop pole nearest z = 1: Re z, sigma = -Re(ln z / T) / 2 pi (Hz; > 0
+    decays), and whether every pole of the loop is inside the unit circle."""
+
+    z_real: float
+    sigma_hz: float
+    stable: bool
+
+
+def _slow(poles: Array, sample_time_s: float) -> SlowPole:
     slow = complex(poles[int(np.argmin(np.abs(poles - 1.0)))])
     s = cmath.log(slow) / sample_time_s
-    return {
-        "slow_pole_z": slow.real,
-        "slow_pole_sigma_hz": -s.real / (2.0 * math.pi),
-        "stable": bool(np.all(np.abs(poles) < 1.0)),
-    }
+    return SlowPole(slow.real, -s.real / (2.0 * math.pi), bool(np.all(np.abs(poles) < 1.0)))
 
 
-def gamma_sweep(discrete: DiscreteDesign) -> list[dict[str, object]]:
+@dataclass(frozen=True)
+class SweepRow:
+    """One width of :func:`gamma_sweep`: gamma_eff and the slow pole of both forms."""
+
+    frac_bits: int
+    gamma_effective: dict[str, float]  # "df1_round", "chosen"
+    slow_pole: dict[str, SlowPole]
+
+
+def gamma_sweep(discrete: DiscreteDesign) -> list[SweepRow]:
     """Per coefficient fraction width (the gamma table's 8..32 bits), for DF1 with every
     coefficient rounded to nearest and for the chosen all-pass form with k rounded toward
     zero: gamma_eff and the slow pole of the sampled first-order inner loop (as
     :func:`nrcgen.fixed.gamma.analyze_gamma` builds it: untamed NRC, exact ZOH plant).
 
-    The slow pole is the inner-loop pole nearest z = 1; ``*_slow_pole_sigma_hz`` is
-    -Re(ln z / T) / 2 pi: positive for a decaying (stable) pole, negative for a growing one.
+    The slow pole is the inner-loop pole nearest z = 1 (:class:`SlowPole`); its sigma is
+    positive for a decaying (stable) pole, negative for a growing one.
     """
     t = discrete.sample_time_s
-    rows: list[dict[str, object]] = []
-    for row in width_sweep(discrete):
-        df1 = _slow(row["df1_round_poles_z"], t)  # type: ignore[arg-type]
-        chosen = _slow(row["chosen_poles_z"], t)  # type: ignore[arg-type]
-        rows.append(
-            {
-                "frac_bits": row["frac_bits"],
-                "df1_round_gamma_effective": row["df1_round_gamma_effective"],
-                "chosen_gamma_effective": row["chosen_gamma_effective"],
-                **{f"df1_round_{key}": value for key, value in df1.items()},
-                **{f"chosen_{key}": value for key, value in chosen.items()},
-            }
+    return [
+        SweepRow(
+            frac_bits=row.frac_bits,
+            gamma_effective={
+                "df1_round": row.df1_round_gamma_effective,
+                "chosen": row.chosen_gamma_effective,
+            },
+            slow_pole={
+                "df1_round": _slow(row.df1_round_poles_z, t),
+                "chosen": _slow(row.chosen_poles_z, t),
+            },
         )
-    return rows
+        for row in width_sweep(discrete)
+    ]
 
 
 def _symlog(ax: Panel, values: Array, linthresh: float, step: int) -> None:
@@ -567,8 +582,8 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
     design = analysis.fixed.design
     gamma = analysis.gamma
     rows = gamma_sweep(analysis.discretized)
-    bits = np.array([r["frac_bits"] for r in rows], dtype=float)
-    chosen_bits = int(gamma.k_format["word"]) - int(gamma.k_format["integer"])  # type: ignore[call-overload]
+    bits = np.array([r.frac_bits for r in rows], dtype=float)
+    chosen_bits = gamma.k_format.frac
     requested = gamma.gamma_requested
     series = {
         "df1_round": {"color": "tab:orange", "marker": "o", "label": "DF1, round to nearest"},
@@ -582,9 +597,9 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
     fig, cells = _figure("gamma_matching", 8.0, 9.0, 3, left=0.95, top=0.6, hgap=0.38)
     top, middle, bottom = _shared_x(fig, [row[0] for row in cells], "linear")
     for key, style in series.items():
-        g = np.array([r[f"{key}_gamma_effective"] for r in rows], dtype=float)
-        stable = np.array([r[f"{key}_stable"] for r in rows], dtype=bool)
-        sigma = np.array([r[f"{key}_slow_pole_sigma_hz"] for r in rows], dtype=float)
+        g = np.array([r.gamma_effective[key] for r in rows], dtype=float)
+        stable = np.array([r.slow_pole[key].stable for r in rows], dtype=bool)
+        sigma = np.array([r.slow_pole[key].sigma_hz for r in rows], dtype=float)
         spread["middle"].extend(g - requested)
         spread["bottom"].extend(sigma)
         for ax, values in ((top, g), (middle, g - requested), (bottom, sigma)):
@@ -607,8 +622,7 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
     middle.axhline(0.0, color="0.5", width=0.8, dash=":")
     middle.axhline(1.0 - requested, color="black", width=1.0, dash="--")
     bottom.axhline(0.0, color="black", width=1.0, dash="--")
-    fixed_loop: Any = analysis.fixed_loops["inner_loop"]
-    slow_z = complex(*fixed_loop["slow_pole_z"])
+    slow_z = complex(*analysis.fixed_loops.inner_loop.slow_pole_z)
     design_sigma = -(cmath.log(slow_z) / design.sample_time_s).real / (2.0 * math.pi)
     marks = (
         (top, gamma.gamma_effective),
@@ -712,7 +726,7 @@ def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> st
     spectrum.title = "spectrum"
     fig.suptitle = (
         f"{design.name}: bit-true minus float command "
-        f"(1 LSB = {lsb:g}; {fixed.rounding.value}, {fixed.overflow})"
+        f"(1 LSB = {lsb:g}; {fixed.rounding.value}, {fixed.overflow.value})"
     )
     return fig.svg()
 

@@ -39,8 +39,8 @@ import numpy as np
 JSON_DIGITS = 10
 
 
-def _special(value: object) -> str | None:
-    """The text of a value that is not a finite float, or None for a finite float."""
+def _number(value: object) -> float | str:
+    """A finite float as a float; any other value as its text."""
     if value is None:
         return "-"
     if isinstance(value, bool | np.bool_):
@@ -55,7 +55,13 @@ def _special(value: object) -> str | None:
         return "nan"
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
-    return None
+    return float(value)
+
+
+def _special(value: object) -> str | None:
+    """The text of a value that is not a finite float, or None for a finite float."""
+    number = _number(value)
+    return number if isinstance(number, str) else None
 
 
 def _unsigned_zero(text: str) -> str:
@@ -72,10 +78,9 @@ def _strip(text: str) -> str:
 
 def significant(value: object, digits: int) -> str:
     """``value`` to ``digits`` significant digits (see the module's notation)."""
-    special = _special(value)
-    if special is not None:
-        return special
-    x = float(value)  # type: ignore[arg-type]
+    x = _number(value)
+    if isinstance(x, str):
+        return x
     if x == 0.0:
         return "0"
     digits = min(digits, JSON_DIGITS)
@@ -89,10 +94,10 @@ def significant(value: object, digits: int) -> str:
 
 def decimals(value: object, places: int) -> str:
     """``value`` to ``places`` decimals, trailing zeros kept (columns align)."""
-    special = _special(value)
-    if special is not None:
-        return special
-    return _unsigned_zero(f"{float(value):.{places}f}")  # type: ignore[arg-type]
+    x = _number(value)
+    if isinstance(x, str):
+        return x
+    return _unsigned_zero(f"{x:.{places}f}")
 
 
 def db(value: object) -> str:
@@ -156,10 +161,9 @@ def _gamma_places(value: float) -> int | None:
 def gamma(value: object) -> str:
     """gamma = k |G(0)| (and gamma_eff): decimals enough for 1 - gamma to 3 significant
     digits; exactly 1 prints ``1``."""
-    special = _special(value)
-    if special is not None:
-        return special
-    x = float(value)  # type: ignore[arg-type]
+    x = _number(value)
+    if isinstance(x, str):
+        return x
     if x == 0.0:
         return "0"
     places = _gamma_places(x)
@@ -171,9 +175,9 @@ def gamma(value: object) -> str:
 def nrc_gain(k: object, gamma_value: object) -> str:
     """The NRC gain k = gamma/g to the relative precision :func:`gamma` gives gamma:
     k sets gamma, so it needs as many significant digits."""
-    if _special(k) is not None or _special(gamma_value) is not None or gamma_value == 0.0:
+    g = _number(gamma_value)
+    if _special(k) is not None or isinstance(g, str) or g == 0.0:
         return figure(k)
-    g = float(gamma_value)  # type: ignore[arg-type]
     places = _gamma_places(g)
     if places is None:
         return figure(k)
@@ -184,10 +188,9 @@ def coefficient(value: object, fmt: int | Mapping[str, Any]) -> str:
     """A coefficient in a format with ``fmt`` fraction bits (or a report.json format
     mapping: word - integer): decimals to one digit below the leading digit of its LSB
     2^-fraction bits (0.1 LSB), at most report.json's 10 significant digits of the value."""
-    special = _special(value)
-    if special is not None:
-        return special
-    x = float(value)  # type: ignore[arg-type]
+    x = _number(value)
+    if isinstance(x, str):
+        return x
     fraction_bits = fmt if isinstance(fmt, int) else fmt["word"] - fmt["integer"]
     places = 1 - math.floor(math.log10(2.0**-fraction_bits))
     if x != 0.0:

@@ -645,6 +645,7 @@ class Panel:
     def plot(self, x: Sequence[float] | Array, y: Sequence[float] | Array, **style: object) -> None:
         """A polyline (and markers) through (x, y); NaN or inf break it."""
         xs, ys = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        # **style: matplotlib's keywords for Style's fields (a wrong key is a TypeError)
         self.artists.append(_Series(xs, ys, Style(**style)))  # type: ignore[arg-type]
         self.x.data.append(xs)
         self.y.data.append(ys)
@@ -662,12 +663,14 @@ class Panel:
 
     def axhline(self, y: float, **style: object) -> None:
         """A horizontal line across the panel at ``y`` (counts for the y limits)."""
-        self.artists.append(_RefLine(True, float(y), Style(**style)))  # type: ignore[arg-type]
+        line_style = Style(**style)  # type: ignore[arg-type]  # as in plot: Style's keywords
+        self.artists.append(_RefLine(True, float(y), line_style))
         self.y.data.append(np.array([float(y)]))
 
     def axvline(self, x: float, **style: object) -> None:
         """A vertical line across the panel at ``x`` (counts for the x limits)."""
-        self.artists.append(_RefLine(False, float(x), Style(**style)))  # type: ignore[arg-type]
+        line_style = Style(**style)  # type: ignore[arg-type]  # as in plot: Style's keywords
+        self.artists.append(_RefLine(False, float(x), line_style))
         self.x.data.append(np.array([float(x)]))
 
     def step_fill(self, edges: Array, counts: Array, color_name: str) -> None:
@@ -793,8 +796,9 @@ class Panel:
         if grid:
             out.append(f'<path class="grid" d="{"".join(grid)}" fill="none" {GRID}/>')
         order = sorted(range(len(self.artists)), key=lambda i: (self.artists[i].zorder, i))
-        pixels = {i: self._pixels(a) for i, a in enumerate(self.artists) if isinstance(a, _Series)}
-        lines = [i for i in order if i in pixels and self.artists[i].style.dash]  # type: ignore[union-attr]
+        series = {i: a for i, a in enumerate(self.artists) if isinstance(a, _Series)}
+        pixels = {i: self._pixels(a) for i, a in series.items()}
+        lines = [i for i in order if i in series and series[i].style.dash]
         paths = dict(zip(lines, polyline_paths([pixels[i] for i in lines]), strict=True))
         for i in order:
             self._draw(self.artists[i], frame, out, pixels.get(i), paths.get(i, ""))
@@ -888,7 +892,9 @@ class Panel:
             else:
                 pxa, pya = self.to_pixels(np.array([x]), np.array([y]))
                 px, py = float(pxa[0]), float(pya[0])
-            out.append(Text(px, py, content, css="annotation", **options).svg())  # type: ignore[arg-type]
+            # options: Text's keywords as text() took them (a wrong key is a TypeError)
+            text = Text(px, py, content, css="annotation", **options)  # type: ignore[arg-type]
+            out.append(text.svg())
         if self.legend_loc:
             out.append(self._legend(frame))
 

@@ -208,16 +208,18 @@ def simulate_closed_loop(
     cmd_fmt = fixed.command_format
     ref_codes, ref_saturated = to_codes(values, ref_fmt)
     fast = _use_fast(fixed, engine, values.size, implementation)
+    codes: Array | None = None
     if engine == "bittrue":
         if fast:
             run = native.loop_bittrue(fixed, ref_codes)
-        else:
-            run = loops.loop_bittrue(fixed, ref_codes, observe=False)  # residues unused here
-        codes: Array | None = run.command.astype(np.int64)
-        command = codes * float(cmd_fmt.lsb)
+        else:  # the rounding residues are not used here
+            run = loops.loop_bittrue(fixed, ref_codes, observe=False)
+        command_codes = run.command.astype(np.int64)
+        command = command_codes * float(cmd_fmt.lsb)
+        codes = command_codes
     else:
         run = (native.loop_float if fast else loops.loop_float)(fixed, ref_codes)
-        command, codes = run.command, None
+        command = run.command
     events = {name: count for name, count in run.events.items() if count}
     if run.adc_saturated:
         events["adc"] = run.adc_saturated

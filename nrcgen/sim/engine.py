@@ -160,7 +160,7 @@ class BitTrueStepper(_InputCheck):
         size = len(names)
         self._size = size
         rounding = fixed.rounding
-        wrap = Overflow(fixed.overflow) is Overflow.WRAP
+        wrap = fixed.overflow is Overflow.WRAP
         self._plan: list[_BitTrueNode] = []
         for step in steps:
             fmt = fixed.fmt(names[step.index])

@@ -45,9 +45,11 @@ DITHER_LSB = 8  # +- codes of uniform ADC dither for the offset runs
 DITHER_SEED = 20240610
 
 
-def find_period(
-    states: Sequence[Any], window: int = WINDOW, max_period: int = MAX_PERIOD
-) -> int | None:
+#: A record of states: one value (or tuple) per sample, or (samples, components) rows.
+States = Sequence[Any] | np.ndarray
+
+
+def find_period(states: States, window: int = WINDOW, max_period: int = MAX_PERIOD) -> int | None:
     """Smallest p <= max_period with states[t] == states[t - p] over the last ``window``.
 
     1: a fixed point; None: neither within the record (or the record is too short).
@@ -69,7 +71,7 @@ def find_period(
 
 
 def classify(
-    states: Sequence[Any],
+    states: States,
     command: Sequence[int],
     window: int,
     max_period: int,
@@ -153,19 +155,22 @@ def run_closed_loop(
     return CycleRun(run.trace, run.command.tolist(), means, active)
 
 
-def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
+def _with_rounding(fixed: FixedDesign, rounding: Rounding) -> FixedDesign:
     """The design quantized with another rounding mode; truncation gets twice the budget
     (its command rounding takes 1 LSB instead of 1/2: the internal shares stay the same)."""
     design = fixed.design
     fp = design.fixed_point
-    if fp.rounding == rounding:
+    # model_copy does not validate: the member itself goes in, never its string
+    mode = Rounding(rounding)
+    if fp.rounding is mode:
         return fixed
     budget = fp.error_budget_lsb
-    if rounding == "truncate" and fp.rounding != "truncate":
+    truncate = Rounding.TRUNCATE
+    if mode is truncate and fp.rounding is not truncate:
         budget *= 2.0
-    elif fp.rounding == "truncate" and rounding != "truncate":
+    elif fp.rounding is truncate and mode is not truncate:
         budget /= 2.0
-    new_fp = fp.model_copy(update={"rounding": rounding, "error_budget_lsb": budget})
+    new_fp = fp.model_copy(update={"rounding": mode, "error_budget_lsb": budget})
     # the sections do not depend on the fixed-point settings: the same discretization
     other = design.model_copy(update={"fixed_point": new_fp})
     return quantize(dataclasses.replace(fixed.discrete, design=other))
@@ -228,7 +233,7 @@ def truncation_offset(
     lsb = float(fixed.command_format.lsb)
     zeros = [0] * samples
     out: dict[str, Any] = {"samples": samples, "window": window, "dither_lsb": dither_lsb}
-    for mode in ("truncate", "round-half-even"):
+    for mode in (Rounding.TRUNCATE, Rounding.ROUND_HALF_EVEN):
         variant = _with_rounding(fixed, mode)
         run = run_closed_loop(
             variant, zeros, inner_only=True, dither_lsb=dither_lsb, implementation=implementation
@@ -243,7 +248,7 @@ def truncation_offset(
             offset = predicted_offset(variant, samples, bias, implementation=implementation)
             return float(np.mean(offset[-window:])) / lsb
 
-        out[mode] = {
+        out[mode.value] = {
             "gamma_effective": gamma,
             "amplification": amplification,
             "command_bias_lsb": bias_cmd,

@@ -201,7 +201,7 @@ def loop_float(
     adc = _Adc(meas_fmt)
     r_scale, y_scale = float(ref_fmt.lsb), float(meas_fmt.lsb)
     r_list = None if reference is None else [int(r) for r in reference]
-    position = np.zeros(n) if measured is None else None
+    position = np.zeros(n)  # the plant's output (a loop with the plant only)
     measured_out = np.zeros(n, dtype=np.int32)
     command = np.empty(n)
     if measured is not None:
@@ -211,7 +211,7 @@ def loop_float(
     else:
         for k in range(n):
             y = _position(zoh)
-            position[k] = y  # type: ignore[index]
+            position[k] = y
             if direct:
                 y_value = y
             else:
@@ -226,7 +226,7 @@ def loop_float(
             command[k] = out
             zoh.advance(out)
     return LoopRun(
-        position=position,
+        position=position if measured is None else None,
         measured=np.asarray(measured, dtype=np.int32) if measured is not None else measured_out,
         command=command,
         events={OUTPUT: stepper.events[OUTPUT]},

@@ -35,7 +35,9 @@ class PlantRows:
     @classmethod
     def of(cls, plant: SampledPlant) -> PlantRows:
         phi = np.asarray(plant.phi, dtype=float)
-        starts, columns, values = [0], [], []
+        starts: list[int] = [0]
+        columns: list[int] = []
+        values: list[float] = []
         for row in phi:
             nonzero = np.flatnonzero(row)
             columns.extend(int(j) for j in nonzero)

@@ -316,11 +316,11 @@ def _checked_rows(
     found = [row for row in bad_rows if row is not None]
     if found:
         row = min(found)
-        column = bad_rows.index(row)  # reference before measured in one row
-        name, low, high, label = limits[column]
+        which = bad_rows.index(row)  # reference before measured in one row
+        name, low, high, label = limits[which]
         raise NrcgenError(
             f"{path}: row {first + row}: {name} code must be in {low}..{high} ({label}), "
-            f"not {out[column][row]}"
+            f"not {out[which][row]}"
         )
     return out[0], out[1]
 
@@ -342,7 +342,7 @@ def format_codes(codes: np.ndarray) -> bytes:
     largest = int(magnitude.max())
     width = len(str(largest))
     kind = np.uint32 if largest < 2**32 else np.uint64  # narrower divisions are faster
-    m = magnitude.astype(kind)
+    m: np.ndarray = magnitude.astype(kind)
     digits = np.ones(x.size, dtype=np.int8)
     power = 10
     for _ in range(1, width):

@@ -80,7 +80,8 @@ class VerificationResult:
 def _run(
     cmd: list[str], cwd: Path, stdin_path: Path | None = None
 ) -> subprocess.CompletedProcess[str]:
-    stdin = stdin_path.open("rb") if stdin_path else subprocess.DEVNULL
+    handle = stdin_path.open("rb") if stdin_path else None
+    stdin = subprocess.DEVNULL if handle is None else handle
     try:
         out = subprocess.run(
             cmd, cwd=cwd, stdin=stdin, capture_output=True, timeout=TOOL_TIMEOUT_S, check=False
@@ -90,8 +91,8 @@ def _run(
     except subprocess.TimeoutExpired:
         raise VerificationError(f"{cmd[0]}: timed out after {TOOL_TIMEOUT_S} s") from None
     finally:
-        if stdin_path:
-            stdin.close()  # type: ignore[union-attr]
+        if handle is not None:
+            handle.close()
     return subprocess.CompletedProcess(
         out.args,
         out.returncode,
@@ -282,7 +283,7 @@ def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult
     sources = verify_sources(build_dir, render(fixed))
     stimulus_file = stimulus or build_dir / "vectors" / "stimulus.txt"
     reference, measured = read_stimulus(stimulus_file, fixed)
-    expected = simulate_bittrue(fixed, reference, measured).command
+    expected = [int(code) for code in simulate_bittrue(fixed, reference, measured).command]
     results = []
     with tempfile.TemporaryDirectory(prefix="nrcgen-verify-") as tmp:
         expected_file = Path(tmp) / "expected.txt"

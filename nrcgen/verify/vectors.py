@@ -558,9 +558,11 @@ def _window(fixed: FixedDesign, name: str, polarity: int) -> tuple[list[int], li
         )
     else:  # no integrator, or (not built by nrcgen today) several: the plain pattern
         tolerance = {s: _rounding_level(responses[s]) for s in INPUTS}
-        signs = []
-        for k in range(length - 1, -1, -1):
-            signs.append(tuple(_sign(responses[s][k], tolerance[s]) for s in INPUTS))
+        ref, meas = INPUTS
+        signs = [
+            (_sign(responses[ref][k], tolerance[ref]), _sign(responses[meas][k], tolerance[meas]))
+            for k in range(length - 1, -1, -1)
+        ]
     codes = [
         [_code(polarity * pair[position], limits[s]) for pair in signs]
         for position, s in enumerate(INPUTS)
@@ -646,8 +648,9 @@ def _kill_mutants(
             command, states = runner.run(r, y, states)
             more = _first_differences(command)
             for i in list(alive):
-                if more[i] is not None:
-                    first[i] = length + more[i]
+                later = more[i]
+                if later is not None:
+                    first[i] = length + later
                     alive.remove(i)
             if index in alive:  # the same arithmetic in both engines: it must be killed
                 raise AssertionError(f"steering did not kill {mutant.name}")
@@ -659,7 +662,7 @@ def _kill_mutants(
         killed=len(live) - len(alive),
         survivors=tuple(live[i].name for i in alive),
         equivalent=tuple(equivalent.items()),
-        first={live[i].name: int(first[i]) for i in range(len(live)) if first[i] is not None},
+        first={live[i].name: int(at) for i in range(len(live)) if (at := first[i]) is not None},
         added_samples=length - len(reference),
         engine="fast" if isinstance(runner, mutation.FastBatch) else "reference",
     )
