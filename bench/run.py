@@ -414,7 +414,7 @@ def memory_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, dict[str,
     top = 5 if quick else 6
     warm_ref, warm_meas = tiled(fixed, 100)  # load the kernels before measuring
     native.simulate_fast(fixed, warm_ref, warm_meas)
-    native.loop_bittrue(fixed, np.zeros(100, dtype=np.int32), trace=True)
+    native.kernel_bittrue_loop(fixed, np.zeros(100, dtype=np.int32), trace=True)
     for exponent in range(4, top + 1):
         n = 10**exponent
         ref, meas = tiled(fixed, n)
@@ -422,10 +422,10 @@ def memory_scaling(fixed: FixedDesign, quick: bool) -> list[tuple[int, dict[str,
         row: dict[str, int | None] = {
             "fast engine": peak_bytes(lambda r=ref, m=meas: native.simulate_fast(fixed, r, m)),
             "loop, last 1000 traces": peak_bytes(
-                lambda z=zeros: native.loop_bittrue(fixed, z, trace=True, trace_last=1000)
+                lambda z=zeros: native.kernel_bittrue_loop(fixed, z, trace=True, trace_last=1000)
             ),
             "loop, every trace": peak_bytes(
-                lambda z=zeros: native.loop_bittrue(fixed, z, trace=True)
+                lambda z=zeros: native.kernel_bittrue_loop(fixed, z, trace=True)
             ),
             "streaming stepper": None,
         }

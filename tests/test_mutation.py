@@ -413,10 +413,10 @@ def test_the_search_is_the_same_without_a_compiler(monkeypatch: pytest.MonkeyPat
     monkeypatch.setattr(native, "available", lambda: False)
     without = vectors.build_stimulus(quantize(discretize(design)))
     assert with_c.mutation is not None and without.mutation is not None
-    assert without.mutation.engine == "reference"
+    assert without.mutation.implementation == "reference"
     assert (without.reference, without.measured) == (with_c.reference, with_c.measured)
     assert without.segments == with_c.segments
-    assert replace(without.mutation, engine="") == replace(with_c.mutation, engine="")
+    assert replace(with_c.mutation, implementation="reference") == without.mutation
 
 
 #: A random design (tests/strategies.py) whose command saturation the stream never reaches:

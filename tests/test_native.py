@@ -97,17 +97,17 @@ def test_auto_equals_reference_and_falls_back_for_events() -> None:
     reference, measured = vectors.stimulus(fixed, GRID_SAMPLES)
     want = simulate_bittrue(fixed, reference, measured)
     auto = native.simulate(fixed, reference, measured)
-    assert auto.engine == "fast"
+    assert auto.implementation == "fast"
     _assert_same(auto.command, want.command)
     with_events = native.simulate(fixed, reference, measured, events=True)
-    assert with_events.engine == "fast"  # the observed loop kernel counts them
+    assert with_events.implementation == "fast"  # the observed loop kernel counts them
     assert with_events.overflows == want.overflows
     traced = native.simulate(fixed, np.array(reference), np.array(measured), trace=True)
     want_traced = simulate_bittrue(fixed, reference, measured, trace=True)
-    assert traced.engine == "fast" and traced.traces == want_traced.traces
+    assert traced.implementation == "fast" and traced.traces == want_traced.traces
     _assert_same(traced.command, want.command)
-    oracle = native.simulate(fixed, reference, measured, engine="reference", events=True)
-    assert oracle.engine == "reference" and oracle.overflows == want.overflows
+    oracle = native.simulate(fixed, reference, measured, implementation="reference", events=True)
+    assert oracle.implementation == "reference" and oracle.overflows == want.overflows
 
 
 @pytest.mark.gcc
@@ -215,7 +215,7 @@ def test_open_loop_kernel_observes_every_node_like_reference(case: str) -> None:
         fixed = quantize(discretize(design_from(data)))
     reference, measured = vectors.stimulus(fixed, GRID_SAMPLES)
     want = simulate_bittrue(fixed, reference, measured, trace=True)
-    run = native.loop_bittrue(fixed, reference, measured, trace=True)
+    run = native.kernel_bittrue_loop(fixed, reference, measured, trace=True)
     _assert_arrays_equal("command", run.command, np.array(want.command))
     assert {k: v for k, v in run.events.items() if v} == want.overflows
     if case == "narrow-wrap":
@@ -223,13 +223,13 @@ def test_open_loop_kernel_observes_every_node_like_reference(case: str) -> None:
     assert want.traces is not None and run.trace is not None
     for column, name in enumerate([*want.traces]):
         _assert_arrays_equal(f"trace {name}", run.trace[:, column], np.array(want.traces[name]))
-    python = loops.loop_bittrue(fixed, reference, measured, trace=True)
+    python = loops.reference_bittrue_loop(fixed, reference, measured, trace=True)
     assert run.residue_sum == python.residue_sum
     assert run.active == python.active
     assert sum(python.active.values()) > 0
     assert python.trace is not None
     _assert_arrays_equal("Python loop trace", run.trace, python.trace)
-    floating = native.loop_float(fixed, reference, measured)
+    floating = native.kernel_float_loop(fixed, reference, measured)
     want_float = simulate_float(fixed, reference, measured)
     _assert_arrays_equal("float command", floating.command, want_float.command)
     assert floating.events["command"] == want_float.overflows.get("command", 0)
@@ -299,7 +299,7 @@ def test_a_design_beyond_the_generated_c_falls_back_to_the_python_loop() -> None
         with pytest.raises(NrcgenError, match="does not apply"):
             closedloop.simulate_closed_loop(fixed, reference, engine, implementation="fast")
     with pytest.raises(NrcgenError, match="does not apply"):
-        native.loop_float(fixed, [0] * 10)
+        native.kernel_float_loop(fixed, [0] * 10)
 
 
 @pytest.mark.gcc
@@ -336,9 +336,9 @@ def test_a_diverging_plant_is_the_same_error_in_both_implementations() -> None:
         states=1, row_start=(0, 1), column=(0,), phi=(1e200,), gamma=(1.0,), c_column=(0,), c=(1.0,)
     )
     reference = [1000] * 20
-    for loop in (native.loop_bittrue, loops.loop_bittrue):
+    for loop in (native.kernel_bittrue_loop, loops.reference_bittrue_loop):
         with pytest.raises(NrcgenError, match="^closed loop: the plant output is not finite$"):
             loop(fixed, reference, plant=exploding)
-    for loop in (native.loop_float, loops.loop_float):
+    for loop in (native.kernel_float_loop, loops.reference_float_loop):
         with pytest.raises(NrcgenError, match="^closed loop: the plant output is not finite$"):
             loop(fixed, reference, plant=exploding)

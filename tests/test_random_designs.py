@@ -104,7 +104,7 @@ def kernel_problem(
     the Python engines; None when all agree (or no compiler, or the kernel does not apply)."""
     if not native.loop_possible(fixed, len(reference)):
         return None
-    run = native.loop_bittrue(fixed, reference, measured, trace=True)
+    run = native.kernel_bittrue_loop(fixed, reference, measured, trace=True)
     problem = _first_difference("kernel command", run.command, bittrue.command)
     if problem:
         return problem

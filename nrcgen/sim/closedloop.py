@@ -27,6 +27,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -42,11 +43,17 @@ from nrcgen.fixed.arithmetic import FxFormat
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.lti.plant import sampled_plant
 from nrcgen.sim import loops, native
+from nrcgen.sim.native import Implementation
 from nrcgen.sim.plant import ZohPlant, plant_rows
 
 Array = np.ndarray
 
-ENGINES = ("bittrue", "float", "continuous")
+#: The controller in the loop: ``bittrue`` (the integer schedule), ``float`` (the same
+#: structure and coefficients without rounding), ``continuous`` (the ideal analog loop).
+#: Not how it is computed: that is the ``implementation``
+#: (:data:`nrcgen.sim.native.Implementation`).
+Engine = Literal["bittrue", "float", "continuous"]
+ENGINES: tuple[Engine, ...] = get_args(Engine)
 #: Fine steps per sample of the ``continuous`` engine (Tustin sections and plant at T/16).
 OVERSAMPLE = 16
 #: The transient is skipped until the slowest closed-loop pole has decayed by this factor.
@@ -117,7 +124,7 @@ class ClosedLoopResult:
     command format's range; it is not clamped).
     """
 
-    engine: str
+    engine: Engine
     sample_time_s: float
     time_s: Array
     reference: Array
@@ -135,7 +142,9 @@ def _check_engine(engine: str) -> None:
         raise NrcgenError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
 
 
-def _use_fast(fixed: FixedDesign, engine: str, samples: int, implementation: str) -> bool:
+def _use_fast(
+    fixed: FixedDesign, engine: Engine, samples: int, implementation: Implementation
+) -> bool:
     """Whether the C loop kernel runs this (:func:`nrcgen.sim.native.use_fast`)."""
     if engine == "continuous":  # no kernel: the lifted analog loop is numpy already
         native.check_implementation(implementation)
@@ -154,9 +163,9 @@ def _use_fast(fixed: FixedDesign, engine: str, samples: int, implementation: str
 def simulate_closed_loop(
     fixed: FixedDesign,
     reference: npt.ArrayLike,
-    engine: str = "bittrue",
+    engine: Engine = "bittrue",
     oversample: int = OVERSAMPLE,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> ClosedLoopResult:
     """The dual loop u = C_t (r - y) - C_d y (Sec. II) on the ZOH plant, from zero state.
 
@@ -211,14 +220,14 @@ def simulate_closed_loop(
     codes: Array | None = None
     if engine == "bittrue":
         if fast:
-            run = native.loop_bittrue(fixed, ref_codes)
+            run = native.kernel_bittrue_loop(fixed, ref_codes)
         else:  # the rounding residues are not used here
-            run = loops.loop_bittrue(fixed, ref_codes, observe=False)
+            run = loops.reference_bittrue_loop(fixed, ref_codes, observe=False)
         command_codes = run.command.astype(np.int64)
         command = command_codes * float(cmd_fmt.lsb)
         codes = command_codes
     else:
-        run = (native.loop_float if fast else loops.loop_float)(fixed, ref_codes)
+        run = (native.kernel_float_loop if fast else loops.reference_float_loop)(fixed, ref_codes)
         command = run.command
     events = {name: count for name, count in run.events.items() if count}
     if run.adc_saturated:
@@ -505,7 +514,7 @@ def reference_signal(spec: str, duration_s: float | None, sample_time_s: float) 
 # Analytic loop, transient
 
 
-def t_yr_response(fixed: FixedDesign, engine: str = "bittrue") -> Callable[[Array], Array]:
+def t_yr_response(fixed: FixedDesign, engine: Engine = "bittrue") -> Callable[[Array], Array]:
     """An evaluator of T_yr = G C_t / (1 + G (C_t + C_d)) at angular frequencies (Sec. II).
 
     ``bittrue`` / ``float``: the sampled loop at z = e^{j w T} with the quantized
@@ -527,7 +536,7 @@ def t_yr_response(fixed: FixedDesign, engine: str = "bittrue") -> Callable[[Arra
 
 
 def analytic_t_yr(
-    fixed: FixedDesign, frequencies_hz: npt.ArrayLike, engine: str = "bittrue"
+    fixed: FixedDesign, frequencies_hz: npt.ArrayLike, engine: Engine = "bittrue"
 ) -> Array:
     """T_yr of the engine's analytic loop (:func:`t_yr_response`) at frequencies in Hz."""
     w = 2.0 * math.pi * np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
@@ -558,7 +567,7 @@ def _phase_lags(t_yr: Callable[[Array], Array], frequencies_hz: Sequence[float])
     return lags
 
 
-def phase_lag_deg(fixed: FixedDesign, frequency_hz: float, engine: str = "bittrue") -> float:
+def phase_lag_deg(fixed: FixedDesign, frequency_hz: float, engine: Engine = "bittrue") -> float:
     """phi_l = -arg T_yr(f) in degrees, unwrapped from DC (T_yr(0) = 1 with the integrator)."""
     return _phase_lags(t_yr_response(fixed, engine), [frequency_hz])[0]
 
@@ -656,7 +665,7 @@ def tracking_table(
     amplitude: float | None = None,
     periods: int = 1,
     min_window_s: float = TABLE_MIN_WINDOW_S,
-    engines: Sequence[str] = ("float", "bittrue"),
+    engines: Sequence[Engine] = ("float", "bittrue"),
     output: str = "measured",
     skip: int | None = None,
 ) -> list[dict[str, object]]:
@@ -745,7 +754,7 @@ def sine_phasor(
 
 def measured_frf(
     fixed: FixedDesign,
-    engine: str,
+    engine: Engine,
     frequencies_hz: npt.ArrayLike,
     amplitude: float | None = None,
     output: str = "measured",
@@ -813,7 +822,7 @@ def measurable(frequencies_hz: Sequence[float], sample_time_s: float) -> list[fl
     return [f for f in frequencies_hz if f < MEASURABLE_FRACTION_FS / sample_time_s]
 
 
-def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
+def default_frf_grid(fixed: FixedDesign, engines: Sequence[Engine]) -> Array:
     """10 points per decade from 10 Hz to 1.3 x the analytic +-3 dB bandwidth, plus points at
     +-0.5, +-1.5, +-2.5 and +-4 % around each analytic band exit of each engine's loop (none
     on it: the measured exit is an interpolation between two measured points)."""
@@ -832,7 +841,7 @@ def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
 
 
 def analytic_bandwidth_hz(
-    fixed: FixedDesign, band_db: float, engine: str = "bittrue"
+    fixed: FixedDesign, band_db: float, engine: Engine = "bittrue"
 ) -> float | None:
     """The +-band_db bandwidth of the analytic T_yr (``analysis.band_exit_hz``)."""
     omega = analysis.frequency_grid_rad_s(fixed.design)
@@ -846,7 +855,7 @@ def analytic_bandwidth_hz(
 
 def measured_bandwidths(
     fixed: FixedDesign,
-    engines: Sequence[str] = ("float", "bittrue"),
+    engines: Sequence[Engine] = ("float", "bittrue"),
     frequencies_hz: npt.ArrayLike | None = None,
     amplitude: float | None = None,
     skip: int | None = None,

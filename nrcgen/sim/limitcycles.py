@@ -37,6 +37,7 @@ from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim import native
 from nrcgen.sim.closedloop import simulate_closed_loop
 from nrcgen.sim.engine import rounding_shifts
+from nrcgen.sim.native import Implementation
 
 SAMPLES = 20000
 WINDOW = 1000
@@ -103,10 +104,10 @@ def run_open_loop(
     fixed: FixedDesign,
     reference: Sequence[int],
     measured: Sequence[int],
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> tuple[np.ndarray, list[int]]:
     """(state per sample, command codes) of the controller alone."""
-    loop = native.bittrue_loop(fixed, len(reference), implementation)
+    loop = native.choose_bittrue_loop(fixed, len(reference), implementation)
     run = loop(fixed, reference, measured, trace=True)
     assert run.trace is not None
     return run.trace, run.command.tolist()
@@ -134,7 +135,7 @@ def run_closed_loop(
     inner_only: bool = False,
     dither_lsb: int = 0,
     seed: int = DITHER_SEED,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> CycleRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
@@ -144,7 +145,7 @@ def run_closed_loop(
     ``implementation``: ``reference`` (Python), ``fast`` (the C loop kernel), ``auto``.
     """
     noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
-    loop = native.bittrue_loop(fixed, len(reference), implementation)
+    loop = native.choose_bittrue_loop(fixed, len(reference), implementation)
     run = loop(fixed, reference, dither=noise, inner_only=inner_only, trace=True)
     count = max(len(reference), 1)
     shifts = rounding_shifts(fixed)
@@ -200,7 +201,7 @@ def predicted_offset(
     samples: int,
     bias_lsb: dict[str, float],
     inner_only: bool = True,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> np.ndarray:
     """Command (value units) of the float loop driven only by constant rounding errors.
 
@@ -209,7 +210,7 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    loop = native.float_loop(fixed, implementation)
+    loop = native.choose_float_loop(fixed, implementation)
     run = loop(
         fixed, None, samples=samples, direct=True, inner_only=inner_only, saturate=False, bias=bias
     )
@@ -221,7 +222,7 @@ def truncation_offset(
     samples: int = SAMPLES,
     window: int = WINDOW * 5,
     dither_lsb: int = DITHER_LSB,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> dict[str, Any]:
     """Mean command (LSB) over the last ``window`` samples of the dithered inner loop.
 
@@ -277,7 +278,7 @@ def limit_cycles(
     max_period: int = MAX_PERIOD,
     levels: Sequence[float] = (0.0, 1.0 / 64),
     offset: bool = True,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> dict[str, Any]:
     """Fixed points and limit cycles under constant inputs, alone and in the loop (JSON-ready).
 
@@ -298,7 +299,9 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        floating = float(native.float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        floating = (
+            float(native.choose_float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        )
         found = classify(states, command, window, max_period, names)
         deviation = {"float_deviation_lsb": found["command_last"] - floating}
         return {"input": label} | codes | found | deviation

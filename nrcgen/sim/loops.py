@@ -1,8 +1,9 @@
 """The closed loop one sample at a time in Python: the reference of the C loop kernels.
 
-:func:`loop_bittrue` and :func:`loop_float` take the arguments of
-:func:`nrcgen.sim.native.loop_bittrue` / :func:`nrcgen.sim.native.loop_float` and return
-the same :class:`LoopRun`, computed by the Python engines
+:func:`reference_bittrue_loop` and :func:`reference_float_loop` take the arguments of the
+C kernels :func:`nrcgen.sim.native.kernel_bittrue_loop` /
+:func:`nrcgen.sim.native.kernel_float_loop` and return the same :class:`LoopRun`, computed by
+the Python engines
 (:class:`~nrcgen.sim.engine.BitTrueStepper`, :class:`~nrcgen.sim.engine.FloatStepper`) and
 :class:`~nrcgen.sim.plant.ZohPlant` with the operations of the C, in its order:
 tests/test_native.py holds the two equal, position for position and code for code.
@@ -85,7 +86,7 @@ def _position(plant: ZohPlant) -> float:
     return y
 
 
-def loop_bittrue(
+def reference_bittrue_loop(
     fixed: FixedDesign,
     reference: Codes,
     measured: Codes | None = None,
@@ -99,7 +100,7 @@ def loop_bittrue(
 ) -> LoopRun:
     """The bit-true controller, observed at every node, alone on (reference, measured)
     codes or in the loop with ``plant`` (default: the design's ZOH plant): as
-    :func:`nrcgen.sim.native.loop_bittrue` (same arguments, same result). ``observe``
+    :func:`nrcgen.sim.native.kernel_bittrue_loop` (same arguments, same result). ``observe``
     False: no rounding residues (``residue_sum``, ``active`` empty), at half the cost."""
     n = len(reference)
     if measured is not None and len(measured) != n:
@@ -178,7 +179,7 @@ def float_loop_samples(
     return n
 
 
-def loop_float(
+def reference_float_loop(
     fixed: FixedDesign,
     reference: Codes | None,
     measured: Codes | None = None,
@@ -191,7 +192,7 @@ def loop_float(
     bias: dict[str, float] | None = None,
 ) -> LoopRun:
     """The float engine alone on codes, or in the loop with the plant: as
-    :func:`nrcgen.sim.native.loop_float` (``direct``: the controller reads y itself, no
+    :func:`nrcgen.sim.native.kernel_float_loop` (``direct``: the controller reads y itself, no
     ADC; ``inner_only``: the reference input is the measured one; ``saturate``: the
     command saturates; ``bias``: a constant added to a node's accumulator, value units)."""
     n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)

@@ -16,9 +16,9 @@ call with the same design reuses it, in this process without even touching the d
 
 The reference engine (:func:`nrcgen.sim.engine.simulate_bittrue`, Python ints) stays the
 oracle. The batch kernel computes the command codes only; the loop kernels
-(:func:`loop_bittrue`, :func:`loop_float`) compile the same C observed at every node
+(:func:`kernel_bittrue_loop`, :func:`kernel_float_loop`) compile the same C observed at every node
 (events, traces, rounding residues) and step the plant, with :mod:`nrcgen.sim.loops` as their
-Python reference. :func:`simulate` with ``engine="auto"`` uses the batch kernel, or the
+Python reference. :func:`simulate` with ``implementation="auto"`` uses the batch kernel, or the
 observed one when traces or events are asked for, where a compiler exists and the design
 fits the generated C; otherwise the reference engine.
 """
@@ -35,7 +35,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -60,8 +60,14 @@ from nrcgen.sim.plant import PlantRows, plant_rows
 
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC")
 LIBS = ("-lm",)
-#: How a caller picks between the C kernels and the Python reference (same results).
-IMPLEMENTATIONS = ("auto", "fast", "reference")
+#: How a caller picks between the C kernels and the Python reference (same results):
+#: ``fast`` the C kernels, ``reference`` the Python engines, ``auto`` the kernels where
+#: they apply (:func:`use_fast`). Not the controller model: that is the closed loop's engine
+#: (:data:`nrcgen.sim.closedloop.Engine`).
+Implementation = Literal["auto", "fast", "reference"]
+IMPLEMENTATIONS: tuple[Implementation, ...] = get_args(Implementation)
+#: What computed a result: the C kernels or the Python reference.
+Computed = Literal["fast", "reference"]
 _TEMPLATES = {"{name}.h": "c/controller.h.j2", "{name}.c": "c/controller.c.j2"}
 _BATCH_TEMPLATE = "c/batch.c.j2"
 _LOOP_TEMPLATE = "c/loop.c.j2"
@@ -76,13 +82,14 @@ _compiler_ids: dict[str, str] = {}
 
 @dataclass
 class EngineResult(SimulationResult):
-    """A :class:`~nrcgen.sim.engine.SimulationResult` that names the engine that computed it.
+    """A :class:`~nrcgen.sim.engine.SimulationResult` that names the implementation that
+    computed it.
 
-    ``engine == "fast"``: ``command`` is a numpy int32 array; ``overflows`` is empty unless
-    events were asked for (the plain batch kernel does not count them).
+    ``implementation == "fast"``: ``command`` is a numpy int32 array; ``overflows`` is empty
+    unless events were asked for (the plain batch kernel does not count them).
     """
 
-    engine: str = "reference"
+    implementation: Computed = "reference"
 
 
 def compiler() -> str:
@@ -247,7 +254,7 @@ def check_implementation(implementation: str) -> None:
         )
 
 
-def use_fast(implementation: str, possible: Callable[[], bool], what: str) -> bool:
+def use_fast(implementation: Implementation, possible: Callable[[], bool], what: str) -> bool:
     """The one choice between the C kernels and the Python reference: ``reference`` never,
     ``auto`` where ``possible()``, ``fast`` always (an error where it is not possible)."""
     check_implementation(implementation)
@@ -279,27 +286,27 @@ def simulate(
     fixed: FixedDesign,
     reference: Sequence[int] | np.ndarray,
     measured: Sequence[int] | np.ndarray,
-    engine: str = "auto",
+    implementation: Implementation = "auto",
     *,
     trace: bool = False,
     events: bool = False,
 ) -> EngineResult:
-    """Bit-true command codes from the engine ``engine`` chooses.
+    """Bit-true command codes from the implementation ``implementation`` chooses.
 
     ``"reference"``: :func:`nrcgen.sim.engine.simulate_bittrue` (the oracle: events per node,
     optional traces). ``"fast"``: :func:`simulate_fast`, or with ``trace`` or ``events``
-    the observed kernel :func:`loop_bittrue` (events per node and traces, as the
+    the observed kernel :func:`kernel_bittrue_loop` (events per node and traces, as the
     reference). ``"auto"``: fast where it applies (:func:`fast_possible`, and
     :func:`loop_possible` for events or traces), else the reference.
     """
     observed = trace or events
     fast = use_fast(
-        engine,
+        implementation,
         lambda: loop_possible(fixed, len(reference)) if observed else fast_possible(fixed),
         "events or traces" if observed else "this design",
     )
     if fast and observed:
-        run = loop_bittrue(fixed, reference, measured, trace=trace)
+        run = kernel_bittrue_loop(fixed, reference, measured, trace=trace)
         overflows = {name: count for name, count in run.events.items() if count}
         traces = None
         if run.trace is not None:
@@ -456,7 +463,7 @@ def loop_possible(fixed: FixedDesign, samples: int) -> bool:
     return fast_possible(fixed) and widest + max(samples, 1).bit_length() <= 62
 
 
-def loop_bittrue(
+def kernel_bittrue_loop(
     fixed: FixedDesign,
     reference: Sequence[int] | np.ndarray,
     measured: Sequence[int] | np.ndarray | None = None,
@@ -557,7 +564,7 @@ def float_kernel() -> ctypes.CDLL:
     return _load({f"{_FLOAT_KERNEL}.c": text}, _FLOAT_KERNEL, compiler(), configure)
 
 
-def loop_float(
+def kernel_float_loop(
     fixed: FixedDesign,
     reference: Sequence[int] | np.ndarray | None,
     measured: Sequence[int] | np.ndarray | None = None,
@@ -690,7 +697,7 @@ class BitTrueStream:
     this object owns) where :func:`fast_possible`, or the reference engine's
     :class:`~nrcgen.sim.engine.BitTrueStepper` (see :func:`use_fast`)."""
 
-    def __init__(self, fixed: FixedDesign, implementation: str = "auto") -> None:
+    def __init__(self, fixed: FixedDesign, implementation: Implementation = "auto") -> None:
         self._fixed = fixed
         self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
         self.samples = 0
@@ -756,7 +763,7 @@ class FloatStream:
     command's saturation count). The C float kernel where :func:`fast_possible` (its
     schedule's state kept in this object), else :class:`~nrcgen.sim.engine.FloatStepper`."""
 
-    def __init__(self, fixed: FixedDesign, implementation: str = "auto") -> None:
+    def __init__(self, fixed: FixedDesign, implementation: Implementation = "auto") -> None:
         self._fixed = fixed
         self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
         self.samples = 0
@@ -823,18 +830,20 @@ class FloatStream:
         return {OUTPUT: count} if count else {}
 
 
-def bittrue_loop(
-    fixed: FixedDesign, samples: int, implementation: str, what: str = "this design"
+def choose_bittrue_loop(
+    fixed: FixedDesign, samples: int, implementation: Implementation, what: str = "this design"
 ) -> Callable[..., LoopRun]:
-    """:func:`loop_bittrue` or its Python reference :func:`nrcgen.sim.loops.loop_bittrue` (the
-    same arguments and results), as :func:`use_fast` chooses for ``samples`` samples."""
+    """The bit-true loop to run: the C kernel :func:`kernel_bittrue_loop` or its Python
+    reference :func:`nrcgen.sim.loops.reference_bittrue_loop` (the same arguments and
+    results), as :func:`use_fast` chooses for ``samples`` samples."""
     fast = use_fast(implementation, lambda: loop_possible(fixed, samples), what)
-    return loop_bittrue if fast else loops.loop_bittrue
+    return kernel_bittrue_loop if fast else loops.reference_bittrue_loop
 
 
-def float_loop(
-    fixed: FixedDesign, implementation: str, what: str = "this design"
+def choose_float_loop(
+    fixed: FixedDesign, implementation: Implementation, what: str = "this design"
 ) -> Callable[..., LoopRun]:
-    """:func:`loop_float` or its Python reference :func:`nrcgen.sim.loops.loop_float`."""
+    """The float loop to run: the C kernel :func:`kernel_float_loop` or its Python reference
+    :func:`nrcgen.sim.loops.reference_float_loop`."""
     fast = use_fast(implementation, lambda: fast_possible(fixed), what)
-    return loop_float if fast else loops.loop_float
+    return kernel_float_loop if fast else loops.reference_float_loop

@@ -44,6 +44,7 @@ from nrcgen.fixed.arithmetic import Rounding
 from nrcgen.fixed.quantize import FixedDesign
 from nrcgen.sim import native
 from nrcgen.sim.engine import _rounding_constants
+from nrcgen.sim.native import Computed
 
 #: Deepest delay the schedules use (the generated code keeps x[n-1] and x[n-2]).
 MAX_DELAY = 2
@@ -129,7 +130,8 @@ class MutationCoverage:
     ``total`` counts the mutants the stream must kill (all but the ``equivalent`` ones, each
     with the reason no input kills it); ``survivors`` names those it does not; ``first``
     gives, per killed mutant, the first sample whose command differs; ``added_samples``:
-    the samples the search added; ``engine``: ``fast`` (the C kernel) or ``reference``.
+    the samples the search added; ``implementation``: what ran the mutants, ``fast`` (the C
+    kernel) or ``reference``.
     """
 
     total: int
@@ -138,7 +140,7 @@ class MutationCoverage:
     equivalent: tuple[tuple[str, str], ...]
     first: dict[str, int]
     added_samples: int
-    engine: str
+    implementation: Computed
 
     def to_dict(self) -> dict[str, object]:
         """report.json's ``fixed.mutation_coverage`` (docs/report.md)."""

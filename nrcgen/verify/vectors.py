@@ -664,7 +664,7 @@ def _kill_mutants(
         equivalent=tuple(equivalent.items()),
         first={live[i].name: int(at) for i in range(len(live)) if (at := first[i]) is not None},
         added_samples=length - len(reference),
-        engine="fast" if isinstance(runner, mutation.FastBatch) else "reference",
+        implementation="fast" if isinstance(runner, mutation.FastBatch) else "reference",
     )
     return added, coverage
 
