@@ -237,6 +237,17 @@ CASES: list[tuple[str, Mutation, str]] = [
         r"fixed_point\.overflow: must be one of 'saturate' or 'wrap', not 'clip'",
     ),
     (
+        "overflow as bytes (!!binary)",
+        _set("fixed_point.overflow", b"wrap"),
+        r"fixed_point\.overflow: must be one of 'saturate' or 'wrap', not b'wrap'$",
+    ),
+    (
+        "rounding not a string",
+        _set("fixed_point.rounding", 1),
+        r"fixed_point\.rounding: must be one of 'truncate', 'round-half-up' or 'round-half-even', "
+        r"not 1$",
+    ),
+    (
         "bad method",
         _set("discretization.method", "euler"),
         r"discretization\.method: must be one of 'tustin', 'zoh' or 'matched', not 'euler'",
@@ -313,6 +324,33 @@ def test_refusal_message(mutation: Mutation, expected: str) -> None:
     message = str(info.value)
     assert "\n" not in message
     assert re.match(r"bad\.yaml: " + expected, message), message
+
+
+def test_rounding_and_overflow_are_the_arithmetic_enums() -> None:
+    """The file's strings become the members the arithmetic computes with (one enum each,
+    in the design and in FixedDesign); a member prints and serializes as its string."""
+    from nrcgen.controller.sections import discretize
+    from nrcgen.fixed.arithmetic import Overflow, Rounding
+    from nrcgen.fixed.quantize import quantize
+
+    data = example_dict("textbook_nrc")
+    # truncation takes 1 LSB of the budget at the command: 2 leave the inner nodes theirs
+    data.setdefault("fixed_point", {}).update(
+        rounding="truncate", overflow="wrap", error_budget_lsb=2.0
+    )
+    design = parse_design(yaml.safe_dump(data), "modes.yaml")
+    fp = design.fixed_point
+    assert fp.rounding is Rounding.TRUNCATE and fp.overflow is Overflow.WRAP
+    assert (str(fp.rounding), f"{fp.overflow}", f"[{fp.overflow:>6}]") == (
+        "truncate",
+        "wrap",
+        "[  wrap]",
+    )
+    dumped = design.model_dump(mode="json")["fixed_point"]  # the design hash, design.yaml
+    assert (dumped["rounding"], dumped["overflow"]) == ("truncate", "wrap")
+    fixed = quantize(discretize(design))
+    assert fixed.rounding is Rounding.TRUNCATE and fixed.overflow is Overflow.WRAP
+    assert (fixed.to_dict()["rounding"], fixed.to_dict()["overflow"]) == ("truncate", "wrap")
 
 
 @pytest.mark.parametrize(
