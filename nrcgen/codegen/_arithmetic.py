@@ -119,7 +119,7 @@ def arithmetic(fixed: FixedDesign) -> Arithmetic:
                 terms=tuple(terms),
                 shift=acc_frac - qnode.fmt.frac,
                 acc_bits=acc_bits,
-                overflow="saturate" if node.name == OUTPUT else fixed.overflow,
+                overflow="saturate" if node.name == OUTPUT else fixed.overflow.value,
                 clamp=clamp,
                 clamp_code=None if clamp is None else clamp >> clamp_shift,
                 clamp_shift=clamp_shift,

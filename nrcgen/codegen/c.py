@@ -88,7 +88,7 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
         "guard": f"{fixed.design.name.upper()}_H",
         "rounding": fixed.rounding.value.replace("-", "_"),
         "rounding_label": fixed.rounding.value,
-        "overflow": fixed.overflow,
+        "overflow": fixed.overflow.value,
         "error_bound_lsb": f"{fixed.error_bound_command_lsb:.4f}",
         "inputs": inputs,
         "command": {"label": fixed.command_format.label},

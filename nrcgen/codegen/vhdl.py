@@ -86,7 +86,7 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
         **header(fixed),
         "rounding": fixed.rounding.value.replace("-", "_"),
         "rounding_label": fixed.rounding.value,
-        "overflow": fixed.overflow,
+        "overflow": fixed.overflow.value,
         "error_bound_lsb": f"{fixed.error_bound_command_lsb:.4f}",
         "inputs": [
             {"label": fixed.fmt(name).label, "msb": fixed.fmt(name).word - 1} for name in INPUTS

@@ -37,6 +37,7 @@ from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim import native
 from nrcgen.sim.closedloop import simulate_closed_loop
 from nrcgen.sim.engine import rounding_shifts
+from nrcgen.sim.native import Implementation
 
 SAMPLES = 20000
 WINDOW = 1000
@@ -45,9 +46,11 @@ DITHER_LSB = 8  # +- codes of uniform ADC dither for the offset runs
 DITHER_SEED = 20240610
 
 
-def find_period(
-    states: Sequence[Any], window: int = WINDOW, max_period: int = MAX_PERIOD
-) -> int | None:
+#: A record of states: one value (or tuple) per sample, or (samples, components) rows.
+States = Sequence[Any] | np.ndarray
+
+
+def find_period(states: States, window: int = WINDOW, max_period: int = MAX_PERIOD) -> int | None:
     """Smallest p <= max_period with states[t] == states[t - p] over the last ``window``.
 
     1: a fixed point; None: neither within the record (or the record is too short).
@@ -69,7 +72,7 @@ def find_period(
 
 
 def classify(
-    states: Sequence[Any],
+    states: States,
     command: Sequence[int],
     window: int,
     max_period: int,
@@ -101,10 +104,10 @@ def run_open_loop(
     fixed: FixedDesign,
     reference: Sequence[int],
     measured: Sequence[int],
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> tuple[np.ndarray, list[int]]:
     """(state per sample, command codes) of the controller alone."""
-    loop = native.bittrue_loop(fixed, len(reference), implementation)
+    loop = native.choose_bittrue_loop(fixed, len(reference), implementation)
     run = loop(fixed, reference, measured, trace=True)
     assert run.trace is not None
     return run.trace, run.command.tolist()
@@ -132,7 +135,7 @@ def run_closed_loop(
     inner_only: bool = False,
     dither_lsb: int = 0,
     seed: int = DITHER_SEED,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> CycleRun:
     """The bit-true controller in the loop with the ZOH plant (as simulate_closed_loop).
 
@@ -142,7 +145,7 @@ def run_closed_loop(
     ``implementation``: ``reference`` (Python), ``fast`` (the C loop kernel), ``auto``.
     """
     noise = dither_codes(len(reference), dither_lsb, seed) if dither_lsb else None
-    loop = native.bittrue_loop(fixed, len(reference), implementation)
+    loop = native.choose_bittrue_loop(fixed, len(reference), implementation)
     run = loop(fixed, reference, dither=noise, inner_only=inner_only, trace=True)
     count = max(len(reference), 1)
     shifts = rounding_shifts(fixed)
@@ -153,19 +156,22 @@ def run_closed_loop(
     return CycleRun(run.trace, run.command.tolist(), means, active)
 
 
-def _with_rounding(fixed: FixedDesign, rounding: str) -> FixedDesign:
+def _with_rounding(fixed: FixedDesign, rounding: Rounding) -> FixedDesign:
     """The design quantized with another rounding mode; truncation gets twice the budget
     (its command rounding takes 1 LSB instead of 1/2: the internal shares stay the same)."""
     design = fixed.design
     fp = design.fixed_point
-    if fp.rounding == rounding:
+    # model_copy does not validate: the member itself goes in, never its string
+    mode = Rounding(rounding)
+    if fp.rounding is mode:
         return fixed
     budget = fp.error_budget_lsb
-    if rounding == "truncate" and fp.rounding != "truncate":
+    truncate = Rounding.TRUNCATE
+    if mode is truncate and fp.rounding is not truncate:
         budget *= 2.0
-    elif fp.rounding == "truncate" and rounding != "truncate":
+    elif fp.rounding is truncate and mode is not truncate:
         budget /= 2.0
-    new_fp = fp.model_copy(update={"rounding": rounding, "error_budget_lsb": budget})
+    new_fp = fp.model_copy(update={"rounding": mode, "error_budget_lsb": budget})
     # the sections do not depend on the fixed-point settings: the same discretization
     other = design.model_copy(update={"fixed_point": new_fp})
     return quantize(dataclasses.replace(fixed.discrete, design=other))
@@ -195,7 +201,7 @@ def predicted_offset(
     samples: int,
     bias_lsb: dict[str, float],
     inner_only: bool = True,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> np.ndarray:
     """Command (value units) of the float loop driven only by constant rounding errors.
 
@@ -204,7 +210,7 @@ def predicted_offset(
     saturation, zero reference; each rounded node adds ``bias_lsb`` of its LSB.
     """
     bias = {name: b * float(fixed.node(name).fmt.lsb) for name, b in bias_lsb.items()}
-    loop = native.float_loop(fixed, implementation)
+    loop = native.choose_float_loop(fixed, implementation)
     run = loop(
         fixed, None, samples=samples, direct=True, inner_only=inner_only, saturate=False, bias=bias
     )
@@ -216,7 +222,7 @@ def truncation_offset(
     samples: int = SAMPLES,
     window: int = WINDOW * 5,
     dither_lsb: int = DITHER_LSB,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> dict[str, Any]:
     """Mean command (LSB) over the last ``window`` samples of the dithered inner loop.
 
@@ -228,7 +234,7 @@ def truncation_offset(
     lsb = float(fixed.command_format.lsb)
     zeros = [0] * samples
     out: dict[str, Any] = {"samples": samples, "window": window, "dither_lsb": dither_lsb}
-    for mode in ("truncate", "round-half-even"):
+    for mode in (Rounding.TRUNCATE, Rounding.ROUND_HALF_EVEN):
         variant = _with_rounding(fixed, mode)
         run = run_closed_loop(
             variant, zeros, inner_only=True, dither_lsb=dither_lsb, implementation=implementation
@@ -243,7 +249,7 @@ def truncation_offset(
             offset = predicted_offset(variant, samples, bias, implementation=implementation)
             return float(np.mean(offset[-window:])) / lsb
 
-        out[mode] = {
+        out[mode.value] = {
             "gamma_effective": gamma,
             "amplification": amplification,
             "command_bias_lsb": bias_cmd,
@@ -272,7 +278,7 @@ def limit_cycles(
     max_period: int = MAX_PERIOD,
     levels: Sequence[float] = (0.0, 1.0 / 64),
     offset: bool = True,
-    implementation: str = "auto",
+    implementation: Implementation = "auto",
 ) -> dict[str, Any]:
     """Fixed points and limit cycles under constant inputs, alone and in the loop (JSON-ready).
 
@@ -293,7 +299,9 @@ def limit_cycles(
 
     def open_case(label: str, r: list[int], y: list[int], codes: dict[str, int]) -> dict[str, Any]:
         states, command = run_open_loop(fixed, r, y, implementation)
-        floating = float(native.float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        floating = (
+            float(native.choose_float_loop(fixed, implementation)(fixed, r, y).command[-1]) / lsb
+        )
         found = classify(states, command, window, max_period, names)
         deviation = {"float_deviation_lsb": found["command_last"] - floating}
         return {"input": label} | codes | found | deviation
