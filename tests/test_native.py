@@ -329,7 +329,7 @@ def test_the_fast_engine_asks_the_limit_check(limit: str, monkeypatch: pytest.Mo
     with pytest.raises(QuantizationError, match=re.escape(problems[0])):
         native.kernel(fixed)
     if limit != "identifier":  # the reference engine runs any design the model holds
-        assert native.simulate(fixed, reference, measured).engine == "reference"
+        assert native.simulate(fixed, reference, measured).implementation == "reference"
 
 
 def test_a_design_beyond_the_generated_c_falls_back_to_the_python_loop() -> None:
