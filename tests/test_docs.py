@@ -108,6 +108,8 @@ def test_readme_starts_with_install_and_test_commands() -> None:
     assert "bash .ci/run" in text
     ci = (ROOT / ".ci" / "run").read_text()
     assert "python3 -m pytest" in ci
+    for check in ("python3 -m ruff check .", "python3 -m ruff format --check .", "python3 -m mypy"):
+        assert check in ci, f".ci/run does not run {check!r}"
 
 
 @pytest.mark.parametrize("ci", ["true", ""])
