@@ -33,7 +33,7 @@ from nrcgen import vectors  # noqa: E402
 from nrcgen.build import build_files  # noqa: E402
 from nrcgen.codegen import arithmetic, render  # noqa: E402
 from nrcgen.controller.sections import discretize  # noqa: E402
-from nrcgen.design.schema import load_design, parse_design  # noqa: E402
+from nrcgen.design import load_design, parse_design  # noqa: E402
 from nrcgen.fixed.design_analysis import analyze_design  # noqa: E402
 from nrcgen.fixed.quantize import FixedDesign, quantize  # noqa: E402
 from nrcgen.sim import native  # noqa: E402

@@ -1,8 +1,20 @@
 """nrcgen: bit-true fixed-point C and VHDL from an NRC active-damping + tracking design.
 
-The API below loads its modules (numpy, scipy, pydantic) on first use (PEP 562), so that
-``nrcgen`` and ``python -m nrcgen`` start with nothing but the error classes loaded and
-handle Ctrl-C from the first moment (:mod:`nrcgen.__main__`).
+The public API, one name per stage of the pipeline (docs/architecture.md)::
+
+    design = load_design("design.yaml")          # Design (validated, frozen)
+    analysis = analyze(design)                   # Analysis: continuous loops (Sec. II-IV)
+    discrete = discretize(design)                # DiscreteDesign: every section mapped
+    fixed = quantize(discrete)                   # FixedDesign: formats, ranges, error bound
+    everything = analyze_design(design)          # DesignAnalysis: continuous, sampled, fixed
+    files = render(fixed)                        # {path: text}: C, VHDL, LabVIEW constants
+    codes = simulate_bittrue(fixed, r, y).command  # the bit-true model
+    files = build_files(design)                  # every file of `nrcgen build`, as data
+
+``LTI`` is nrcgen's state-space type (``to_control()`` / ``LTI.from_control()`` convert to
+and from python-control). The names load their modules (numpy, scipy, pydantic) on first
+use (PEP 562), so that ``nrcgen`` and ``python -m nrcgen`` start with nothing but the error
+classes loaded and handle Ctrl-C from the first moment (:mod:`nrcgen.__main__`).
 """
 
 from __future__ import annotations
@@ -14,16 +26,44 @@ from nrcgen.errors import DesignError, NrcgenError, QuantizationError, Verificat
 
 if TYPE_CHECKING:
     from nrcgen.analysis.continuous import Analysis, analyze
-    from nrcgen.design.schema import Design, load_design, parse_design
+    from nrcgen.analysis.sampled import SampledAnalysis, analyze_sampled
+    from nrcgen.build import build_files, write_build
+    from nrcgen.codegen import render
+    from nrcgen.controller.sections import DiscreteDesign, Sections, discretize, sections
+    from nrcgen.design import Design, load_design, parse_design
+    from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+    from nrcgen.fixed.quantize import FixedDesign, quantize
+    from nrcgen.lti.system import LTI
+    from nrcgen.sim.closedloop import simulate_closed_loop
+    from nrcgen.sim.engine import simulate_bittrue, simulate_float
+    from nrcgen.verify.tools import run_verification
 
 __version__ = "0.1.0"
 
 _LAZY = {
     "Analysis": "nrcgen.analysis.continuous",
     "analyze": "nrcgen.analysis.continuous",
-    "Design": "nrcgen.design.schema",
-    "load_design": "nrcgen.design.schema",
-    "parse_design": "nrcgen.design.schema",
+    "SampledAnalysis": "nrcgen.analysis.sampled",
+    "analyze_sampled": "nrcgen.analysis.sampled",
+    "build_files": "nrcgen.build",
+    "write_build": "nrcgen.build",
+    "render": "nrcgen.codegen",
+    "DiscreteDesign": "nrcgen.controller.sections",
+    "Sections": "nrcgen.controller.sections",
+    "discretize": "nrcgen.controller.sections",
+    "sections": "nrcgen.controller.sections",
+    "Design": "nrcgen.design",
+    "load_design": "nrcgen.design",
+    "parse_design": "nrcgen.design",
+    "DesignAnalysis": "nrcgen.fixed.design_analysis",
+    "analyze_design": "nrcgen.fixed.design_analysis",
+    "FixedDesign": "nrcgen.fixed.quantize",
+    "quantize": "nrcgen.fixed.quantize",
+    "LTI": "nrcgen.lti.system",
+    "simulate_closed_loop": "nrcgen.sim.closedloop",
+    "simulate_bittrue": "nrcgen.sim.engine",
+    "simulate_float": "nrcgen.sim.engine",
+    "run_verification": "nrcgen.verify.tools",
 }
 
 
@@ -34,14 +74,32 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "LTI",
     "Analysis",
     "Design",
+    "DesignAnalysis",
     "DesignError",
+    "DiscreteDesign",
+    "FixedDesign",
     "NrcgenError",
     "QuantizationError",
+    "SampledAnalysis",
+    "Sections",
     "VerificationError",
     "__version__",
     "analyze",
+    "analyze_design",
+    "analyze_sampled",
+    "build_files",
+    "discretize",
     "load_design",
     "parse_design",
+    "quantize",
+    "render",
+    "run_verification",
+    "sections",
+    "simulate_bittrue",
+    "simulate_closed_loop",
+    "simulate_float",
+    "write_build",
 ]

@@ -25,7 +25,8 @@ from nrcgen.analysis.continuous import Analysis, OuterLoop
 from nrcgen.analysis.sampled import SampledAnalysis, SampledInnerLoop
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.controller.sections import discretize
-from nrcgen.design.schema import Design, load_design
+from nrcgen.design import load_design
+from nrcgen.design.schema import Design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from nrcgen.design.schema import Design, parse_design
+from nrcgen.design import parse_design
+from nrcgen.design.schema import Design
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 import yaml
 
-from nrcgen.design.schema import load_design, parse_design
+from nrcgen.design import load_design, parse_design
 from nrcgen.errors import DesignError
 from tests.conftest import EXAMPLES, example_dict
 

@@ -12,7 +12,8 @@ from typing import Any
 import pytest
 from pydantic import BaseModel
 
-from nrcgen.design.schema import Design, FormatSpec, _inner_model
+from nrcgen.design._loader import _inner_model
+from nrcgen.design.schema import Design, FormatSpec
 from tests.conftest import ROOT
 
 
@@ -64,7 +65,7 @@ def _shared_schema() -> Path | None:
 def test_every_key_of_the_shared_schema_is_accepted() -> None:
     """The shipped p621 example is the schema file's content: it must validate unchanged.
     Without the shared schema this is a skip, with its reason; in CI it is a failure."""
-    from nrcgen.design.schema import load_design
+    from nrcgen.design import load_design
 
     schema = _shared_schema()
     if schema is None:

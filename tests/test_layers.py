@@ -133,3 +133,24 @@ def test_the_contract_sees_a_violation(tmp_path: Path) -> None:
     target = _existing(imports[0][1], set(MODULES))
     assert target == "nrcgen.report.data"
     assert _rank(target) > _rank("nrcgen.design.bad")
+
+
+def test_the_public_api_resolves_and_loads_nothing_heavy_until_used() -> None:
+    """nrcgen/__init__.py states the API: every name resolves, to the object of the stage
+    that owns it, and importing nrcgen alone loads none of numpy, scipy or pydantic."""
+    import subprocess
+    import sys
+
+    import nrcgen
+
+    for name in nrcgen.__all__:
+        value = getattr(nrcgen, name)
+        owner = getattr(value, "__module__", None)
+        if owner is not None and name != "__version__":
+            assert owner.startswith("nrcgen."), (name, owner)
+    code = (
+        "import sys, nrcgen; heavy = {'numpy', 'scipy', 'pydantic', 'yaml'} & set(sys.modules);"
+        "print(sorted(heavy))"
+    )
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert loaded.stdout.strip() == "[]", loaded.stdout + loaded.stderr

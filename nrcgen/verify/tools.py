@@ -25,7 +25,7 @@ from nrcgen._files import directory_lock, write_atomically
 from nrcgen._json import to_json
 from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
-from nrcgen.design.schema import load_design
+from nrcgen.design import load_design
 from nrcgen.errors import VerificationError
 from nrcgen.fixed.quantize import quantize
 from nrcgen.sim.engine import simulate_bittrue
