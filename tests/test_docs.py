@@ -122,3 +122,16 @@ def test_a_missing_shared_schema_is_a_skip_locally_and_a_failure_in_ci(
     outcome = pytest.fail.Exception if ci else pytest.skip.Exception
     with pytest.raises(outcome, match="shared/design-schema.yaml not found"):
         test_every_key_of_the_shared_schema_is_accepted()
+
+
+def test_the_readme_s_python_examples_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every python code block of the README runs as printed (from the checkout's root)."""
+    fence = "`" * 3
+    pattern = fence + r"python\n(.*?)" + fence
+    blocks = re.findall(pattern, (ROOT / "README.md").read_text(), re.DOTALL)
+    assert blocks
+    monkeypatch.chdir(ROOT)
+    namespace: dict[str, Any] = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    assert "c/p621_nrc.c" in namespace["files"]
