@@ -1,10 +1,11 @@
 """Results remembered per design object, for as long as that object lives.
 
-A build asks the same questions of one :class:`~nrcgen.fixed.quantize.FixedDesign` many times
-(whether the fast kernels apply, the analytic T_yr, the test stream); the objects are
-frozen, so an answer computed once stays true. Keys are the object's identity plus the
-extra arguments; a weak reference drops the entry when the object goes away (an id can be
-reused after that, never before).
+Left for :mod:`nrcgen.sim.native` alone (its kernel sources and whether a design fits the
+generated C), until the limit checks are split from the context building (issue 14):
+every other stage computes its result once where the work starts and passes it on. The
+objects are frozen, so an answer computed once stays true. Keys are the object's identity
+plus the extra arguments; a weak reference drops the entry when the object goes away (an
+id can be reused after that, never before).
 """
 
 from __future__ import annotations

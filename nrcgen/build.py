@@ -98,12 +98,22 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
 def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, Any]]:
     """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces."""
     t = fixed.design.sample_time_s
+    engines = ("float", "bittrue")
     settle = closedloop.settle_samples(fixed)  # the same transient for every run
+    loops = closedloop.analytic_loops(fixed, engines)  # the analytic T_yr, built once
     table = closedloop.tracking_table(
-        fixed, closedloop.measurable(closedloop.TABLE_FREQUENCIES_HZ, t), skip=settle
+        fixed,
+        closedloop.measurable(closedloop.TABLE_FREQUENCIES_HZ, t),
+        engines=engines,
+        skip=settle,
+        loops=loops,
     )
     bandwidths = closedloop.measured_bandwidths(
-        fixed, ("float", "bittrue"), np.array(closedloop.measurable(FRF_GRID_HZ, t)), skip=settle
+        fixed,
+        engines,
+        np.array(closedloop.measurable(FRF_GRID_HZ, t)),
+        skip=settle,
+        loops=loops,
     )
     traces = {}
     amplitude = closedloop.default_amplitude(fixed)
@@ -135,7 +145,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files = render(fixed)
     built = vectors.build_stimulus(fixed)  # with the segments that kill the mutants
     reference, measured = built.reference, built.measured
-    trace = vectors.error_trace(fixed)  # the bit-true and float runs on the vectors
+    trace = vectors.error_trace(fixed, built=built)  # the bit-true and float runs on them
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")

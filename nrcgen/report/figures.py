@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from nrcgen import _memo as memo
 from nrcgen.analysis.continuous import loop_responses
 from nrcgen.analysis.sampled import sampled_loop_responses
 from nrcgen.controller.sections import DiscreteController, DiscreteDesign
@@ -267,12 +266,10 @@ def _sampled(design: Design, controller: DiscreteController, omega: Array) -> di
 def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[str, Any]:
     """``freq_hz`` and the loop functions (G, C_t, C_d, G_d, L, T_yr, S_yn, PS_yd,
     T_xr_prime, S_xn) of the ``continuous`` design (exact delay), the sampled loop with
-    the ``float`` discrete controller and with the ``fixed`` (quantized) controller."""
-    if freq_hz is None:  # the loop plots' grid: both draw it, computed once per analysis
-        grid = frequency_grid_hz(analysis.fixed.design)
-        return memo.per_object("loop data", analysis, None, lambda: loop_data(analysis, grid))
+    the ``float`` discrete controller and with the ``fixed`` (quantized) controller.
+    Default grid: the loop plots' (:func:`frequency_grid_hz`)."""
     design = analysis.fixed.design
-    f = np.asarray(freq_hz)
+    f = np.asarray(frequency_grid_hz(design) if freq_hz is None else freq_hz)
     w = 2.0 * math.pi * f
     return {
         "freq_hz": f,
@@ -282,10 +279,11 @@ def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[st
     }
 
 
-def inner_loop_magnitude_plot(analysis: DesignAnalysis) -> str:
-    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed."""
+def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
+    """|G| and |G_d| (paper Figs. 8/10): continuous exact, sampled float and fixed.
+    ``data``: :func:`loop_data` on its default grid when already computed."""
     design = analysis.fixed.design
-    data = loop_data(analysis)
+    data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
     fig, cells = _figure("inner_loop_magnitude", 8.0, 6.5, 2, top=0.65, height_ratios=[3, 1.4])
     top, bottom = _shared_x(fig, [row[0] for row in cells])
@@ -476,11 +474,12 @@ DUAL_LOOP_PANELS = (
 )
 
 
-def dual_loop_plot(analysis: DesignAnalysis) -> str:
+def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None) -> str:
     """|T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| (paper Figs. 16-18) and |L|: continuous,
-    sampled float and sampled fixed point."""
+    sampled float and sampled fixed point. ``data``: :func:`loop_data` on its default
+    grid when already computed."""
     design = analysis.fixed.design
-    data = loop_data(analysis)
+    data = loop_data(analysis) if data is None else data
     f = data["freq_hz"]
     fig, cells = _figure("dual_loop", 10.0, 10.0, 3, 2, top=0.6, hgap=0.38, wgap=0.8)
     axes = _shared_x(fig, [cell for row in cells for cell in row])
@@ -827,10 +826,12 @@ def all_plots(
     error_trace: dict[str, Any] | None = None,
     tracking: dict[str, Any] | None = None,
 ) -> dict[str, str]:
-    """Every plot (name -> SVG) in report order; those whose data is None are skipped."""
+    """Every plot (name -> SVG) in report order; those whose data is None are skipped.
+    The loop functions both loop plots draw are computed once."""
+    loops = loop_data(analysis)
     plots = {
-        "dual_loop": dual_loop_plot(analysis),
-        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis),
+        "dual_loop": dual_loop_plot(analysis, loops),
+        "inner_loop_magnitude": inner_loop_magnitude_plot(analysis, loops),
         "inner_loop_poles": inner_loop_poles_plot(analysis),
         "gamma_matching": gamma_plot(analysis),
     }

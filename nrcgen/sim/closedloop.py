@@ -24,14 +24,13 @@ Physical units (the formats' value units) at the edges; raw codes only inside an
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
-from nrcgen import _memo as memo
 from nrcgen._files import open_regular
 from nrcgen.analysis import continuous as analysis
 from nrcgen.analysis.sampled import sampled_loop_responses
@@ -503,33 +502,102 @@ def reference_signal(spec: str, duration_s: float | None, sample_time_s: float) 
 # Analytic loop, transient
 
 
+#: The bands (dB) of the closed loop's bandwidths (Sec. V-D).
+BANDS_DB = (1.0, 3.0)
+
+
+def _loop_kind(engine: str) -> str:
+    """``continuous`` for the analog engine, ``sampled`` for ``float`` and ``bittrue``."""
+    _check_engine(engine)
+    return "continuous" if engine == "continuous" else "sampled"
+
+
+@dataclass(frozen=True)
+class AnalyticLoop:
+    """The analytic loop of an engine (Sec. II), built once and passed to what probes it.
+
+    ``kind``: ``sampled`` (the ``float`` and ``bittrue`` engines: z = e^{j w T}, the quantized
+    coefficients of :func:`nrcgen.fixed.quantize.fixed_controller`, the exact ZOH plant) or
+    ``continuous`` (the exact delay, :func:`analysis.loop_responses`). ``responses``: an
+    evaluator of G, C_t, C_d, G_d, L, T_yr, S_yn at angular frequencies.
+    ``bandwidths_hz``: per band of :data:`BANDS_DB`, the +-band dB bandwidth of T_yr
+    (:func:`analysis.band_exit_hz` on the analysis grid: None if T_yr never leaves the band
+    below Nyquist, 0.0 if it starts outside), the figures of ``nrcgen analyze``.
+    """
+
+    kind: str
+    responses: Callable[[Array], dict[str, Array]]
+    bandwidths_hz: dict[float, float | None]
+
+    def t_yr(self, omega_rad_s: Array) -> Array:
+        """T_yr = G C_t / (1 + G (C_t + C_d)) at angular frequencies."""
+        return self.responses(np.atleast_1d(omega_rad_s))["T_yr"]
+
+
+def _responses(fixed: FixedDesign, kind: str) -> Callable[[Array], dict[str, Array]]:
+    if kind == "continuous":
+        design = fixed.design
+        return lambda w: analysis.loop_responses(design, np.atleast_1d(w))
+    return sampled_loop_responses(fixed.design, fixed_controller(fixed))
+
+
+def _band_exit_hz(
+    t_yr: Callable[[Array], Array], fixed: FixedDesign, band_db: float
+) -> float | None:
+    def t_db(w: Array) -> Array:
+        return 20.0 * np.log10(np.abs(t_yr(w)))
+
+    return analysis.band_exit_hz(t_db, analysis.frequency_grid_rad_s(fixed.design), band_db)
+
+
+def analytic_loop(fixed: FixedDesign, engine: str = "bittrue") -> AnalyticLoop:
+    """The :class:`AnalyticLoop` of an engine (``float`` and ``bittrue`` have the same)."""
+    kind = _loop_kind(engine)
+    responses = _responses(fixed, kind)
+
+    def t_yr(w: Array) -> Array:
+        return responses(np.atleast_1d(w))["T_yr"]
+
+    bandwidths = {band: _band_exit_hz(t_yr, fixed, band) for band in BANDS_DB}
+    return AnalyticLoop(kind, responses, bandwidths)
+
+
+def analytic_loops(fixed: FixedDesign, engines: Sequence[str]) -> dict[str, AnalyticLoop]:
+    """Per engine its :class:`AnalyticLoop`, each loop built once (``float`` and ``bittrue``
+    share the sampled one)."""
+    by_kind: dict[str, AnalyticLoop] = {}
+    out = {}
+    for engine in engines:
+        kind = _loop_kind(engine)
+        if kind not in by_kind:
+            by_kind[kind] = analytic_loop(fixed, engine)
+        out[engine] = by_kind[kind]
+    return out
+
+
 def t_yr_response(fixed: FixedDesign, engine: str = "bittrue") -> Callable[[Array], Array]:
     """An evaluator of T_yr = G C_t / (1 + G (C_t + C_d)) at angular frequencies (Sec. II).
 
     ``bittrue`` / ``float``: the sampled loop at z = e^{j w T} with the quantized
     coefficients (:func:`nrcgen.fixed.quantize.fixed_controller`, the exact ZOH plant);
     ``continuous``: the continuous loop with the exact delay (:func:`analysis.loop_responses`).
+    A new evaluator per call: who probes one loop often builds it once
+    (:func:`analytic_loop`) and passes it on.
     """
-    _check_engine(engine)
-    if engine == "continuous":
-        design = fixed.design
-        return lambda w: analysis.loop_responses(design, np.atleast_1d(w))["T_yr"]
-    # float and bittrue: the same sampled loop (the quantized coefficients), built once
-    loops = memo.per_object(
-        "sampled loop responses",
-        fixed,
-        None,
-        lambda: sampled_loop_responses(fixed.design, fixed_controller(fixed)),
-    )
-    return lambda w: loops(w)["T_yr"]
+    responses = _responses(fixed, _loop_kind(engine))
+    return lambda w: responses(np.atleast_1d(w))["T_yr"]
 
 
 def analytic_t_yr(
-    fixed: FixedDesign, frequencies_hz: npt.ArrayLike, engine: str = "bittrue"
+    fixed: FixedDesign,
+    frequencies_hz: npt.ArrayLike,
+    engine: str = "bittrue",
+    loop: AnalyticLoop | None = None,
 ) -> Array:
-    """T_yr of the engine's analytic loop (:func:`t_yr_response`) at frequencies in Hz."""
+    """T_yr of the engine's analytic loop (``loop``, default :func:`t_yr_response`) at
+    frequencies in Hz."""
     w = 2.0 * math.pi * np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
-    return t_yr_response(fixed, engine)(w)
+    return (loop.t_yr if loop is not None else t_yr_response(fixed, engine))(w)
 
 
 #: Points of the grid on which the phase of T_yr is unwrapped from DC.
@@ -556,9 +624,16 @@ def _phase_lags(t_yr: Callable[[Array], Array], frequencies_hz: Sequence[float])
     return lags
 
 
-def phase_lag_deg(fixed: FixedDesign, frequency_hz: float, engine: str = "bittrue") -> float:
-    """phi_l = -arg T_yr(f) in degrees, unwrapped from DC (T_yr(0) = 1 with the integrator)."""
-    return _phase_lags(t_yr_response(fixed, engine), [frequency_hz])[0]
+def phase_lag_deg(
+    fixed: FixedDesign,
+    frequency_hz: float,
+    engine: str = "bittrue",
+    loop: AnalyticLoop | None = None,
+) -> float:
+    """phi_l = -arg T_yr(f) in degrees, unwrapped from DC (T_yr(0) = 1 with the integrator);
+    ``loop``: the engine's analytic loop when already built."""
+    t_yr = loop.t_yr if loop is not None else t_yr_response(fixed, engine)
+    return _phase_lags(t_yr, [frequency_hz])[0]
 
 
 def settle_samples(fixed: FixedDesign) -> int:
@@ -657,6 +732,7 @@ def tracking_table(
     engines: Sequence[str] = ("float", "bittrue"),
     output: str = "measured",
     skip: int | None = None,
+    loops: Mapping[str, AnalyticLoop] | None = None,
 ) -> list[dict[str, object]]:
     """Table I of the paper in simulation: e_max, e_rms per frequency and engine.
 
@@ -664,7 +740,8 @@ def tracking_table(
     transient, default :func:`settle_samples`), a window of whole periods (at least
     ``periods`` and ``min_window_s``), and N_d more samples for the shift. phi_l is the lag
     of the analytic T_yr (:func:`phase_lag_deg`: the sampled loop for ``float`` and
-    ``bittrue``, the continuous loop for ``continuous``). ``output``: ``measured`` (the ADC
+    ``bittrue``, the continuous loop for ``continuous``; ``loops``: per engine, when already
+    built, default :func:`analytic_loops`). ``output``: ``measured`` (the ADC
     value, what the paper measured) or ``position``. Each row also has the errors the
     analytic T_yr predicts for a perfect sinusoid, A |1 - T_yr e^{j w N_d T}| (peak) and
     that / sqrt 2 (rms), and the overflow/saturation events of each run.
@@ -681,7 +758,8 @@ def tracking_table(
     ts = fixed.design.sample_time_s
     amp = default_amplitude(fixed) if amplitude is None else float(amplitude)
     settle = settle_samples(fixed) if skip is None else skip
-    responses = {engine: t_yr_response(fixed, engine) for engine in engines}
+    loops = analytic_loops(fixed, engines) if loops is None else loops
+    responses = {engine: loops[engine].t_yr for engine in engines}
     freqs = [float(f) for f in frequencies_hz]
     lags = (
         {
@@ -811,14 +889,20 @@ def measurable(frequencies_hz: Sequence[float], sample_time_s: float) -> list[fl
     return [f for f in frequencies_hz if f < MEASURABLE_FRACTION_FS / sample_time_s]
 
 
-def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
+def default_frf_grid(
+    fixed: FixedDesign,
+    engines: Sequence[str],
+    loops: Mapping[str, AnalyticLoop] | None = None,
+) -> Array:
     """10 points per decade from 10 Hz to 1.3 x the analytic +-3 dB bandwidth, plus points at
     +-0.5, +-1.5, +-2.5 and +-4 % around each analytic band exit of each engine's loop (none
-    on it: the measured exit is an interpolation between two measured points)."""
+    on it: the measured exit is an interpolation between two measured points). ``loops``:
+    the engines' analytic loops when already built."""
+    loops = analytic_loops(fixed, engines) if loops is None else loops
     exits: list[float] = []
     for engine in engines:
-        for band in (1.0, 3.0):
-            value = analytic_bandwidth_hz(fixed, band, engine)
+        for band in BANDS_DB:
+            value = loops[engine].bandwidths_hz[band]
             if value:
                 exits.append(value)
     highest = MEASURABLE_FRACTION_FS / fixed.design.sample_time_s
@@ -830,16 +914,14 @@ def default_frf_grid(fixed: FixedDesign, engines: Sequence[str]) -> Array:
 
 
 def analytic_bandwidth_hz(
-    fixed: FixedDesign, band_db: float, engine: str = "bittrue"
+    fixed: FixedDesign, band_db: float, engine: str = "bittrue", loop: AnalyticLoop | None = None
 ) -> float | None:
-    """The +-band_db bandwidth of the analytic T_yr (``analysis.band_exit_hz``)."""
-    omega = analysis.frequency_grid_rad_s(fixed.design)
-    t_yr = t_yr_response(fixed, engine)
-
-    def t_db(w: Array) -> Array:
-        return 20.0 * np.log10(np.abs(t_yr(w)))
-
-    return analysis.band_exit_hz(t_db, omega, band_db)
+    """The +-band_db bandwidth of the analytic T_yr (``analysis.band_exit_hz``); ``loop``:
+    the engine's analytic loop when already built."""
+    if loop is not None and band_db in loop.bandwidths_hz:
+        return loop.bandwidths_hz[band_db]
+    t_yr = loop.t_yr if loop is not None else t_yr_response(fixed, engine)
+    return _band_exit_hz(t_yr, fixed, band_db)
 
 
 def measured_bandwidths(
@@ -848,18 +930,21 @@ def measured_bandwidths(
     frequencies_hz: npt.ArrayLike | None = None,
     amplitude: float | None = None,
     skip: int | None = None,
+    loops: Mapping[str, AnalyticLoop] | None = None,
 ) -> dict[str, dict[str, object]]:
     """+-1 dB and +-3 dB bandwidths of the measured T_yr per engine, beside the analytic ones.
 
     Per engine: ``bandwidth_1db_hz``, ``bandwidth_3db_hz`` (:func:`band_exit_from_points`
     on :func:`measured_frf` over ``frequencies_hz``, default :func:`default_frf_grid`),
     ``peak_db`` (largest measured |T_yr|), ``analytic_1db_hz``, ``analytic_3db_hz`` (the
-    engine's analytic loop), and the grid with the measured gains (dB) and phases (deg).
+    engine's analytic loop; ``loops``: per engine, when already built, default
+    :func:`analytic_loops`), and the grid with the measured gains (dB) and phases (deg).
     """
     for engine in engines:
         _check_engine(engine)
+    loops = analytic_loops(fixed, engines) if loops is None else loops
     grid = (
-        default_frf_grid(fixed, engines)
+        default_frf_grid(fixed, engines, loops)
         if frequencies_hz is None
         else np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
     )
@@ -878,8 +963,8 @@ def measured_bandwidths(
             "bandwidth_1db_hz": band_exit_from_points(grid, db, 1.0),
             "bandwidth_3db_hz": band_exit_from_points(grid, db, 3.0),
             "peak_db": float(np.max(db[seen])) if seen.any() else None,
-            "analytic_1db_hz": analytic_bandwidth_hz(fixed, 1.0, engine),
-            "analytic_3db_hz": analytic_bandwidth_hz(fixed, 3.0, engine),
+            "analytic_1db_hz": loops[engine].bandwidths_hz[1.0],
+            "analytic_3db_hz": loops[engine].bandwidths_hz[3.0],
             "frequencies_hz": grid.tolist(),
             "gain_db": [float(v) if ok else None for v, ok in zip(db, seen, strict=True)],
             "phase_deg": [float(v) if ok else None for v, ok in zip(phase, seen, strict=True)],

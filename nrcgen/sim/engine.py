@@ -18,7 +18,6 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from nrcgen import _memo as memo
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.fixed.arithmetic import Overflow, Rounding
 from nrcgen.fixed.quantize import FixedDesign
@@ -69,13 +68,12 @@ def _compile(fixed: FixedDesign) -> tuple[list[str], list[_Step]]:
 
 def rounding_shifts(fixed: FixedDesign) -> dict[str, int]:
     """Bits each rounded node discards (its accumulator fraction minus its own), for the
-    nodes that round (shift > 0), in schedule order: where the rounding errors arise."""
+    nodes that round (shift > 0), in schedule order: where the rounding errors arise.
 
-    def compute() -> dict[str, int]:
-        names, steps = _compile(fixed)
-        return {names[step.index]: step.shift for step in steps if step.shift > 0}
-
-    return dict(memo.per_object("rounding shifts", fixed, None, compute))
+    Read from the quantized nodes directly (the ``shift`` of :func:`_compile`'s steps):
+    cheap enough for the closed loop's kernels to ask it on every run."""
+    shifts = {q.name: q.accumulator_frac - q.fmt.frac for q in fixed.nodes}
+    return {name: shift for name, shift in shifts.items() if shift > 0}
 
 
 def _input_limits(fixed: FixedDesign) -> list[tuple[str, int, int, str]]:
@@ -263,17 +261,13 @@ FloatPlan = list[tuple[int, tuple[tuple[int, int, float], ...], float | None]]
 def float_plan(fixed: FixedDesign) -> FloatPlan:
     """The float engine's schedule: per node (signal index, terms (signal index, delay,
     gain x quantized coefficient), anti-windup clamp in value units or None); signal
-    indices as ``_compile`` numbers them (the inputs first)."""
-    return list(memo.per_object("float plan", fixed, None, lambda: _float_plan(fixed)))
-
-
-def _float_plan(fixed: FixedDesign) -> FloatPlan:
-    names, steps = _compile(fixed)
-    formats = [fixed.fmt(name) for name in names]
+    indices as ``_compile`` numbers them (the inputs first). A new plan on every call (a
+    stepper builds it once, for its run)."""
+    names = [*INPUTS, *(n.name for n in fixed.program.nodes)]
     coeff_value = {c.name: c.quantized for c in fixed.coefficients.values()}
     index = {name: i for i, name in enumerate(names)}
     plan = []
-    for node, step in zip(fixed.program.nodes, steps, strict=True):
+    for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
         terms = tuple(
             (
                 index[t.operand],
@@ -282,8 +276,8 @@ def _float_plan(fixed: FixedDesign) -> FloatPlan:
             )
             for t in node.terms
         )
-        clamp = None if step.clamp is None else step.clamp * float(formats[step.index].lsb)
-        plan.append((step.index, terms, clamp))
+        clamp = None if qnode.clamp_raw is None else qnode.clamp_raw * float(qnode.fmt.lsb)
+        plan.append((index[node.name], terms, clamp))
     return plan
 
 

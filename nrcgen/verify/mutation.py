@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 
 from nrcgen import __version__
-from nrcgen import _memo as memo
 from nrcgen.codegen.context import _environment, build_context
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import NrcgenError
@@ -170,11 +169,10 @@ def schedule(fixed: FixedDesign) -> Schedule:
     """The arithmetic of the emitted C and VHDL, read from the context the templates print.
 
     Raises :class:`~nrcgen.errors.QuantizationError` for a design the generated code does not
-    support (as :func:`nrcgen.codegen.context.render` does).
+    support (as :func:`nrcgen.codegen.context.render` does). A new schedule per call: the
+    mutant search asks once and passes it on (:func:`equivalent`'s ``base``).
     """
-    return memo.per_object(
-        "schedule", fixed, None, lambda: _schedule(build_context(fixed), fixed.rounding)
-    )
+    return _schedule(build_context(fixed), fixed.rounding)
 
 
 def _schedule(context: dict[str, Any], rounding: Rounding) -> Schedule:
@@ -383,13 +381,17 @@ def node_output(op: Op, acc: np.ndarray, rounding: Rounding) -> np.ndarray:
 
 
 def equivalent(
-    fixed: FixedDesign, mutant: Mutant, bounds: dict[str, tuple[int, int]] | None = None
+    fixed: FixedDesign,
+    mutant: Mutant,
+    bounds: dict[str, tuple[int, int]] | None = None,
+    base: Schedule | None = None,
 ) -> str | None:
     """Why no input within ``input_bounds`` can kill ``mutant``, or None.
 
     ``bounds``: per signal, the codes it provably stays within (default
-    :func:`code_bounds`; ``nrcgen.verify.vectors`` passes tighter ones). Two cases are proven,
-    the rest the vectors must kill:
+    :func:`code_bounds`; ``nrcgen.verify.vectors`` passes tighter ones). ``base``: the
+    original :func:`schedule` (default: read again). Two cases are proven, the rest the
+    vectors must kill:
 
     * a changed overflow limit matters only where the node reaches it: with limits [L, H]
       and [L', H'], a value v before the overflow mode gives the same result in both
@@ -414,7 +416,7 @@ def equivalent(
         )
     if mutant.kind not in ("code", "align") or len(mutated.terms) != 1:
         return None
-    original = schedule(fixed).ops[position]
+    original = (base if base is not None else schedule(fixed)).ops[position]
     term = mutated.terms[0]
     name = mutant.schedule.signals[term.signal]
     lo, hi = bounds[name]

@@ -32,7 +32,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from nrcgen import _memo as memo
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.fixed.quantize import FixedDesign
@@ -100,7 +99,7 @@ class Stimulus:
 
 
 def stimulus(fixed: FixedDesign, samples: int | None = None) -> tuple[list[int], list[int]]:
-    """(reference, measured) raw codes of the test stream (see :func:`_build_stimulus`)."""
+    """(reference, measured) raw codes of the test stream (see :func:`build_stimulus`)."""
     built = build_stimulus(fixed, samples)
     return built.reference, built.measured
 
@@ -111,15 +110,6 @@ def stimulus_segments(fixed: FixedDesign, samples: int | None = None) -> list[Se
 
 
 def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
-    """The test stream (:func:`_build_stimulus`), computed once per design object and
-    length; each call returns its own lists."""
-    built = memo.per_object("stimulus", fixed, samples, lambda: _build_stimulus(fixed, samples))
-    return Stimulus(
-        list(built.reference), list(built.measured), list(built.segments), built.mutation
-    )
-
-
-def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     """The test stream: codes within the input formats, the same on every run.
 
     Segments, in order: ``zeros``, ``steps``, ``chirp``, ``full_scale``, one
@@ -135,14 +125,19 @@ def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     mutant the stream left alive and the search killed (:func:`_kill_mutants`), and its
     :class:`~nrcgen.verify.mutation.MutationCoverage`; a stream of a requested length has
     neither.
+
+    A build makes the stream once and passes it on (:func:`error_trace`, the report's
+    mutation coverage); the worst-case windows and the mutant search share one
+    :class:`_WindowModel`.
     """
     if samples is not None and samples < 0:
         raise ValueError(f"samples must be >= 0, not {samples}")
+    model = _window_model(fixed)
     parts: list[tuple[str, list[int], list[int]]] = [("zeros", [0] * ZEROS, [0] * ZEROS)]
     parts.append(("steps", *_steps(fixed)))
     parts.append(("chirp", *_chirp(fixed, CHIRP_SAMPLES)))
-    parts.append(("full_scale", *_full_scale(fixed)))
-    parts.extend(_worst_case(fixed))
+    parts.append(("full_scale", *_full_scale(fixed, model)))
+    parts.extend(_worst_case(fixed, model))
     structured = sum(len(r) for _, r, _ in parts)
     if samples is None:
         total = max(DEFAULT_SAMPLES, structured + MIN_FILL)
@@ -169,7 +164,7 @@ def _build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
         measured.extend(y[:take])
     if samples is not None:
         return Stimulus(reference, measured, segments)
-    added, found = _kill_mutants(fixed, reference, measured)
+    added, found = _kill_mutants(fixed, reference, measured, model)
     for name, r, y in added:
         segments.append(Segment(name, len(reference), len(reference) + len(r)))
         reference.extend(r)
@@ -321,20 +316,39 @@ def _integrators(fixed: FixedDesign) -> list[_Integrator]:
     return out
 
 
-def _integrator_charge(fixed: FixedDesign) -> int:
+def _integrator_charge(integrators: Sequence[_Integrator]) -> int:
     """Samples of full-scale error that move every clamped integrator clamp to clamp."""
-    return max((i.charge for i in _integrators(fixed)), default=0)
+    return max((i.charge for i in integrators), default=0)
 
 
-def _full_scale(fixed: FixedDesign) -> tuple[list[int], list[int]]:
+@dataclass(frozen=True)
+class _WindowModel:
+    """What the worst-case windows are made of, computed once per stream: the clamped
+    integrators, the stimulus limits (:func:`input_limits`) and the cut impulse responses
+    (:func:`_impulse_responses`, WINDOW_MAX samples) from each input and each clamped
+    integrator, per node."""
+
+    integrators: list[_Integrator]
+    limits: dict[str, tuple[int, int]]
+    cut: dict[str, dict[str, list[float]]]
+
+
+def _window_model(fixed: FixedDesign) -> _WindowModel:
+    integrators = _integrators(fixed)
+    sources = [*INPUTS, *(i.name for i in integrators)]
+    cut = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in sources}
+    return _WindowModel(integrators, input_limits(fixed), cut)
+
+
+def _full_scale(fixed: FixedDesign, model: _WindowModel) -> tuple[list[int], list[int]]:
     """raw_max / raw_min square waves: the command saturates, the integrators clamp.
 
     First a long antiphase hold each way (error at full scale for long enough to move the
     integrator from one clamp to the other), then antiphase and in-phase (error ~ 0, the
     NRC alone) square waves of several half-periods.
     """
-    (r_min, r_max), (y_min, y_max) = (input_limits(fixed)[name] for name in INPUTS)
-    hold = max(_integrator_charge(fixed), FULL_SCALE_BLOCK)
+    (r_min, r_max), (y_min, y_max) = (model.limits[name] for name in INPUTS)
+    hold = max(_integrator_charge(model.integrators), FULL_SCALE_BLOCK)
     if hold > MAX_CHARGE:
         raise DesignError(
             f"tracking.integrator_limit: the PI integrator must go from clamp to clamp within "
@@ -516,17 +530,19 @@ def _clamped_window(
     return signs[::-1]
 
 
-def _worst_case(fixed: FixedDesign) -> list[tuple[str, list[int], list[int]]]:
+def _worst_case(fixed: FixedDesign, model: _WindowModel) -> list[tuple[str, list[int], list[int]]]:
     """Per node, the inputs that drive it to its proven range bound (alternating polarity):
     :func:`_window` of every node of :func:`worst_case_nodes`."""
     parts = []
     for index, name in enumerate(worst_case_nodes(fixed)):
         polarity = 1 if index % 2 == 0 else -1
-        parts.append((f"worst_case:{name}", *_window(fixed, name, polarity)))
+        parts.append((f"worst_case:{name}", *_window(fixed, model, name, polarity)))
     return parts
 
 
-def _window(fixed: FixedDesign, name: str, polarity: int) -> tuple[list[int], list[int]]:
+def _window(
+    fixed: FixedDesign, model: _WindowModel, name: str, polarity: int
+) -> tuple[list[int], list[int]]:
     """The inputs that drive node ``name`` to its proven range bound with ``polarity``.
 
     The classic worst case: inputs at the signs of the node's reversed impulse responses
@@ -538,15 +554,8 @@ def _window(fixed: FixedDesign, name: str, polarity: int) -> tuple[list[int], li
     (:func:`_clamped_window`): the integrator is not an independent source, it moves at
     most one full-scale increment per sample.
     """
-    integrators = _integrators(fixed)
-    limits = input_limits(fixed)
+    integrators, limits, cut = model.integrators, model.limits, model.cut
     sources = [*INPUTS, *(i.name for i in integrators)]
-    cut = memo.per_object(
-        "cut responses",
-        fixed,
-        None,
-        lambda: {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in sources},
-    )
     length = _decay_length([cut[s][name] for s in sources])
     responses = {s: cut[s][name][:length] for s in sources}
     scale = max(abs(v) for h in responses.values() for v in h)
@@ -583,7 +592,7 @@ def _sign(value: float, tolerance: float) -> int:
 
 
 def _kill_mutants(
-    fixed: FixedDesign, reference: list[int], measured: list[int]
+    fixed: FixedDesign, reference: list[int], measured: list[int], model: _WindowModel
 ) -> tuple[list[tuple[str, list[int], list[int]]], MutationCoverage | None]:
     """Segments that kill the single-LSB mutants the stream leaves alive, and the count.
 
@@ -606,10 +615,10 @@ def _kill_mutants(
     except QuantizationError:
         return [], None
     found = mutation.mutants(fixed)
-    bounds = code_bounds(fixed)
+    bounds = code_bounds(fixed, model.cut)
     equivalent = {}
     for m in found:
-        reason = mutation.equivalent(fixed, m, bounds)
+        reason = mutation.equivalent(fixed, m, bounds, base)
         if reason is not None:
             equivalent[m.name] = reason
     live = [m for m in found if m.name not in equivalent]
@@ -617,7 +626,7 @@ def _kill_mutants(
     command, states = runner.run(reference, measured)
     first = _first_differences(command)
     alive = [i for i in range(len(live)) if first[i] is None]
-    limits = input_limits(fixed)
+    limits = model.limits
     added: list[tuple[str, list[int], list[int]]] = []
     length = len(reference)
     budget = ADDED_MAX
@@ -627,7 +636,7 @@ def _kill_mutants(
             if index not in alive or budget <= 0 or steps <= 0:
                 continue
             mutant = live[index]
-            r_prefix, y_prefix = _prefix(fixed, mutant, limits)
+            r_prefix, y_prefix = _prefix(fixed, model, mutant)
             prefix = (r_prefix[:budget], y_prefix[:budget])
             rng = np.random.default_rng((SEEDS["steer"], index, steer_max))
             steered, used = _steer(
@@ -666,7 +675,9 @@ def _kill_mutants(
     return added, coverage
 
 
-def code_bounds(fixed: FixedDesign) -> dict[str, tuple[int, int]]:
+def code_bounds(
+    fixed: FixedDesign, cut: dict[str, dict[str, list[float]]] | None = None
+) -> dict[str, tuple[int, int]]:
     """Per signal, the codes it provably stays within for inputs within the stimulus
     limits (:func:`input_limits`): :func:`nrcgen.verify.mutation.code_bounds`, one-sided tighter.
 
@@ -677,11 +688,14 @@ def code_bounds(fixed: FixedDesign) -> dict[str, tuple[int, int]]:
     P_s, N_s here come from the first WINDOW_MAX samples (the range proof's cut view,
     :func:`_impulse_responses`): smaller than the whole sums, so the bounds stay sound.
     A node whose bound is a power of two (a DC-exact low-pass of a full-scale input) then
-    provably stays below it.
+    provably stays below it. ``cut``: those responses per input when already computed (the
+    stream's :class:`_WindowModel`).
     """
     out = dict(mutation.code_bounds(fixed))
     limits = input_limits(fixed)
-    responses = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in INPUTS}
+    if cut is None:
+        cut = {s: _impulse_responses(fixed, s, WINDOW_MAX, cut=True) for s in INPUTS}
+    responses = {s: cut[s] for s in INPUTS}
     for node in fixed.nodes:
         if node.clamp_raw is not None:
             continue
@@ -831,26 +845,26 @@ def _drive(mutant: mutation.Mutant, values: np.ndarray, state: np.ndarray) -> np
 
 
 def _prefix(
-    fixed: FixedDesign, mutant: mutation.Mutant, limits: dict[str, tuple[int, int]]
+    fixed: FixedDesign, model: _WindowModel, mutant: mutation.Mutant
 ) -> tuple[list[int], list[int]]:
     """Where the steering of ``mutant`` starts: for a changed limit, the inputs that take
     its node there (a changed clamp: the full-scale error that charges the integrator to
     that clamp; a saturation limit or wrap width: the node's worst-case window with that
     polarity, :func:`_window`, both for a wrap); nothing for the others."""
     node = fixed.program.node(mutant.node)
-    (r_lo, r_hi), (y_lo, y_hi) = limits["reference"], limits["measured"]
+    (r_lo, r_hi), (y_lo, y_hi) = model.limits["reference"], model.limits["measured"]
     if mutant.kind.startswith("clamp"):
-        charge = max(_integrator_charge(fixed), 1)
+        charge = max(_integrator_charge(model.integrators), 1)
         if mutant.kind.startswith("clamp_high"):
             return [r_hi] * charge, [y_lo] * charge
         return [r_lo] * charge, [y_hi] * charge
     if node.integrator_limit is not None or not mutant.kind.startswith(("saturation", "wrap")):
         return [], []
     if mutant.kind == "saturation_high":
-        return _window(fixed, mutant.node, 1)
+        return _window(fixed, model, mutant.node, 1)
     if mutant.kind == "saturation_low":
-        return _window(fixed, mutant.node, -1)
-    up, down = _window(fixed, mutant.node, 1), _window(fixed, mutant.node, -1)
+        return _window(fixed, model, mutant.node, -1)
+    up, down = _window(fixed, model, mutant.node, 1), _window(fixed, model, mutant.node, -1)
     return up[0] + down[0], up[1] + down[1]
 
 
@@ -957,15 +971,23 @@ _LINES = ((1, 0), (0, 1), (1, 1))
 # Coverage and the vector files
 
 
-def error_trace(fixed: FixedDesign, samples: int | None = None) -> dict[str, Any]:
+def error_trace(
+    fixed: FixedDesign, samples: int | None = None, built: Stimulus | None = None
+) -> dict[str, Any]:
     """The stream's two runs and u_fixed - u_float (command units) on :func:`stimulus`.
+
+    ``built``: the stream when already built (the build's :func:`build_stimulus`), else
+    it is built for ``samples`` (not both).
 
     Keys: ``codes`` (bit-true command codes: what ``vectors/expected.txt`` holds) and
     ``float`` (float-engine command values), ``time_s`` and ``error`` (arrays), ``bound``
     (the proven bound, command units), ``lsb`` (one command LSB), ``segments`` (name,
     start_s, stop_s of the stimulus parts).
     """
-    built = build_stimulus(fixed, samples)
+    if built is None:
+        built = build_stimulus(fixed, samples)
+    elif samples is not None:
+        raise ValueError("give the stream or its length, not both")
     bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
     floating = simulate_float(fixed, built.reference, built.measured).command
     lsb = float(fixed.command_format.lsb)
