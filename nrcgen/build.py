@@ -41,38 +41,6 @@ def canonical_design(design: Design) -> str:
     return yaml.safe_dump(design.model_dump(mode="json"), sort_keys=True, allow_unicode=False)
 
 
-#: Sine frequencies whose closed-loop traces the report plots (paper Fig. 20 style).
-TRACE_FREQUENCIES_HZ = (100.0, 500.0, 800.0)
-#: Measured-FRF grid for the closed-loop bandwidths: dense where +-1/+-3 dB exits lie.
-FRF_GRID_HZ = (
-    50.0,
-    100.0,
-    200.0,
-    300.0,
-    400.0,
-    500.0,
-    600.0,
-    650.0,
-    700.0,
-    750.0,
-    780.0,
-    800.0,
-    810.0,
-    820.0,
-    830.0,
-    840.0,
-    850.0,
-    860.0,
-    870.0,
-    880.0,
-    900.0,
-    950.0,
-    1000.0,
-    1200.0,
-    1500.0,
-    2000.0,
-)
-
 Progress = Callable[[str], None]
 
 
@@ -96,7 +64,11 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
 
 
 def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces."""
+    """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces.
+
+    The FRF grid and the trace frequencies come from the design's analytic loop, built
+    once here: its band edges, crossover and resonances (``closedloop.default_frf_grid``,
+    ``closedloop.trace_frequencies``)."""
     t = fixed.design.sample_time_s
     engines = ("float", "bittrue")
     settle = closedloop.settle_samples(fixed)  # the same transient for every run
@@ -108,18 +80,12 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
         skip=settle,
         loops=loops,
     )
-    bandwidths = closedloop.measured_bandwidths(
-        fixed,
-        engines,
-        np.array(closedloop.measurable(FRF_GRID_HZ, t)),
-        skip=settle,
-        loops=loops,
-    )
+    bandwidths = closedloop.measured_bandwidths(fixed, engines, skip=settle, loops=loops)
     traces = {}
     amplitude = closedloop.default_amplitude(fixed)
-    trace_frequencies = closedloop.measurable(TRACE_FREQUENCIES_HZ, t)
+    trace_frequencies = closedloop.trace_frequencies(fixed, loops["bittrue"])
     for frequency in trace_frequencies:
-        window = max(int(round(3.0 / (frequency * t))), 10)
+        window = max(int(round(closedloop.TRACE_PERIODS / (frequency * t))), 10)
         spec = f"sine:{frequency:g}:{amplitude!r}"
         reference = closedloop.reference_signal(spec, (settle + window) * t, t)
         result = closedloop.simulate_closed_loop(fixed, reference, engine="bittrue")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import random
 import subprocess
 import sys
 from pathlib import Path
@@ -14,12 +15,14 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 
-from nrcgen.build import MARKER, build_files, write_build
+from nrcgen.build import MARKER, build_files, closed_loop_section, write_build
+from nrcgen.codegen.context import render
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
-from nrcgen.fixed.design_analysis import analyze_design
+from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_loop
 from nrcgen.report import svgplot
+from nrcgen.sim import closedloop
 from tests.conftest import EXAMPLES, ROOT, design_from, example_build, example_dict
-from tests.strategies import designs
+from tests.strategies import designs, random_design
 from tests.test_plots import assert_text_layout
 
 REBUILD = 'for f in examples/*.yaml; do nrcgen build "$f"; done'
@@ -279,3 +282,122 @@ def test_random_designs_build_completely(monkeypatch: pytest.MonkeyPatch) -> Non
 
     check()
     assert len(built) == RANDOM_BUILDS, f"only {len(built)} built; refused: {refused}"
+
+
+# ---------------------------------------------------------------------------------------
+# The measured bandwidths: the FRF grid from the design's analytic loop
+
+#: The build's FRF grid before issue 14: dense around the p621 example's band edges only.
+OLD_FRF_GRID_HZ = (50, 100, 200, 300, 400, 500, 600, 650, 700, 750, 780, 800, 810, 820, 830)
+OLD_FRF_GRID_HZ += (840, 850, 860, 870, 880, 900, 950, 1000, 1200, 1500, 2000)
+#: How close the measured +-1/+-3 dB bandwidths must be to the analytic ones (issue 14).
+BANDWIDTH_TOLERANCE = 0.005
+
+
+def _bandwidth_errors(bandwidths: dict[str, Any]) -> dict[str, float]:
+    """measured / analytic - 1 per engine and band, for exits both found."""
+    out = {}
+    for engine, row in bandwidths.items():
+        for band in ("1db", "3db"):
+            measured, analytic = row[f"bandwidth_{band}_hz"], row[f"analytic_{band}_hz"]
+            assert measured and analytic, f"{engine} {band}: {measured!r} / {analytic!r}"
+            out[f"{engine} {band}"] = measured / analytic - 1.0
+    return out
+
+
+@pytest.mark.parametrize("name", [path.stem for path in EXAMPLES])
+def test_the_examples_measured_bandwidths_match_the_analytic_ones(name: str) -> None:
+    """report.json: both engines, both bands within 0.5 % of the analytic loop's exits,
+    which are the sampled analysis of the quantized loop (``fixed.dual_loop``)."""
+    report = json.loads(example_build(name)["report/report.json"])
+    bandwidths = report["closed_loop"]["bandwidths"]
+    assert set(bandwidths) == {"float", "bittrue"}
+    for row in bandwidths.values():
+        assert row["analytic_1db_hz"] == report["fixed"]["dual_loop"]["bandwidth_1db_hz"]
+        assert row["analytic_3db_hz"] == report["fixed"]["dual_loop"]["bandwidth_3db_hz"]
+    errors = _bandwidth_errors(bandwidths)
+    assert max(abs(e) for e in errors.values()) < BANDWIDTH_TOLERANCE, errors
+
+
+def _edge_179_hz() -> dict[str, Any]:
+    """The textbook example with its mode at 500 Hz and wi at 19 Hz: the +-1 dB edge of
+    T_yr at 178 Hz, between the old grid's 100 and 200 Hz, on a curve that bends there."""
+    data = example_dict("textbook_nrc")
+    data["plant"]["modes"][0]["freq_hz"] = 500.0
+    data["tracking"]["wi_hz"] = 19.0
+    return data
+
+
+def test_a_fixed_frf_grid_misses_a_band_edge_the_design_derived_one_brackets() -> None:
+    """The old fixed grid measures this design's +-1 dB bandwidth over 5 % low (linear
+    interpolation in (log f, dB) between 100 and 200 Hz); the build's grid, from the
+    analytic loop, within 0.5 % on both engines and bands."""
+    fixed = analyze_design(design_from(_edge_179_hz())).fixed
+    settle = closedloop.settle_samples(fixed)
+    old = closedloop.measured_bandwidths(fixed, ("float",), OLD_FRF_GRID_HZ, skip=settle)
+    analytic = old["float"]["analytic_1db_hz"]
+    assert 170.0 < analytic < 190.0
+    assert old["float"]["bandwidth_1db_hz"] / analytic - 1.0 < -0.05
+    section, _ = closed_loop_section(fixed)
+    errors = _bandwidth_errors(section["bandwidths"])
+    assert max(abs(e) for e in errors.values()) < BANDWIDTH_TOLERANCE, errors
+
+
+#: Random designs whose bandwidths are checked, and the fixed-point formats they get: wide
+#: enough that the loop stays linear at the build's amplitude (a quarter of the reference
+#: full scale: 0.5; the ADC and the command far from saturating, rounding noise far below
+#: the signal), since a saturating or coarsely quantized loop measures another response.
+RANDOM_BANDWIDTH_DESIGNS = 12
+RANDOM_BANDWIDTH_SEED = 3
+LINEAR_FIXED_POINT = {
+    "reference": {"signed": True, "word": 20, "integer": 2},
+    "measured": {"signed": True, "word": 20, "integer": 4},
+    "command": {"signed": True, "word": 20, "integer": 6},
+    "coefficients": {"word": 25},
+    "signals": {"max_word": 48},
+    "rounding": "round-half-even",
+    "overflow": "saturate",
+    "error_budget_lsb": 1.0,
+}
+
+
+def test_random_designs_measured_bandwidths_match_the_analytic_ones() -> None:
+    """The loops of tests/strategies designs (drawn from a seeded generator, in the linear
+    formats above) through the build's closed-loop section: each +-1/+-3 dB exit between
+    1 Hz and 0.45 fs is measured within 0.5 % by both engines; an exit the grid does not
+    bracket is what closedloop.default_frf_grid says (None above 0.45 fs, 0.0 below 1 Hz
+    or at DC)."""
+    rng = random.Random(RANDOM_BANDWIDTH_SEED)
+    checked = 0
+    compared: list[float] = []
+    for _ in range(20 * RANDOM_BANDWIDTH_DESIGNS):
+        data = random_design(rng)
+        data["fixed_point"] = {**copy.deepcopy(LINEAR_FIXED_POINT), "nrc_structure": "auto"}
+        data.pop("accept", None)
+        try:
+            analysis = analyze_design(design_from(data))
+            refuse_unstable_dual_loop(analysis)
+            render(analysis.fixed)  # a design the build refuses is not measured
+        except (DesignError, QuantizationError):
+            continue
+        fixed = analysis.fixed
+        highest = closedloop.MEASURABLE_FRACTION_FS / fixed.design.sample_time_s
+        section, _ = closed_loop_section(fixed)
+        for engine, row in section["bandwidths"].items():
+            for band in ("1db", "3db"):
+                measured, analytic = row[f"bandwidth_{band}_hz"], row[f"analytic_{band}_hz"]
+                what = f"design {checked}, {engine} {band}: {measured!r} for {analytic!r} Hz"
+                if analytic is None or analytic >= highest:
+                    assert measured is None, what
+                elif analytic < closedloop.FRF_EXIT_LOW_HZ:
+                    assert measured == 0.0, what
+                elif analytic * (1 + closedloop.FRF_EXIT_BRACKET) < highest:
+                    compared.append(measured / analytic - 1.0)
+                    assert abs(compared[-1]) < BANDWIDTH_TOLERANCE, what
+                else:  # the pair's upper point is past 0.45 fs: no exit, or within the pair
+                    assert measured is None or abs(measured / analytic - 1) < 0.005, what
+        checked += 1
+        if checked == RANDOM_BANDWIDTH_DESIGNS:
+            break
+    assert checked == RANDOM_BANDWIDTH_DESIGNS
+    assert len(compared) >= 2 * RANDOM_BANDWIDTH_DESIGNS, compared

@@ -15,6 +15,7 @@ import nrcgen
 from nrcgen.controller.program import OUTPUT
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
+from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.lti.plant import plant_ss
 from nrcgen.report.data import to_json
@@ -273,6 +274,63 @@ def test_measured_bandwidths_match_the_analytic_ones(fixed: FixedDesign) -> None
     assert result["bandwidth_1db_hz"] == pytest.approx(analytic_1, abs=0.2)
     assert result["bandwidth_3db_hz"] == pytest.approx(analytic_3, abs=0.2)
     assert result["analytic_1db_hz"] == analytic_1
+
+
+def test_the_frf_grid_brackets_each_analytic_band_exit(fixed: FixedDesign) -> None:
+    """Around each +-1/+-3 dB exit of the analytic loop (those of ``nrcgen analyze``) the
+    nearest grid points lie within 0.2 %, inside the band below and outside above; the
+    T_yr peak and the crossover of L are measured; every point lies in [1 Hz, 0.45 fs)."""
+    analysis = analyze_design(fixed.design)
+    dual = analysis.fixed_loops["dual_loop"]
+    loop = cl.analytic_loop(fixed)
+    grid = cl.default_frf_grid(fixed, ("float", "bittrue"))
+    assert grid[0] >= cl.FRF_EXIT_LOW_HZ and grid[-1] < 0.45 / fixed.design.sample_time_s
+    assert np.all(np.diff(grid) > 0)
+    for band in (1.0, 3.0):
+        edge = dual[f"bandwidth_{band:g}db_hz"]  # type: ignore[index]
+        assert loop.bandwidths_hz[band] == edge
+        below, above = grid[grid < edge][-1], grid[grid > edge][0]
+        assert 1 - cl.FRF_EXIT_BRACKET <= below / edge and above / edge <= 1 + cl.FRF_EXIT_BRACKET
+        gain = 20 * np.log10(np.abs(cl.analytic_t_yr(fixed, [below, above])))
+        assert abs(gain[0]) < band < abs(gain[1])
+    crossover = analysis.fixed_loops["outer_loop"]["crossover_hz"]  # type: ignore[index]
+    for wanted in (dual["peak_hz"], crossover):  # type: ignore[index]
+        assert np.min(np.abs(grid - wanted)) < 1e-6
+
+
+def test_trace_frequencies_are_the_loops_low_band_crossover_and_edge(fixed: FixedDesign) -> None:
+    """Paper Fig. 20 style: 1/8 of the +-3 dB bandwidth, the crossover of L and the +-3 dB
+    edge of the analytic loop, three significant digits (p621: 107, 280, 857 Hz, the
+    paper's 100, 500, 800 Hz for about 850 Hz)."""
+    analysis = analyze_design(fixed.design)
+    edge = analysis.fixed_loops["dual_loop"]["bandwidth_3db_hz"]  # type: ignore[index]
+    crossover = analysis.fixed_loops["outer_loop"]["crossover_hz"]  # type: ignore[index]
+    expected = sorted(float(f"{f:.3g}") for f in (edge / 8, crossover, edge))
+    assert cl.trace_frequencies(fixed) == expected == [107.0, 280.0, 857.0]
+
+
+def test_trace_frequencies_of_a_slow_loop_stay_short() -> None:
+    """A loop with a +-3 dB bandwidth of 22 Hz: no trace longer than TRACE_PERIODS periods in
+    TRACE_MAX_SAMPLES samples (the plot draws every sample); and a loop whose T_yr starts
+    outside +-3 dB (no integrator, a low kp) gets 0.4 fs as its edge, below 0.45 fs."""
+    data = example_dict("textbook_nrc")
+    data["tracking"] = {"kp": 0.02, "wi_hz": 2.0}
+    slow = quantize(discretize(design_from(data)))
+    ts = slow.design.sample_time_s
+    loop = cl.analytic_loop(slow)
+    lowest = cl.TRACE_PERIODS / (cl.TRACE_MAX_SAMPLES * ts)
+    assert loop.bandwidths_hz[3.0] * cl.TRACE_LOW_FRACTION < lowest / 5  # 22 Hz / 8, 25 Hz
+    frequencies = cl.trace_frequencies(slow, loop)
+    assert frequencies[0] == pytest.approx(lowest, rel=5e-3)
+    assert all(
+        round(cl.TRACE_PERIODS / (f * ts)) <= 1.005 * cl.TRACE_MAX_SAMPLES for f in frequencies
+    )
+    data["tracking"] = {"kp": 0.05}
+    data["damping"]["gamma"] = 0.5  # T_yr(0) = kp G_d(0) / (1 + kp G_d(0)), G_d(0) = 2: -21 dB
+    flat = quantize(discretize(design_from(data)))
+    assert cl.analytic_loop(flat).bandwidths_hz[3.0] == 0.0
+    frequencies = cl.trace_frequencies(flat)
+    assert frequencies[-1] == float(f"{0.4 / ts:.3g}") and max(frequencies) < 0.45 / ts
 
 
 # ---------------------------------------------------------------------------------------

@@ -878,7 +878,11 @@ CAPTIONS = {
         "same structure and coefficients), its histogram and spectrum, with the proven "
         "bound (red dashed).",
     ),
-    "tracking": ("tracking", "Sine tracking: reference and output over time (paper Fig. 20)."),
+    "tracking": (
+        "tracking",
+        "Sine tracking: reference and output over time (paper Fig. 20), at 1/8 of the "
+        "+-3 dB bandwidth, the crossover of the outer loop and the +-3 dB band edge.",
+    ),
     "tracking_error": (
         "tracking",
         "Sine tracking error (max and rms) versus frequency for each engine of the table "

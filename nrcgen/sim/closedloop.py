@@ -520,14 +520,22 @@ class AnalyticLoop:
     coefficients of :func:`nrcgen.fixed.quantize.fixed_controller`, the exact ZOH plant) or
     ``continuous`` (the exact delay, :func:`analysis.loop_responses`). ``responses``: an
     evaluator of G, C_t, C_d, G_d, L, T_yr, S_yn at angular frequencies.
-    ``bandwidths_hz``: per band of :data:`BANDS_DB`, the +-band dB bandwidth of T_yr
-    (:func:`analysis.band_exit_hz` on the analysis grid: None if T_yr never leaves the band
-    below Nyquist, 0.0 if it starts outside), the figures of ``nrcgen analyze``.
+
+    The figures the build places its measurements by are those of ``nrcgen analyze`` (for
+    ``sampled``: report.json's ``fixed.dual_loop`` and ``fixed.outer_loop``), on the
+    analysis grid (:func:`analysis.frequency_grid_rad_s`): ``bandwidths_hz``, per band of
+    :data:`BANDS_DB`, the +-band dB bandwidth of T_yr (:func:`analysis.band_exit_hz`: None
+    if T_yr never leaves the band below Nyquist, 0.0 if it starts outside); ``peak_db``,
+    ``peak_hz``: the largest |T_yr| (:func:`analysis.peak_db`); ``crossover_hz``: the gain
+    crossover of the outer loop L (:func:`analysis.margins`; None without one).
     """
 
     kind: str
     responses: Callable[[Array], dict[str, Array]]
     bandwidths_hz: dict[float, float | None]
+    peak_db: float
+    peak_hz: float
+    crossover_hz: float | None
 
     def t_yr(self, omega_rad_s: Array) -> Array:
         """T_yr = G C_t / (1 + G (C_t + C_d)) at angular frequencies."""
@@ -541,25 +549,35 @@ def _responses(fixed: FixedDesign, kind: str) -> Callable[[Array], dict[str, Arr
     return sampled_loop_responses(fixed.design, fixed_controller(fixed))
 
 
+def _gain_db(t_yr: Callable[[Array], Array]) -> Callable[[Array], Array]:
+    return lambda w: 20.0 * np.log10(np.abs(t_yr(w)))
+
+
 def _band_exit_hz(
     t_yr: Callable[[Array], Array], fixed: FixedDesign, band_db: float
 ) -> float | None:
-    def t_db(w: Array) -> Array:
-        return 20.0 * np.log10(np.abs(t_yr(w)))
-
-    return analysis.band_exit_hz(t_db, analysis.frequency_grid_rad_s(fixed.design), band_db)
+    omega = analysis.frequency_grid_rad_s(fixed.design)
+    return analysis.band_exit_hz(_gain_db(t_yr), omega, band_db)
 
 
 def analytic_loop(fixed: FixedDesign, engine: str = "bittrue") -> AnalyticLoop:
     """The :class:`AnalyticLoop` of an engine (``float`` and ``bittrue`` have the same)."""
     kind = _loop_kind(engine)
     responses = _responses(fixed, kind)
-
-    def t_yr(w: Array) -> Array:
-        return responses(np.atleast_1d(w))["T_yr"]
-
-    bandwidths = {band: _band_exit_hz(t_yr, fixed, band) for band in BANDS_DB}
-    return AnalyticLoop(kind, responses, bandwidths)
+    t_db = _gain_db(lambda w: responses(np.atleast_1d(w))["T_yr"])
+    omega = analysis.frequency_grid_rad_s(fixed.design)
+    bandwidths = {band: analysis.band_exit_hz(t_db, omega, band) for band in BANDS_DB}
+    peak, peak_hz = analysis.peak_db(t_db, omega)
+    outer = analysis.margins(lambda w: responses(np.atleast_1d(w))["L"], omega)
+    crossover = outer["crossover_hz"]
+    return AnalyticLoop(
+        kind,
+        responses,
+        bandwidths,
+        peak,
+        peak_hz,
+        None if crossover is None else float(crossover),  # type: ignore[arg-type]
+    )
 
 
 def analytic_loops(fixed: FixedDesign, engines: Sequence[str]) -> dict[str, AnalyticLoop]:
@@ -889,28 +907,125 @@ def measurable(frequencies_hz: Sequence[float], sample_time_s: float) -> list[fl
     return [f for f in frequencies_hz if f < MEASURABLE_FRACTION_FS / sample_time_s]
 
 
+#: The measured FRF's coarse log grid: points per decade from FRF_LOW_HZ up to
+#: FRF_TOP_FACTOR x the highest analytic band exit (or 0.45 fs): the shape of T_yr.
+FRF_POINTS_PER_DECADE = 10
+FRF_LOW_HZ = 10.0
+FRF_TOP_FACTOR = 1.3
+#: Relative half-width of the pair of points around each analytic band exit; the pair's
+#: outer point moves in by halves (at most FRF_EXIT_HALVINGS) until it lies on its side of
+#: the edge (a narrow excursion of T_yr past the edge).
+FRF_EXIT_BRACKET = 2e-3
+FRF_EXIT_HALVINGS = 8
+#: Exits below this are not bracketed (a sine of 1 Hz takes 4 s to measure).
+FRF_EXIT_LOW_HZ = 1.0
+
+
+def _exit_pair(loop: AnalyticLoop, exit_hz: float, band_db: float) -> list[float]:
+    """f_e (1 - b_lo) and f_e (1 + b_hi) around the analytic exit f_e of ``band_db``: b the
+    largest of FRF_EXIT_BRACKET / 2^k (k <= FRF_EXIT_HALVINGS) with |T_yr| inside the band
+    below f_e and outside it above (FRF_EXIT_BRACKET if none is)."""
+    steps = FRF_EXIT_BRACKET / 2.0 ** np.arange(FRF_EXIT_HALVINGS + 1)
+    pair = []
+    for sign in (-1.0, 1.0):
+        f = exit_hz * (1.0 + sign * steps)
+        outside = np.abs(_gain_db(loop.t_yr)(2.0 * math.pi * f)) > band_db
+        right = np.nonzero(outside if sign > 0 else ~outside)[0]
+        pair.append(float(f[right[0]] if right.size else f[0]))
+    return pair
+
+
 def default_frf_grid(
     fixed: FixedDesign,
     engines: Sequence[str],
     loops: Mapping[str, AnalyticLoop] | None = None,
 ) -> Array:
-    """10 points per decade from 10 Hz to 1.3 x the analytic +-3 dB bandwidth, plus points at
-    +-0.5, +-1.5, +-2.5 and +-4 % around each analytic band exit of each engine's loop (none
-    on it: the measured exit is an interpolation between two measured points). ``loops``:
-    the engines' analytic loops when already built."""
+    """The frequencies (Hz) to measure T_yr at, from each engine's analytic loop (``loops``,
+    default :func:`analytic_loops`), from FRF_EXIT_LOW_HZ to below 0.45 fs (:func:`measurable`):
+
+    * a log grid, FRF_POINTS_PER_DECADE per decade from FRF_LOW_HZ to FRF_TOP_FACTOR x the
+      highest analytic +-1/+-3 dB exit (0.45 fs without one): the shape of T_yr;
+    * where the curve turns: the peak of |T_yr|, the plant's modes, the crossover of L;
+    * around each analytic exit f_e (each band of :data:`BANDS_DB`, each loop) the pair
+      f_e (1 - b), f_e (1 + b), b = FRF_EXIT_BRACKET = 0.2 % (each moved in, see
+      :func:`_exit_pair`, until the lower point is inside the band and the upper outside).
+
+    Why the measured bandwidth then matches the analytic one within 0.5 % on any design
+    (its exits between FRF_EXIT_LOW_HZ and 0.45 fs):
+    :func:`band_exit_from_points` interpolates between the first measured point outside the
+    band and the one before it. Every point below f_e is inside the band (f_e is the first
+    exit) and f_e (1 + b) is outside, so as long as the measurement puts each point on the
+    side of the edge the analytic T_yr puts it on, the first point outside and the one
+    before lie in [f_e (1 - b), f_e (1 + b)], and so does the measured exit: within 0.2 %
+    of f_e, whatever the curvature of T_yr (the interpolation's own error inside the pair,
+    about b^2 |g''| / (2 |g'|) in ln f for the gain g(ln f) in dB, is far smaller). The
+    points of a pair lie about |g'| b from the edge (at the examples' edges 0.0025 to
+    0.12 dB); the measured gain of a loop that stays linear (no saturation, rounding noise
+    far below the amplitude) errs by 1e-7 to 1e-4 dB (a steady-state sine fit over whole
+    periods). A fixed grid bounds the error only by its spacing: 100 and 200 Hz around a
+    +-1 dB exit at 178 Hz measured it 6 % low. An exit below FRF_EXIT_LOW_HZ is not
+    measured (its pair would take seconds of simulated time per point): the measured
+    bandwidth is then 0.0 or a later exit.
+    """
     loops = analytic_loops(fixed, engines) if loops is None else loops
-    exits: list[float] = []
-    for engine in engines:
-        for band in BANDS_DB:
-            value = loops[engine].bandwidths_hz[band]
-            if value:
-                exits.append(value)
     highest = MEASURABLE_FRACTION_FS / fixed.design.sample_time_s
-    top = min(1.3 * max(exits) if exits else highest, highest)
-    coarse = np.geomspace(10.0, top, max(2, round(10 * math.log10(top / 10.0)) + 1))
-    offsets = (-0.04, -0.025, -0.015, -0.005, 0.005, 0.015, 0.025, 0.04)
-    cluster = [e * (1.0 + offset) for e in exits for offset in offsets]
-    return np.unique(np.round(np.concatenate([coarse, cluster]), 6))
+    kinds = {loops[engine].kind: loops[engine] for engine in engines}
+    exits = [
+        (loop, band, edge)
+        for loop in kinds.values()
+        for band, edge in loop.bandwidths_hz.items()
+        if edge  # None: never leaves the band; 0.0: starts outside (the first point tells)
+    ]
+    top = min(FRF_TOP_FACTOR * max(e for _, _, e in exits) if exits else highest, highest)
+    top = min(max(top, 2.0 * FRF_LOW_HZ), highest)
+    count = max(2, round(FRF_POINTS_PER_DECADE * math.log10(top / FRF_LOW_HZ)) + 1)
+    points = list(np.geomspace(FRF_LOW_HZ, top, count))
+    for loop in kinds.values():
+        points.append(loop.peak_hz)
+        if loop.crossover_hz is not None:
+            points.append(loop.crossover_hz)
+    points.extend(mode.freq_hz for mode in fixed.design.plant.modes if mode.freq_hz < top)
+    points = [f for f in points if f >= FRF_LOW_HZ]  # a peak at DC is no point to measure
+    for loop, band, edge in exits:
+        points.extend(_exit_pair(loop, edge, band))
+    grid = np.unique(np.round(np.asarray(points, dtype=float), 6))
+    return grid[(grid >= FRF_EXIT_LOW_HZ) & (grid < highest)]
+
+
+#: The lowest trace frequency as a fraction of the +-3 dB bandwidth (paper Fig. 20: 100 Hz
+#: for about 850 Hz).
+TRACE_LOW_FRACTION = 0.125
+#: The band edge of the traces when T_yr has no +-3 dB edge below 0.45 fs: this of fs.
+TRACE_EDGE_FALLBACK_FS = 0.4
+#: Periods of a trace (after the transient), and the most samples they may take: a trace
+#: frequency is at least TRACE_PERIODS / (TRACE_MAX_SAMPLES T) (the plot draws every sample).
+TRACE_PERIODS = 3
+TRACE_MAX_SAMPLES = 4000
+
+
+def trace_frequencies(fixed: FixedDesign, loop: AnalyticLoop | None = None) -> list[float]:
+    """Sine frequencies (Hz) whose closed-loop traces the report plots, from the analytic
+    loop (``loop``, default the bit-true engine's).
+
+    Paper Fig. 20 shows 100, 500 and 800 Hz for a +-3 dB bandwidth of about 850 Hz: here
+    TRACE_LOW_FRACTION of the +-3 dB bandwidth (well inside the band), the gain crossover
+    of L (where the tracking error grows) and the +-3 dB edge itself (3 dB off), rounded to
+    three significant digits (the plots' titles), ascending, each once, below 0.45 fs
+    (:func:`measurable`) and at least TRACE_PERIODS / (TRACE_MAX_SAMPLES T) (a slow loop's
+    traces stay short). Without a +-3 dB edge below 0.45 fs (T_yr stays in the band, or
+    starts outside it) TRACE_EDGE_FALLBACK_FS x fs stands for the edge.
+    """
+    loop = analytic_loop(fixed) if loop is None else loop
+    ts = fixed.design.sample_time_s
+    edge = loop.bandwidths_hz[3.0]
+    if not edge or edge >= MEASURABLE_FRACTION_FS / ts:
+        edge = TRACE_EDGE_FALLBACK_FS / ts
+    wanted = [TRACE_LOW_FRACTION * edge, edge]
+    if loop.crossover_hz is not None:
+        wanted.append(loop.crossover_hz)
+    lowest = TRACE_PERIODS / (TRACE_MAX_SAMPLES * ts)
+    rounded = sorted({float(f"{max(f, lowest):.3g}") for f in wanted})
+    return measurable(rounded, ts)
 
 
 def analytic_bandwidth_hz(
@@ -935,7 +1050,8 @@ def measured_bandwidths(
     """+-1 dB and +-3 dB bandwidths of the measured T_yr per engine, beside the analytic ones.
 
     Per engine: ``bandwidth_1db_hz``, ``bandwidth_3db_hz`` (:func:`band_exit_from_points`
-    on :func:`measured_frf` over ``frequencies_hz``, default :func:`default_frf_grid`),
+    on :func:`measured_frf` over ``frequencies_hz``, default :func:`default_frf_grid`:
+    within 0.5 % of the analytic ones, see there),
     ``peak_db`` (largest measured |T_yr|), ``analytic_1db_hz``, ``analytic_3db_hz`` (the
     engine's analytic loop; ``loops``: per engine, when already built, default
     :func:`analytic_loops`), and the grid with the measured gains (dB) and phases (deg).
