@@ -29,7 +29,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen import vectors  # noqa: E402
+from nrcgen.verify import vectors  # noqa: E402
 from nrcgen.build import build_files  # noqa: E402
 from nrcgen.codegen import arithmetic, render  # noqa: E402
 from nrcgen.controller.sections import discretize  # noqa: E402

@@ -42,38 +42,6 @@ def canonical_design(design: Design) -> str:
     return yaml.safe_dump(design.model_dump(mode="json"), sort_keys=True, allow_unicode=False)
 
 
-#: Sine frequencies whose closed-loop traces the report plots (paper Fig. 20 style).
-TRACE_FREQUENCIES_HZ = (100.0, 500.0, 800.0)
-#: Measured-FRF grid for the closed-loop bandwidths: dense where +-1/+-3 dB exits lie.
-FRF_GRID_HZ = (
-    50.0,
-    100.0,
-    200.0,
-    300.0,
-    400.0,
-    500.0,
-    600.0,
-    650.0,
-    700.0,
-    750.0,
-    780.0,
-    800.0,
-    810.0,
-    820.0,
-    830.0,
-    840.0,
-    850.0,
-    860.0,
-    870.0,
-    880.0,
-    900.0,
-    950.0,
-    1000.0,
-    1200.0,
-    1500.0,
-    2000.0,
-)
-
 Progress = Callable[[str], None]
 
 
@@ -97,20 +65,28 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
 
 
 def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces."""
+    """Table I, the measured +-1/+-3 dB bandwidths (float vs fixed) and plot traces.
+
+    The FRF grid and the trace frequencies come from the design's analytic loop, built
+    once here: its band edges, crossover and resonances (``closedloop.default_frf_grid``,
+    ``closedloop.trace_frequencies``)."""
     t = fixed.design.sample_time_s
+    engines: tuple[closedloop.Engine, ...] = ("float", "bittrue")
     settle = closedloop.settle_samples(fixed)  # the same transient for every run
+    loops = closedloop.analytic_loops(fixed, engines)  # the analytic T_yr, built once
     table = closedloop.tracking_table(
-        fixed, closedloop.measurable(closedloop.TABLE_FREQUENCIES_HZ, t), skip=settle
+        fixed,
+        closedloop.measurable(closedloop.TABLE_FREQUENCIES_HZ, t),
+        engines=engines,
+        skip=settle,
+        loops=loops,
     )
-    bandwidths = closedloop.measured_bandwidths(
-        fixed, ("float", "bittrue"), np.array(closedloop.measurable(FRF_GRID_HZ, t)), skip=settle
-    )
+    bandwidths = closedloop.measured_bandwidths(fixed, engines, skip=settle, loops=loops)
     traces = {}
     amplitude = closedloop.default_amplitude(fixed)
-    trace_frequencies = closedloop.measurable(TRACE_FREQUENCIES_HZ, t)
+    trace_frequencies = closedloop.trace_frequencies(fixed, loops["bittrue"])
     for frequency in trace_frequencies:
-        window = max(int(round(3.0 / (frequency * t))), 10)
+        window = max(int(round(closedloop.TRACE_PERIODS / (frequency * t))), 10)
         spec = f"sine:{frequency:g}:{amplitude!r}"
         reference = closedloop.reference_signal(spec, (settle + window) * t, t)
         result = closedloop.simulate_closed_loop(fixed, reference, engine="bittrue")
@@ -136,7 +112,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files = render(fixed)
     built = vectors.build_stimulus(fixed)  # with the segments that kill the mutants
     reference, measured = built.reference, built.measured
-    trace = vectors.error_trace(fixed)  # the bit-true and float runs on the vectors
+    trace = vectors.error_trace(fixed, built=built)  # the bit-true and float runs on them
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")

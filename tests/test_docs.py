@@ -135,3 +135,14 @@ def test_the_readme_s_python_examples_run(monkeypatch: pytest.MonkeyPatch) -> No
     for block in blocks:
         exec(compile(block, "README.md", "exec"), namespace)
     assert "c/p621_nrc.c" in namespace["files"]
+
+
+@pytest.mark.parametrize("script", sorted((ROOT / "bench").glob("*.py")), ids=lambda p: p.name)
+def test_every_bench_script_starts(script: Path) -> None:
+    """bench/ is not run by the tests, but each script must at least import and parse its
+    arguments (the layout change once broke two of them silently)."""
+    done = subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "usage:" in done.stdout

@@ -31,7 +31,6 @@ BASE = {
     "nrcgen._files",
     "nrcgen._outdir",
     "nrcgen._json",
-    "nrcgen._memo",
 }
 #: Orchestration: may import anything, and nothing imports it.
 TOP = {"nrcgen", "nrcgen.__main__", "nrcgen.cli", "nrcgen.build"}

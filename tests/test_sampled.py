@@ -399,3 +399,12 @@ def test_the_resonant_pair_is_a_conjugate_pair_when_a_real_pole_is_nearer() -> N
 
 def _discrete_controller(design):
     return discretize(design).controller
+
+
+def test_a_pole_at_z_zero_is_real_and_fast() -> None:
+    """A pure delay's pole sits at z = 0: ln z is -inf there, not a math domain error."""
+    s = sp._s_of_z(0j, 30e-6)
+    assert s.real == -math.inf and s.imag == 0.0
+    from nrcgen.analysis.continuous import damping_ratio
+
+    assert damping_ratio(s) == 1.0

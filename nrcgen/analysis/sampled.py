@@ -163,7 +163,10 @@ def _pairs_z(values: Array) -> list[list[float]]:
 
 
 def _s_of_z(pole: complex, sample_time_s: float) -> complex:
-    """s = ln(z)/T (principal branch)."""
+    """s = ln(z)/T (principal branch); a pole at z = 0 (a pure delay's) is s = -inf: real
+    and infinitely fast, damping ratio 1."""
+    if pole == 0:
+        return complex(-math.inf, 0.0)
     return cmath.log(pole) / sample_time_s
 
 

@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 
 from nrcgen import __version__, codegen
-from nrcgen import _memo as memo
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.arithmetic import Rounding
@@ -171,9 +170,10 @@ def schedule(fixed: FixedDesign) -> Schedule:
     """The arithmetic of the emitted C and VHDL, as the templates print it.
 
     Raises :class:`~nrcgen.errors.QuantizationError` for a design the generated code does not
-    support (as :func:`nrcgen.codegen.render` does).
+    support (as :func:`nrcgen.codegen.render` does). A new schedule per call: the mutant
+    search asks once and passes it on (:func:`equivalent`'s ``base``).
     """
-    return memo.per_object("schedule", fixed, None, lambda: _schedule(_printed(fixed), fixed))
+    return _schedule(_printed(fixed), fixed)
 
 
 def _printed(fixed: FixedDesign) -> codegen.Arithmetic:
@@ -387,13 +387,17 @@ def node_output(op: Op, acc: np.ndarray, rounding: Rounding) -> np.ndarray:
 
 
 def equivalent(
-    fixed: FixedDesign, mutant: Mutant, bounds: dict[str, tuple[int, int]] | None = None
+    fixed: FixedDesign,
+    mutant: Mutant,
+    bounds: dict[str, tuple[int, int]] | None = None,
+    base: Schedule | None = None,
 ) -> str | None:
     """Why no input within ``input_bounds`` can kill ``mutant``, or None.
 
     ``bounds``: per signal, the codes it provably stays within (default
-    :func:`code_bounds`; ``nrcgen.verify.vectors`` passes tighter ones). Two cases are proven,
-    the rest the vectors must kill:
+    :func:`code_bounds`; ``nrcgen.verify.vectors`` passes tighter ones). ``base``: the
+    original :func:`schedule` (default: read again). Two cases are proven, the rest the
+    vectors must kill:
 
     * a changed overflow limit matters only where the node reaches it: with limits [L, H]
       and [L', H'], a value v before the overflow mode gives the same result in both
@@ -418,7 +422,7 @@ def equivalent(
         )
     if mutant.kind not in ("code", "align") or len(mutated.terms) != 1:
         return None
-    original = schedule(fixed).ops[position]
+    original = (base if base is not None else schedule(fixed)).ops[position]
     term = mutated.terms[0]
     name = mutant.schedule.signals[term.signal]
     lo, hi = bounds[name]
