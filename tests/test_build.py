@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
-from nrcgen.codegen.context import render
+from nrcgen.codegen import render
 
 from nrcgen.build import MARKER, build_files, closed_loop_section, write_build
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
