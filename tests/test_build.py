@@ -14,9 +14,9 @@ from typing import Any
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
-from nrcgen.codegen import render
 
 from nrcgen.build import MARKER, build_files, closed_loop_section, write_build
+from nrcgen.codegen import render
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_loop
 from nrcgen.report import svgplot

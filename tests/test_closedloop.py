@@ -281,20 +281,20 @@ def test_the_frf_grid_brackets_each_analytic_band_exit(fixed: FixedDesign) -> No
     nearest grid points lie within 0.2 %, inside the band below and outside above; the
     T_yr peak and the crossover of L are measured; every point lies in [1 Hz, 0.45 fs)."""
     analysis = analyze_design(fixed.design)
-    dual = analysis.fixed_loops["dual_loop"]
+    dual = analysis.fixed_loops.dual_loop
     loop = cl.analytic_loop(fixed)
     grid = cl.default_frf_grid(fixed, ("float", "bittrue"))
     assert grid[0] >= cl.FRF_EXIT_LOW_HZ and grid[-1] < 0.45 / fixed.design.sample_time_s
     assert np.all(np.diff(grid) > 0)
     for band in (1.0, 3.0):
-        edge = dual[f"bandwidth_{band:g}db_hz"]  # type: ignore[index]
+        edge = getattr(dual, f"bandwidth_{band:g}db_hz")
         assert loop.bandwidths_hz[band] == edge
         below, above = grid[grid < edge][-1], grid[grid > edge][0]
         assert 1 - cl.FRF_EXIT_BRACKET <= below / edge and above / edge <= 1 + cl.FRF_EXIT_BRACKET
         gain = 20 * np.log10(np.abs(cl.analytic_t_yr(fixed, [below, above])))
         assert abs(gain[0]) < band < abs(gain[1])
-    crossover = analysis.fixed_loops["outer_loop"]["crossover_hz"]  # type: ignore[index]
-    for wanted in (dual["peak_hz"], crossover):  # type: ignore[index]
+    crossover = analysis.fixed_loops.outer_loop.crossover_hz
+    for wanted in (dual.peak_hz, crossover):
         assert np.min(np.abs(grid - wanted)) < 1e-6
 
 
@@ -303,8 +303,9 @@ def test_trace_frequencies_are_the_loops_low_band_crossover_and_edge(fixed: Fixe
     edge of the analytic loop, three significant digits (p621: 107, 280, 857 Hz, the
     paper's 100, 500, 800 Hz for about 850 Hz)."""
     analysis = analyze_design(fixed.design)
-    edge = analysis.fixed_loops["dual_loop"]["bandwidth_3db_hz"]  # type: ignore[index]
-    crossover = analysis.fixed_loops["outer_loop"]["crossover_hz"]  # type: ignore[index]
+    edge = analysis.fixed_loops.dual_loop.bandwidth_3db_hz
+    crossover = analysis.fixed_loops.outer_loop.crossover_hz
+    assert edge is not None and crossover is not None
     expected = sorted(float(f"{f:.3g}") for f in (edge / 8, crossover, edge))
     assert cl.trace_frequencies(fixed) == expected == [107.0, 280.0, 857.0]
 

@@ -193,7 +193,7 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
         files = render(fixed)
     except QuantizationError as exc:
         return classify_refusal(str(exc))
-    if vectors._integrator_charge(fixed) > MAX_CHARGE:
+    if vectors._integrator_charge(vectors._integrators(fixed)) > MAX_CHARGE:
         return f"skipped: integrator charge > {MAX_CHARGE} samples"
     built = vectors.build_stimulus(fixed, None)
     coverage, problem = built.mutation, mutation_problem(fixed, built)
