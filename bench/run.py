@@ -29,7 +29,6 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen.verify import vectors  # noqa: E402
 from nrcgen.build import build_files  # noqa: E402
 from nrcgen.codegen import arithmetic, render  # noqa: E402
 from nrcgen.controller.sections import discretize  # noqa: E402
@@ -39,6 +38,7 @@ from nrcgen.fixed.quantize import FixedDesign, quantize  # noqa: E402
 from nrcgen.sim import native  # noqa: E402
 from nrcgen.sim.closedloop import default_amplitude, simulate_closed_loop  # noqa: E402
 from nrcgen.sim.engine import BitTrueStepper, simulate_bittrue  # noqa: E402
+from nrcgen.verify import vectors  # noqa: E402
 
 EXAMPLE = ROOT / "examples" / "p621_nrc.yaml"
 SHARED_PEER = Path(__file__).resolve().parents[2] / "shared" / "bench" / "fxpmath_peer.py"

@@ -33,8 +33,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen.verify import vectors  # noqa: E402
-from nrcgen.verify import mutation  # noqa: E402
+from nrcgen.verify import mutation, vectors  # noqa: E402
 from nrcgen.verify.tools import TargetResult, verify_c, verify_sources, verify_vhdl  # noqa: E402
 from tests import source_mutants  # noqa: E402
 from tests.strategies import random_design  # noqa: E402
