@@ -16,3 +16,8 @@ damping:
 tracking:
   kp: 0.7
   wi_hz: 28.0
+
+targets: [c, vhdl, verilog]
+hardware:
+  architecture: node-per-cycle  # the short-latency architecture (p621_nrc shows the shared-mac)
+  clock_hz: 40.0e6

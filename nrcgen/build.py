@@ -22,11 +22,20 @@ import yaml
 
 from nrcgen import __version__, _outdir
 from nrcgen._json import to_json
-from nrcgen.codegen import design_hash, render, timing
+from nrcgen.analysis.sampled import analyze_sampled
+from nrcgen.codegen import (
+    ARCHITECTURES,
+    HDL_TARGETS,
+    architecture_choice,
+    computation_delay_s,
+    design_hash,
+    render,
+    timing,
+)
 from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
-from nrcgen.fixed.design_analysis import analyze_design, refuse_unstable_dual_loop
-from nrcgen.fixed.quantize import FixedDesign
+from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
+from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.report import figures as plots
 from nrcgen.report import html as html_report
 from nrcgen.report.data import render_markdown
@@ -101,11 +110,67 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
     return section, plot_data
 
 
+def analyze(design: Design) -> DesignAnalysis:
+    """Every analysis of a design, the sampled loops closed through the computational delay
+    of the HDL it builds (``nrcgen analyze`` and the build show the same margins)."""
+    return analyze_design(design, computation_delay_s)
+
+
+def hardware_section(analysis: DesignAnalysis) -> dict[str, Any] | None:
+    """report.json's ``hardware``: the architecture built and why, its latency against the
+    sample period, the other architectures' latencies, and the sampled margins without the
+    computational delay beside those with it (None without an HDL target)."""
+    fixed = analysis.fixed
+    design = fixed.design
+    if not any(target in HDL_TARGETS for target in design.targets):
+        return None
+    chosen, why = architecture_choice(fixed)
+    clocked = timing(fixed)
+    architectures: dict[str, Any] = {}
+    for name in ARCHITECTURES:
+        try:
+            other = timing(fixed, name)
+        except NrcgenError as error:
+            architectures[name] = {"supported": False, "reason": str(error)}
+            continue
+        architectures[name] = {
+            "supported": True,
+            "latency_cycles": other.latency_cycles,
+            "latency_s": other.latency_s,
+            "latency_share": other.latency_cycles / other.cycles_per_sample,
+            "fits": other.fits,
+        }
+    plain = analyze_sampled(design, fixed_controller(fixed)).outer_loop
+    emitted = analysis.fixed_loops.outer_loop
+    return {
+        "architecture": chosen,
+        "chosen_by": why,
+        "clock_hz": clocked.clock_hz,
+        "cycles_per_sample": clocked.cycles_per_sample,
+        "latency_cycles": clocked.latency_cycles,
+        "latency_s": clocked.latency_s,
+        "latency_share": clocked.latency_cycles / clocked.cycles_per_sample,
+        "computation_delay_s": analysis.computation_delay_s,
+        "margins": {
+            "without_latency": {
+                "gain_margin_db": plain.gain_margin_db,
+                "phase_margin_deg": plain.phase_margin_deg,
+            },
+            "with_latency": {
+                "gain_margin_db": emitted.gain_margin_db,
+                "phase_margin_deg": emitted.phase_margin_deg,
+            },
+        },
+        "architectures": architectures,
+        "synthesis": None,
+    }
+
+
 def build_files(design: Design, progress: Progress | None = None) -> dict[str, str]:
     """Sources, vectors, expected codes, reports and the canonical design of one build."""
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
-    analysis = analyze_design(design)
+    analysis = analyze(design)
     refuse_unstable_dual_loop(analysis)  # analyze reports such a loop; a build refuses it
     fixed = analysis.fixed
     say("code generation")
@@ -116,9 +181,9 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")
-    loop_section, tracking = closed_loop_section(fixed)
+    loop_section, tracking = closed_loop_section(analysis.loop_fixed)
     say("limit cycles, the truncation offset and the plots")
-    cycles = limitcycles.limit_cycles(fixed)
+    cycles = limitcycles.limit_cycles(analysis.loop_fixed)
     images = plots.all_plots(analysis, trace, tracking)
     clocked = timing(fixed)
     digest = design_hash(fixed)
@@ -130,13 +195,16 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     report["fixed"] = fixed_part
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
+    hardware = hardware_section(analysis)
+    if hardware is not None:
+        report["hardware"] = hardware
     report["build"] = {
         "version": __version__,
         "design_hash": digest,
         "files": sorted([*files, *REPORT_FILES, "design.yaml"]),
         "latency_cycles": clocked.latency_cycles,
         "cycles_per_sample": clocked.cycles_per_sample,
-        "clock_hz": design.vhdl.clock_hz,
+        "clock_hz": design.clock_hz,
         "vector_samples": len(reference),
         "targets": list(design.targets),
     }

@@ -242,7 +242,9 @@ def _out(text: str) -> None:
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
-    result = analyze_design(design)
+    from nrcgen.codegen import computation_delay_s, timing
+
+    result = analyze_design(design, computation_delay_s)  # the build's (nrcgen.build.analyze)
     if args.json:
         _out(to_json(result.to_dict()))
     else:
@@ -253,8 +255,22 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_gamma(result.gamma)
             + format_fixed(result.fixed)
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
+            + format_computation_delay(result, timing)
         )
     return 0
+
+
+def format_computation_delay(result: Any, timing: Any) -> str:
+    """The HDL's latency the sampled loops include (nothing without an HDL target)."""
+    if result.computation_delay_s == 0.0:
+        return ""
+    clocked = timing(result.fixed)
+    return (
+        f"computational delay: {clocked.architecture} HDL, {clocked.latency_cycles} of "
+        f"{clocked.cycles_per_sample} cycles at {numbers.hz(clocked.clock_hz)} = "
+        f"{result.computation_delay_s * 1e6:.3g} us, added to the plant delay in both "
+        "sampled loops above\n"
+    )
 
 
 def _closed_loop_rows(result: Any, start: int, stop: int) -> bytes:

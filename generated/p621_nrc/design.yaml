@@ -1,4 +1,5 @@
 accept:
+  fmax_shortfall: false
   latency_overrun: false
   unstable_inner_loop: false
 analysis:
@@ -39,6 +40,9 @@ fixed_point:
   rounding: round-half-even
   signals:
     max_word: 48
+hardware:
+  architecture: shared-mac
+  clock_hz: 40000000.0
 name: p621_nrc
 plant:
   actuator_hz: 1155.0
@@ -61,6 +65,7 @@ sample_time_s: 3.0e-05
 targets:
 - c
 - vhdl
+- verilog
 tracking:
   integrator_limit: null
   kp: 1.1257

@@ -1,4 +1,5 @@
 accept:
+  fmax_shortfall: false
   latency_overrun: false
   unstable_inner_loop: false
 analysis:
@@ -39,6 +40,9 @@ fixed_point:
   rounding: round-half-even
   signals:
     max_word: 48
+hardware:
+  architecture: node-per-cycle
+  clock_hz: 40000000.0
 name: textbook_nrc
 plant:
   actuator_hz: null
@@ -52,6 +56,7 @@ sample_time_s: 3.0e-05
 targets:
 - c
 - vhdl
+- verilog
 tracking:
   integrator_limit: null
   kp: 0.7

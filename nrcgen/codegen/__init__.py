@@ -31,19 +31,32 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from nrcgen.codegen import c, labview, limits, vhdl
+from nrcgen.codegen import c, hdl, labview, limits, vhdl
 from nrcgen.codegen._arithmetic import Arithmetic, arithmetic
 from nrcgen.codegen._environment import comment_text, design_hash, environment
-from nrcgen.codegen._hardware import Timing, architecture, timing
+from nrcgen.codegen._hardware import (
+    ARCHITECTURES,
+    HDL_TARGETS,
+    Timing,
+    architecture,
+    architecture_choice,
+    computation_delay_s,
+    timing,
+)
 from nrcgen.fixed.quantize import FixedDesign
 
 __all__ = [
+    "ARCHITECTURES",
+    "HDL_TARGETS",
     "OUTPUTS",
     "Arithmetic",
     "Output",
     "Timing",
+    "architecture",
+    "architecture_choice",
     "arithmetic",
     "comment_text",
+    "computation_delay_s",
     "design_hash",
     "environment",
     "limits",
@@ -56,7 +69,8 @@ __all__ = [
 class Output:
     """One generated file: its path (``{name}``: the design name), its template, the
     context builder of its language, the design target that asks for it (None: every
-    build) and the architecture it belongs to (None: every architecture)."""
+    build; ``"hdl"``: either HDL target) and the architecture it belongs to (None: every
+    architecture)."""
 
     path: str
     template: str
@@ -65,13 +79,23 @@ class Output:
     architecture: str | None = None
 
 
+NPC = "node-per-cycle"
+
 #: Every file a build may generate, in this order.
 OUTPUTS: tuple[Output, ...] = (
     Output("c/{name}.h", "c/controller.h.j2", c.context, "c"),
     Output("c/{name}.c", "c/controller.c.j2", c.context, "c"),
     Output("c/{name}_main.c", "c/main.c.j2", c.context, "c"),
     Output("vhdl/{name}.vhd", "vhdl/controller.vhd.j2", vhdl.context, "vhdl", "node-per-cycle"),
+    Output("vhdl/{name}.vhd", "vhdl/shared_mac.vhd.j2", hdl.context, "vhdl", "shared-mac"),
     Output("vhdl/tb_{name}.vhd", "vhdl/testbench.vhd.j2", vhdl.context, "vhdl"),
+    Output("vhdl/{name}_top.vhd", "vhdl/top.vhd.j2", hdl.context, "vhdl"),
+    Output("verilog/{name}.v", "verilog/node_per_cycle.v.j2", hdl.context, "verilog", NPC),
+    Output("verilog/{name}.v", "verilog/shared_mac.v.j2", hdl.context, "verilog", "shared-mac"),
+    Output("verilog/tb_{name}.v", "verilog/testbench.v.j2", hdl.context, "verilog"),
+    Output("verilog/{name}_top.v", "verilog/top.v.j2", hdl.context, "verilog"),
+    Output("vivado/{name}.xdc", "vivado/clock.xdc.j2", hdl.context, "hdl"),
+    Output("vivado/{name}.tcl", "vivado/sources.tcl.j2", hdl.context, "hdl"),
     Output("labview/{name}_constants.csv", "labview/constants.csv.j2", labview.context),
 )
 
@@ -83,7 +107,9 @@ def render(fixed: FixedDesign) -> dict[str, str]:
     :func:`limits.problems <nrcgen.codegen.limits.problems>`.
     """
     limits.check(fixed)
-    targets = set(fixed.design.targets)
+    targets: set[str] = set(fixed.design.targets)
+    if not targets.isdisjoint(HDL_TARGETS):
+        targets.add("hdl")
     chosen = architecture(fixed)
     env = environment()
     contexts: dict[Callable[[FixedDesign], dict[str, Any]], dict[str, Any]] = {}

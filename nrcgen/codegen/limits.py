@@ -10,8 +10,9 @@ engine (:func:`nrcgen.sim.native.fast_possible`) asks for the C target, :func:`r
 * the ports are at most 32 bits (the C API is int32_t in, int32_t out; the VHDL testbench
   reads them as integers), an unsigned one at most 31;
 * every accumulator fits the generated code's 64 bits (int64_t with the rounding offset);
-* the VHDL schedule fits the sample period at ``vhdl.clock_hz``, unless the design file
-  accepts the overrun (``accept.latency_overrun``).
+* the architecture the design file names (``hardware.architecture``) computes the design;
+* the HDL schedule fits the sample period at ``hardware.clock_hz`` (or ``vhdl.clock_hz``),
+  unless the design file accepts the overrun (``accept.latency_overrun``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Iterator
 
 from nrcgen.codegen._arithmetic import accumulator
-from nrcgen.codegen._hardware import timing
+from nrcgen.codegen._hardware import shared_mac_schedule, timing
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.design.identifiers import identifier_problem
 from nrcgen.errors import QuantizationError
@@ -66,15 +67,25 @@ def accumulator_problems(fixed: FixedDesign) -> Iterator[str]:
             )
 
 
+def architecture_problems(fixed: FixedDesign) -> Iterator[str]:
+    """The architecture the design file names cannot compute the design."""
+    if fixed.design.hardware.architecture == "shared-mac":
+        try:
+            shared_mac_schedule(fixed)
+        except QuantizationError as error:
+            yield str(error)
+
+
 def latency_problem(fixed: FixedDesign) -> str | None:
-    """Why the VHDL schedule does not fit the sample period, or None (whether or not the
+    """Why the HDL schedule does not fit the sample period, or None (whether or not the
     design file accepts the overrun)."""
     t = timing(fixed)
     if t.latency_cycles <= t.cycles_per_sample:
         return None
+    field = "vhdl.clock_hz" if fixed.design.hardware.clock_hz is None else "hardware.clock_hz"
     return (
-        f"vhdl.clock_hz: the VHDL needs {t.latency_cycles} clock cycles per sample, but "
-        f"{t.clock_hz:g} Hz x {fixed.design.sample_time_s:g} s gives only "
+        f"{field}: the {t.architecture} HDL needs {t.latency_cycles} clock cycles per sample, "
+        f"but {t.clock_hz:g} Hz x {fixed.design.sample_time_s:g} s gives only "
         f"{t.cycles_per_sample}"
     )
 
@@ -87,11 +98,12 @@ def _unaccepted_latency(fixed: FixedDesign) -> Iterator[str]:
 
 #: Each check and the targets whose files it guards, in the order problems are reported.
 CHECKS: tuple[tuple[Callable[[FixedDesign], Iterator[str]], frozenset[str]], ...] = (
-    (identifier_problems, frozenset({"c", "vhdl"})),
-    (port_problems, frozenset({"c", "vhdl"})),
-    # the VHDL prints the C's arithmetic, verified against the same vectors
-    (accumulator_problems, frozenset({"c", "vhdl"})),
-    (_unaccepted_latency, frozenset({"vhdl"})),
+    (identifier_problems, frozenset({"c", "vhdl", "verilog"})),
+    (port_problems, frozenset({"c", "vhdl", "verilog"})),
+    # the HDL prints the C's arithmetic, verified against the same vectors
+    (accumulator_problems, frozenset({"c", "vhdl", "verilog"})),
+    (architecture_problems, frozenset({"vhdl", "verilog"})),
+    (_unaccepted_latency, frozenset({"vhdl", "verilog"})),
 )
 
 

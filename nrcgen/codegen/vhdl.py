@@ -91,7 +91,12 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
         "inputs": [
             {"label": fixed.fmt(name).label, "msb": fixed.fmt(name).word - 1} for name in INPUTS
         ],
-        "command": {"label": fixed.command_format.label, "msb": fixed.command_format.word - 1},
+        "command": {
+            "label": fixed.command_format.label,
+            "msb": fixed.command_format.word - 1,
+            "word": fixed.command_format.word,
+        },
+        "architecture": schedule.architecture,
         "nodes": nodes,
         "node_count": len(nodes),
         "publish_step": schedule.publish_step,

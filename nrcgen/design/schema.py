@@ -87,7 +87,9 @@ def _mode_field(kind: type[_Mode]) -> BeforeValidator:
 
 
 Method = Literal["tustin", "zoh", "matched"]
-Target = Literal["c", "vhdl"]
+Target = Literal["c", "vhdl", "verilog"]
+#: The HDL architectures (issue 15): one multiply-accumulate unit, or one clock per node.
+Architecture = Literal["shared-mac", "node-per-cycle"]
 NrcStructure = Literal["auto", "allpass", "split", "df1"]
 
 #: Word lengths nrcgen accepts for any fixed-point format (accumulators go to 64 bits).
@@ -129,7 +131,7 @@ MAX_SECTIONS = MAX_NOTCHES + 4
 #: Smallest load case eta (the first mode at eta f_1: a load of 1/eta^2 - 1 = 99 times the
 #: moving mass).
 LOAD_ETA_MIN = 0.1
-#: vhdl.clock_hz, Hz.
+#: hardware.clock_hz (and vhdl.clock_hz), Hz.
 CLOCK_MIN_HZ, CLOCK_MAX_HZ = 1e3, 1e10
 
 
@@ -391,11 +393,25 @@ class Vhdl(_Section):
     _clock_range = field_validator("clock_hz")(_in_range(CLOCK_MIN_HZ, CLOCK_MAX_HZ))
 
 
+class Hardware(_Section):
+    """The HDL's architecture and clock (extension, issue 15). ``architecture`` null: the
+    shared-mac when it can be built and fits the sample period, else node-per-cycle;
+    ``clock_hz`` null: ``vhdl.clock_hz`` (a different value in both is an error)."""
+
+    architecture: Architecture | None = None
+    clock_hz: Finite | None = None
+
+    _clock = field_validator("clock_hz")(_positive)
+    _clock_range = field_validator("clock_hz")(_in_range(CLOCK_MIN_HZ, CLOCK_MAX_HZ))
+
+
 class Accept(_Section):
     """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
 
     unstable_inner_loop: bool = False
     latency_overrun: bool = False
+    #: synthesis (``nrcgen synth``, ``build --synth``) found an Fmax below hardware.clock_hz
+    fmax_shortfall: bool = False
 
 
 class AnalysisOptions(_Section):
@@ -438,6 +454,7 @@ class Design(_Section):
     fixed_point: FixedPoint = Field(default_factory=FixedPoint)
     targets: Annotated[tuple[Target, ...], ListOf] = ("c", "vhdl")
     vhdl: Vhdl = Field(default_factory=Vhdl)
+    hardware: Hardware = Field(default_factory=Hardware)
     accept: Accept = Field(default_factory=Accept)
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
 
@@ -456,12 +473,19 @@ class Design(_Section):
     @classmethod
     def _targets(cls, value: tuple[str, ...]) -> tuple[str, ...]:
         if not value:
-            raise ValueError("must name at least one of 'c', 'vhdl', not []")
+            raise ValueError("must name at least one of 'c', 'vhdl', 'verilog', not []")
         if len(set(value)) != len(value):
             raise ValueError(f"must not repeat a target, not {list(value)!r}")
         return value
 
     # Derived quantities (rad/s inside) -------------------------------------------------
+    @property
+    def clock_hz(self) -> float:
+        """The FPGA clock: hardware.clock_hz, else vhdl.clock_hz (40 MHz by default)."""
+        if self.hardware.clock_hz is not None:
+            return self.hardware.clock_hz
+        return self.vhdl.clock_hz
+
     @property
     def nyquist_hz(self) -> float:
         return 0.5 / self.sample_time_s
@@ -554,6 +578,13 @@ def _design_frequencies(design: Design) -> list[tuple[str, float]]:
 
 def check_design(design: Design) -> str | None:
     """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
+    clock = design.hardware.clock_hz
+    if clock is not None and "clock_hz" in design.vhdl.model_fields_set:
+        if clock != design.vhdl.clock_hz:
+            return (
+                f"hardware.clock_hz: {clock:g} differs from vhdl.clock_hz "
+                f"{design.vhdl.clock_hz:g} (give the clock once, in hardware.clock_hz)"
+            )
     nyquist = design.nyquist_hz
     lowest = FREQUENCY_MIN_FRACTION * nyquist
     for path, freq in _design_frequencies(design):

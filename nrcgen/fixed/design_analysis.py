@@ -8,7 +8,8 @@ is the build's refusal of a dual loop without a steady state (``analyze`` report
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 from nrcgen.analysis.continuous import Analysis, analyze
 from nrcgen.analysis.sampled import SampledAnalysis, SectionError, analyze_sampled, section_errors
@@ -39,11 +40,26 @@ class DesignAnalysis:
     fixed: FixedDesign
     fixed_loops: SampledAnalysis
     coefficient_effects: CoefficientEffects
+    computation_delay_s: float = 0.0
+
+    @property
+    def loop_fixed(self) -> FixedDesign:
+        """The fixed design whose plant delay includes the computational delay: the loop
+        the sampled analyses and the closed-loop simulations close."""
+        if self.computation_delay_s == 0.0:
+            return self.fixed
+        return replace(
+            self.fixed, design=with_loop_delay(self.fixed.design, self.computation_delay_s)
+        )
 
     def discrete_dict(self) -> dict[str, object]:
         """report.json's ``discrete``: the sampled loops with the float controller and the
         sections' discretization errors."""
-        return self.discrete.to_dict() | {"sections": [row.to_dict() for row in self.sections]}
+        return self.discrete.to_dict() | {
+            "computation_delay_s": self.computation_delay_s,
+            "loop_delay_s": self.fixed.design.plant.delay_s + self.computation_delay_s,
+            "sections": [row.to_dict() for row in self.sections],
+        }
 
     def fixed_dict(self) -> dict[str, object]:
         """report.json's ``fixed`` (as far as the analysis goes): gamma matching, formats,
@@ -60,16 +76,34 @@ class DesignAnalysis:
         }
 
 
-def analyze_design(design: Design) -> DesignAnalysis:
-    """Every analysis of a design; raises QuantizationError for a refused fixed design."""
+def with_loop_delay(design: Design, delay_s: float) -> Design:
+    """The design with ``delay_s`` more plant delay (the hardware's computational delay,
+    which the paper's measured plant delay includes, Sec. V)."""
+    if delay_s == 0.0:
+        return design
+    plant = design.plant.model_copy(update={"delay_s": design.plant.delay_s + delay_s})
+    return design.model_copy(update={"plant": plant})
+
+
+def analyze_design(
+    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
+) -> DesignAnalysis:
+    """Every analysis of a design; raises QuantizationError for a refused fixed design.
+
+    ``computation_delay_s(fixed)``: the delay the emitted code adds to the loop (the HDL's
+    latency, :func:`nrcgen.codegen.computation_delay_s`); the sampled analyses, with the
+    float and with the quantized controller, close the loop through it.
+    """
     discretized = discretize(design)
     continuous = analyze(design, discretized.sections)
     controller = discretized.controller
-    discrete = analyze_sampled(design, controller)
     sections = section_errors(discretized)
     gamma = analyze_gamma(discretized)
     fixed = quantize(discretized)
-    loops = analyze_sampled(design, fixed_controller(fixed))
+    delay_s = 0.0 if computation_delay_s is None else computation_delay_s(fixed)
+    loop_design = with_loop_delay(design, delay_s)
+    discrete = analyze_sampled(loop_design, controller)
+    loops = analyze_sampled(loop_design, fixed_controller(fixed))
     if not loops.inner_loop.stable and not design.accept.unstable_inner_loop:
         raise QuantizationError(
             "fixed_point: the quantized inner loop is unstable on the sampled plant "
@@ -77,7 +111,9 @@ def analyze_design(design: Design) -> DesignAnalysis:
             "to accept it"
         )
     effects = coefficient_effects(fixed, controller)
-    return DesignAnalysis(discretized, continuous, discrete, sections, gamma, fixed, loops, effects)
+    return DesignAnalysis(
+        discretized, continuous, discrete, sections, gamma, fixed, loops, effects, delay_s
+    )
 
 
 def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:

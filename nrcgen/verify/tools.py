@@ -1,7 +1,9 @@
-"""Verify generated code bit-exactly against the bit-true model with real tools (gcc, GHDL).
+"""Verify generated code bit-exactly against the bit-true model with real tools (gcc, GHDL,
+Icarus Verilog).
 
 The C is compiled with ``cc`` under the strict flags of the contract and run on the
 vectors through its harness; the VHDL testbench is analysed, elaborated and run with GHDL,
+the Verilog testbench compiled and run with Icarus (``iverilog -g2005``, ``vvp``), both
 reading the same vectors and the model's expected codes. Both are compared on every
 sample; a mismatch names the first sample, the node (the command: the observable output)
 and both values. Before the tools run, the emitted sources are compared with what the
@@ -40,6 +42,8 @@ _PASS = re.compile(r"PASS (\d+) samples")
 SOURCES = "sources"
 #: Characters of a differing line shown in the one-line message.
 LINE_SHOWN = 60
+_FAIL = re.compile(r"FAIL: .*")
+IVERILOG_FLAGS = ("-g2005", "-Wall")
 _MISMATCH = re.compile(r"MISMATCH at sample (\d+): command (-?\d+), expected (-?\d+)")
 
 
@@ -232,12 +236,20 @@ def verify_vhdl(
             ],
             cwd=work,
         )
+    return _testbench_result("vhdl", ran, samples, "ghdl -r")
+
+
+def _testbench_result(
+    target: str, ran: subprocess.CompletedProcess[str], samples: int, tool: str
+) -> TargetResult:
+    """A self-checking testbench's verdict: PASS of every sample, else the first mismatch
+    (sample, both values) or what the simulator said."""
     text = ran.stdout + ran.stderr
     mismatch = _MISMATCH.search(text)
     if mismatch:
         sample, got, want = (int(g) for g in mismatch.groups())
         return TargetResult(
-            "vhdl",
+            target,
             sample,
             False,
             {"sample": sample, "node": "command", "got": got, "expected": want},
@@ -245,14 +257,54 @@ def verify_vhdl(
         )
     passed = _PASS.search(text)
     if ran.returncode == 0 and passed and int(passed.group(1)) == samples:
-        return TargetResult("vhdl", samples, True, None, "bit-exact")
+        return TargetResult(target, samples, True, None, "bit-exact")
+    failed = _FAIL.search(text)
     return TargetResult(
-        "vhdl",
+        target,
         int(passed.group(1)) if passed else 0,
         False,
         None,
-        f"ghdl -r exit {ran.returncode}: {text.strip()[-1500:]}",
+        failed.group(0) if failed else f"{tool} exit {ran.returncode}: {text.strip()[-1500:]}",
     )
+
+
+def verify_verilog(
+    build_dir: Path, name: str, stimulus: Path, expected_file: Path, samples: int
+) -> TargetResult:
+    """Icarus Verilog (iverilog + vvp) of verilog/tb_NAME.v and verilog/NAME.v, the same
+    vectors as the VHDL's (paths as plusargs); its own check must PASS."""
+    iverilog = shutil.which("iverilog")
+    vvp = shutil.which("vvp")
+    if iverilog is None or vvp is None:
+        raise VerificationError(
+            "iverilog: not found (apt-get install iverilog) to verify the Verilog"
+        )
+    with tempfile.TemporaryDirectory(prefix="nrcgen-iverilog-") as tmp:
+        work = Path(tmp)
+        sources = [
+            str(build_dir / "verilog" / f"tb_{name}.v"),
+            str(build_dir / "verilog" / f"{name}.v"),
+        ]
+        built = _run([iverilog, *IVERILOG_FLAGS, "-o", str(work / "tb"), *sources], cwd=work)
+        if built.returncode != 0:
+            return TargetResult(
+                "verilog",
+                0,
+                False,
+                None,
+                f"iverilog failed: {(built.stdout + built.stderr)[:2000]}",
+            )
+        ran = _run(
+            [
+                vvp,
+                "-n",
+                str(work / "tb"),
+                f"+STIMULUS_FILE={stimulus.resolve()}",
+                f"+EXPECTED_FILE={expected_file.resolve()}",
+            ],
+            cwd=work,
+        )
+    return _testbench_result("verilog", ran, samples, "vvp")
 
 
 def run_verification(
@@ -305,6 +357,10 @@ def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult
         if "vhdl" in design.targets:
             results.append(
                 verify_vhdl(build_dir, design.name, vectors, expected_file, len(expected))
+            )
+        if "verilog" in design.targets:
+            results.append(
+                verify_verilog(build_dir, design.name, vectors, expected_file, len(expected))
             )
     result = VerificationResult(tuple(results))
     report_file = build_dir / "report" / "report.json"
