@@ -1,9 +1,12 @@
 """Synthesized resource and timing figures of both architectures for the shipped examples.
 
-``python bench/hardware.py [--target-mhz 60] [--json out.json]``: renders each example's
-Verilog per architecture, runs yosys ``synth_xilinx -family xc7`` (cell counts) and
-``synth_ecp5`` + ``nextpnr-ecp5`` (Fmax after routing), and prints one row per design and
-architecture with the latency. Needs yosys and nextpnr-ecp5 (or their yowasp- packages).
+``python bench/hardware.py [--target-mhz 60] [--json out.json]``: for each example and
+architecture, the Verilog nrcgen emits, through :func:`nrcgen.verify.synth.synthesize`
+(yosys ``synth_xilinx -family xc7``: cell counts; ``synth_ecp5`` + ``nextpnr-ecp5``: Fmax
+after routing, at ``--target-mhz`` instead of the design's clock when given), one row per
+design and architecture with the latency, and the ratios the issue's goals name
+(shared-mac / node-per-cycle LUTs, Fmax / clock, latency / sample period), measured in
+this one run. Needs yosys and nextpnr-ecp5 (or their yowasp- packages).
 """
 
 from __future__ import annotations
@@ -11,62 +14,81 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nrcgen.config import parse_design  # noqa: E402
-from nrcgen.hardware.context import ARCHITECTURES, hardware_context, render_hardware  # noqa: E402
-from nrcgen.hardware.synth import place_and_route_ecp5, synth_xilinx  # noqa: E402
-from nrcgen.quantize import quantize  # noqa: E402
+from nrcgen.codegen import ARCHITECTURES, timing  # noqa: E402
+from nrcgen.controller.sections import discretize  # noqa: E402
+from nrcgen.design import load_design  # noqa: E402
+from nrcgen.fixed.quantize import quantize  # noqa: E402
+from nrcgen.verify.synth import synthesize  # noqa: E402
 
 
-def measure(example: Path, architecture: str, target_mhz: float) -> dict[str, object]:
-    design = parse_design(example.read_text(encoding="utf-8"), str(example))
-    fixed = quantize(design)
-    clock = design.vhdl.clock_hz
-    context = hardware_context(fixed, architecture, clock)
-    files = render_hardware(fixed, architecture, clock)
-    with tempfile.TemporaryDirectory() as tmp:
-        source = Path(tmp) / f"{design.name}.v"
-        source.write_text(files[f"verilog/{design.name}.v"], encoding="utf-8")
-        counts = synth_xilinx([source], design.name)
-        timing = place_and_route_ecp5([source], design.name, target_mhz)
-    return {
-        "design": design.name,
-        "architecture": architecture,
-        "latency_cycles": context["latency_cycles"],
-        "latency_us": float(context["latency_us"]),
-        "share_percent": float(context["latency_share"]),
-        "xc7": counts.to_dict(),
-        "ecp5": timing.to_dict(),
-    }
+def measure(example: Path, target_mhz: float | None) -> list[dict[str, Any]]:
+    design = load_design(example)
+    if target_mhz is not None:  # place and route at another clock (the latency: the design's)
+        hardware = design.hardware.model_copy(update={"clock_hz": target_mhz * 1e6})
+        design = design.model_copy(update={"hardware": hardware})
+    fixed = quantize(discretize(design))
+    synthesis = synthesize(fixed)
+    rows = []
+    for architecture, figures in synthesis["architectures"].items():
+        clocked = timing(fixed, architecture)
+        rows.append(
+            {
+                "design": design.name,
+                "architecture": architecture,
+                "latency_cycles": clocked.latency_cycles,
+                "latency_us": clocked.latency_s * 1e6,
+                "share_percent": 100.0 * clocked.latency_cycles / clocked.cycles_per_sample,
+                "clock_mhz": design.clock_hz / 1e6,
+                "xc7": figures["xilinx"],
+                "ecp5": figures["ecp5"],
+            }
+        )
+    return rows
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--target-mhz", type=float, default=60.0)
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument(
+        "--target-mhz", type=float, help="place-and-route clock (default: the design's)"
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    rows = []
+    rows: list[dict[str, Any]] = []
     print(
-        "design        architecture    DSP  LUT  FF  CARRY4 BRAM LUTRAM  Fmax MHz  "
+        "design        architecture    DSP  LUT    FF CARRY4 BRAM LUTRAM  Fmax MHz  "
         "cycles  us     share %  synth s  pnr s"
     )
     for example in sorted((ROOT / "examples").glob("*.yaml")):
-        for architecture in ARCHITECTURES:
-            row = measure(example, architecture, args.target_mhz)
+        for row in measure(example, args.target_mhz):
             rows.append(row)
             x, t = row["xc7"], row["ecp5"]
             print(
-                f"{row['design']:13} {architecture:15} {x['dsp48e1']:4} {x['lut']:4} {x['ff']:4} "
-                f"{x['carry4']:6} {x['bram']:4} {x['lutram']:6} {t['fmax_mhz']:9.2f} "
-                f"{row['latency_cycles']:7} {row['latency_us']:6.3f} {row['share_percent']:8.2f} "
-                f"{x['seconds']:8.1f} {t['seconds']:6.1f}",
+                f"{row['design']:13} {row['architecture']:15} {x['dsp48e1']:4} {x['lut']:4} "
+                f"{x['ff']:5} {x['carry4']:6} {x['bram']:4} {x['lutram']:6} "
+                f"{t['fmax_mhz']:9.2f} {row['latency_cycles']:7} {row['latency_us']:6.3f} "
+                f"{row['share_percent']:8.2f} {x['seconds']:8.1f} {t['seconds']:6.1f}",
                 flush=True,
             )
+    by = {(r["design"], r["architecture"]): r for r in rows}
+    for design in sorted({r["design"] for r in rows}):
+        shared, npc = by.get((design, "shared-mac")), by.get((design, "node-per-cycle"))
+        if shared is None or npc is None:
+            continue
+        lut_ratio = shared["xc7"]["lut"] / npc["xc7"]["lut"]
+        print(
+            f"{design}: shared-mac / node-per-cycle LUTs {lut_ratio:.3f}, "
+            f"DSP {shared['xc7']['dsp48e1']} vs {npc['xc7']['dsp48e1']}; shared-mac Fmax / clock "
+            f"{shared['ecp5']['fmax_mhz'] / shared['clock_mhz']:.2f}, node-per-cycle "
+            f"{npc['ecp5']['fmax_mhz'] / npc['clock_mhz']:.2f}; latency / period "
+            f"{shared['share_percent'] / 100:.4f}"
+        )
+    assert set(ARCHITECTURES) >= {r["architecture"] for r in rows}
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2), encoding="utf-8")
 

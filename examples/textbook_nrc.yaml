@@ -19,5 +19,4 @@ tracking:
 
 targets: [c, vhdl, verilog]
 hardware:
-  architecture: node-per-cycle  # the short-latency architecture (p621_nrc shows the shared-mac)
-  clock_hz: 40.0e6
+  clock_hz: 40.0e6           # no architecture: the shared-mac when it fits the sample period

@@ -116,7 +116,9 @@ def analyze(design: Design) -> DesignAnalysis:
     return analyze_design(design, computation_delay_s)
 
 
-def hardware_section(analysis: DesignAnalysis) -> dict[str, Any] | None:
+def hardware_section(
+    analysis: DesignAnalysis, synthesis: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
     """report.json's ``hardware``: the architecture built and why, its latency against the
     sample period, the other architectures' latencies, and the sampled margins without the
     computational delay beside those with it (None without an HDL target)."""
@@ -162,12 +164,15 @@ def hardware_section(analysis: DesignAnalysis) -> dict[str, Any] | None:
             },
         },
         "architectures": architectures,
-        "synthesis": None,
+        "synthesis": synthesis,
     }
 
 
-def build_files(design: Design, progress: Progress | None = None) -> dict[str, str]:
-    """Sources, vectors, expected codes, reports and the canonical design of one build."""
+def build_files(
+    design: Design, progress: Progress | None = None, synthesis: dict[str, Any] | None = None
+) -> dict[str, str]:
+    """Sources, vectors, expected codes, reports and the canonical design of one build
+    (``synthesis``: :func:`nrcgen.verify.synth.synthesize`'s figures, for the report)."""
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze(design)
@@ -195,7 +200,7 @@ def build_files(design: Design, progress: Progress | None = None) -> dict[str, s
     report["fixed"] = fixed_part
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
-    hardware = hardware_section(analysis)
+    hardware = hardware_section(analysis, synthesis)
     if hardware is not None:
         report["hardware"] = hardware
     report["build"] = {

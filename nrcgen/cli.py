@@ -370,9 +370,57 @@ def _cmd_build(args: argparse.Namespace) -> int:
     from nrcgen.build import build_files, write_build
 
     design = _load(args)
-    files = build_files(design, _progress())
+    synthesis = None
+    if args.synth:
+        synthesis = _synthesize(design, None, args.no_pnr)
+        _refuse_slow_core(design, synthesis)  # before anything is written
+    files = build_files(design, _progress(), synthesis=synthesis)
     target = write_build(files, Path(args.output), design.name, _say, _note)
     print(f"{target}: {len(files)} files", file=sys.stderr)
+    return 0
+
+
+def _synthesize(design: Design, architectures: list[str] | None, no_pnr: bool) -> Any:
+    from nrcgen.verify.synth import synthesize
+
+    fixed = quantize(discretize(design))
+    synthesis = synthesize(fixed, architectures, not no_pnr, _say)
+    for name, figures in synthesis["architectures"].items():
+        x, ecp5 = figures["xilinx"], figures["ecp5"]
+        line = (
+            f"{name}: {x['dsp48e1']} DSP48E1, {x['lut']} LUT, {x['ff']} FF, "
+            f"{x['carry4']} CARRY4, {x['bram']} BRAM"
+        )
+        if ecp5 is not None:
+            line += f"; Fmax {ecp5['fmax_mhz']:.1f} MHz on {ecp5['device']}"
+        print(line, file=sys.stderr)
+    return synthesis
+
+
+def _refuse_slow_core(design: Design, synthesis: Any) -> None:
+    from nrcgen.verify.synth import fmax_problem
+
+    problem = fmax_problem(quantize(discretize(design)), synthesis)
+    if problem is not None and not design.accept.fmax_shortfall:
+        raise DesignError(problem)
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from nrcgen.build import build_files, write_report
+
+    build = Path(args.build)
+    design_file = build / "design.yaml"
+    if not design_file.is_file():
+        raise NrcgenError(f"{build}: not an nrcgen build (no design.yaml)")
+    design = load_design(design_file)
+    args.design, args.loaded = str(design_file), True
+    if not any(target in ("vhdl", "verilog") for target in design.targets):
+        raise DesignError("targets: the build has no HDL target to synthesize")
+    synthesis = _synthesize(design, args.architecture, args.no_pnr)
+    files = build_files(design, _progress(), synthesis=synthesis)
+    target = write_report(files, build.resolve().parent, design.name, _say, _note)
+    print(f"{target}: report.json, report.md, report.html with the synthesis", file=sys.stderr)
+    _refuse_slow_core(design, synthesis)  # the figures are in the report either way
     return 0
 
 
@@ -463,6 +511,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="generated",
         help="output directory; the build goes to OUTPUT/NAME (default: generated)",
     )
+    build_cmd.add_argument(
+        "--synth",
+        action="store_true",
+        help="also synthesize every architecture (yosys, nextpnr-ecp5) into the report",
+    )
+    build_cmd.add_argument(
+        "--no-pnr", action="store_true", help="with --synth: yosys only, no place and route"
+    )
     build_cmd.set_defaults(run=_cmd_build)
     report_cmd = commands.add_parser("report", help="report.json, report.md, report.html only")
     report_cmd.add_argument("design", help="design.yaml")
@@ -477,6 +533,18 @@ def build_parser() -> argparse.ArgumentParser:
     verify_cmd.add_argument("build", help="a build directory DIR/NAME")
     verify_cmd.add_argument("--stimulus", help="other vectors ('reference measured' lines)")
     verify_cmd.set_defaults(run=_cmd_verify)
+    synth_cmd = commands.add_parser(
+        "synth", help="synthesize a build's HDL (yosys; nextpnr-ecp5 for Fmax) into its report"
+    )
+    synth_cmd.add_argument("build", help="a build directory DIR/NAME")
+    synth_cmd.add_argument(
+        "--architecture",
+        choices=["shared-mac", "node-per-cycle"],
+        action="append",
+        help="only this architecture (repeatable; default: every one that computes the design)",
+    )
+    synth_cmd.add_argument("--no-pnr", action="store_true", help="yosys only, no place and route")
+    synth_cmd.set_defaults(run=_cmd_synth)
     return parser
 
 

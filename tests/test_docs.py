@@ -77,11 +77,11 @@ def test_every_key_of_the_shared_schema_is_accepted() -> None:
     assert load_design(schema) == load_design(example)
 
 
-def _ci_tools() -> dict[str, str]:
-    """The TOOLS table of .ci/run: {tool: Debian package}."""
+def _ci_tools(table_name: str = "TOOLS") -> dict[str, str]:
+    """A tool table of .ci/run (TOOLS: apt-get, PIP_TOOLS: pip): {tool: package}."""
     text = (ROOT / ".ci" / "run").read_text()
-    table = re.search(r"^TOOLS=\(\n(?P<rows>.*?)^\)", text, re.MULTILINE | re.DOTALL)
-    assert table, ".ci/run has no TOOLS=( ... ) table"
+    table = re.search(rf"^{table_name}=\(\n(?P<rows>.*?)^\)", text, re.MULTILINE | re.DOTALL)
+    assert table, f".ci/run has no {table_name}=( ... ) table"
     rows = re.findall(r'^\s*"(\S+) (\S+)"\s*$', table["rows"], re.MULTILINE)
     return dict(rows)
 
@@ -94,12 +94,13 @@ def test_ci_installs_every_tool_a_test_requires() -> None:
     for path in sorted((ROOT / "tests").glob("*.py")):
         required.update(re.findall(r"require_tool\(\s*[\"']([^\"']+)[\"']", path.read_text()))
     assert {"cc", "ghdl", "chromium"} <= required  # the scan finds what is there
-    tools = _ci_tools()
+    tools = _ci_tools() | _ci_tools("PIP_TOOLS")
     missing = sorted(required - set(tools))
     assert not missing, f"tests require {missing}, which .ci/run does not install"
     ci = (ROOT / ".ci" / "run").read_text()
     assert 'apt-get install -y -qq --no-install-recommends "${missing[@]}"' in ci
     assert ci.index("apt-get install") < ci.index("python3 -m pytest")
+    assert '"$package"' in ci[ci.index("PIP_TOOLS[@]") : ci.index("python3 -m pytest")]
 
 
 def test_readme_starts_with_install_and_test_commands() -> None:
