@@ -18,6 +18,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from nrcgen._json import round_floats
+from nrcgen.build import analyze as build_analysis
 from nrcgen.cli import format_analysis, format_fixed, format_gamma, format_sampled
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
 from nrcgen.report import html as html_report
@@ -52,6 +53,17 @@ EXAMPLE_NAMES = ("p621_nrc", "textbook_nrc")
         (numbers.hz, -0.0, "0"),
         (numbers.seconds, 3e-5, "3e-05"),
         (numbers.seconds, 1.90743311, "1.907"),
+        (numbers.microseconds, 1.275e-06, "1.275"),  # a latency in s, shown in us
+        (numbers.microseconds, 3.25e-07, "0.325"),
+        (numbers.microseconds, 3e-05, "30"),
+        (numbers.microseconds, 1.234567e-03, "1235"),
+        (numbers.mhz, 40.0e6, "40"),  # a clock in Hz, shown in MHz
+        (numbers.mhz, 83.61234e6, "83.61"),
+        (numbers.mhz, 1.0e3, "0.001"),
+        (numbers.percent, 0.0425, "4.25"),  # a share of the sample period, in %
+        (numbers.percent, 0.01083333333, "1.08"),
+        (numbers.percent, 1.0, "100"),
+        (numbers.percent, 0.0001234, "0.0123"),
         (numbers.lsb, 0.8185525832, "0.819"),
         (numbers.lsb, -426.7428, "-427"),
         (numbers.lsb, 5380.367214, "5380"),
@@ -79,7 +91,17 @@ def test_rule_by_quantity(function: Callable[[object], str], value: object, text
 
 @pytest.mark.parametrize(
     "function",
-    [numbers.db, numbers.deg, numbers.hz, numbers.seconds, numbers.lsb, numbers.gamma],
+    [
+        numbers.db,
+        numbers.deg,
+        numbers.hz,
+        numbers.seconds,
+        numbers.lsb,
+        numbers.gamma,
+        numbers.microseconds,
+        numbers.mhz,
+        numbers.percent,
+    ],
 )
 def test_values_that_are_not_finite_figures(function: Callable[[object], str]) -> None:
     assert function(None) == "-"
@@ -190,7 +212,8 @@ NUMBER = re.compile(r"(?<![\w.+-])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?!\w|\.\d)")
 COLUMNS: list[tuple[str, Callable[[str], bool]]] = [
     (
         r"^(code|k code|fraction bits|word|integer|accumulator bits|period|samples|input|"
-        r"command last|moving nodes|latency|cycles|vector samples|delay_samples|samples_)",
+        r"command last|moving nodes|latency \(cycles\)|cycles|vector samples|delay_samples|"
+        r"samples_|DSP48E1|LUT|FF|CARRY4|BRAM)",
         integer,
     ),
     (r"\(dB\)|_db\b", two_decimals),
@@ -333,7 +356,8 @@ def built(request: pytest.FixtureRequest) -> dict[str, Any]:
         "md": files["report/report.md"],
         "html": files["report/report.html"],
         "json": report,
-        "analysis": analyze_design(design_from(example_dict(request.param))),
+        # `nrcgen analyze` closes the sampled loops through the HDL's latency, as the build
+        "analysis": build_analysis(design_from(example_dict(request.param))),
         "k_bits": fmt["word"] - fmt["integer"],
         "gamma_digits": _significant_digits(numbers.gamma(report["gamma"])),
     }
@@ -373,15 +397,23 @@ def test_the_checks_refuse_ten_digit_figures(built: dict[str, Any]) -> None:
 # The figures are report.json's, rounded
 
 
-def _json_numbers(value: object) -> list[float]:
+#: Keys whose values the reports show in another unit: by the key's end, the factor
+#: (a latency in s shown in us, a share of the sample period in %, a clock in Hz in MHz).
+SHOWN_SCALED = (("_s", 1e6), ("_share", 100.0), ("clock_hz", 1e-6))
+
+
+def _json_numbers(value: object, key: str = "") -> list[float]:
+    """Every number of a report.json value, and those of keys the reports show in another
+    unit also in that unit (:data:`SHOWN_SCALED`)."""
     if isinstance(value, bool) or value is None or isinstance(value, str):
         return []
     if isinstance(value, int | float):
-        return [float(value)]
+        scaled = [float(value) * factor for end, factor in SHOWN_SCALED if key.endswith(end)]
+        return [float(value), *scaled]
     if isinstance(value, dict):
-        return [x for v in value.values() for x in _json_numbers(v)]
+        return [x for k, v in value.items() for x in _json_numbers(v, str(k))]
     if isinstance(value, list):
-        return [x for v in value for x in _json_numbers(v)]
+        return [x for v in value for x in _json_numbers(v, key)]
     raise TypeError(type(value))
 
 

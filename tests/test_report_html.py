@@ -106,6 +106,8 @@ TABLES = (
     "table-bandwidths",
     "table-limit-cycles",
     "table-truncation-offset",
+    "table-hardware",
+    "table-hardware-margins",
 )
 VERIFICATION = {
     "passed": False,
@@ -224,7 +226,8 @@ def test_html_without_build_verification_tracking_or_plots(analysis: DesignAnaly
     page = html_report.render_html(report, {})
     for present in ("table-loops", "table-gamma-table", "table-nodes", "table-coefficients"):
         assert f'id="{present}"' in page
-    for absent in ("table-build", "table-verification", "table-tracking", "<svg", "<img"):
+    absent_ids = ("table-build", "table-verification", "table-tracking", "table-hardware")
+    for absent in (*absent_ids, "<svg", "<img"):
         assert absent not in page
 
 
@@ -276,3 +279,5 @@ def test_chromium_draws_every_figure_and_table(
     assert tables["table-tracking"] == 1 + len(full_report["tracking"]["table"])
     assert tables["table-measured-error"] == 2
     assert tables["table-bandwidths"] == 1 + len(full_report["closed_loop"]["bandwidths"])
+    assert tables["table-hardware"] == 1 + len(full_report["hardware"]["architectures"])
+    assert tables["table-hardware-margins"] == 1 + 2

@@ -39,6 +39,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         "damping": damping_rows(data["inner_loop"], data["tuning"]["n"]),
         "damping_rule": DAMPING_RULE_NOTE,
         "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
+        "hardware": hardware_tables(data),
     }
     return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
@@ -273,4 +274,144 @@ def limit_cycle_tables(data: Any) -> dict[str, Any] | None:
         else "-",
         "offset_window": show(offset.get("window")) if isinstance(offset, Mapping) else "-",
         "offset_samples": show(offset.get("samples")) if isinstance(offset, Mapping) else "-",
+    }
+
+
+#: The synthesized counts of report.json's ``hardware.synthesis.architectures.*.xilinx``
+#: (yosys ``synth_xilinx -family xc7``), as the hardware table's columns name them.
+XILINX_COUNTS = (
+    ("dsp48e1", "DSP48E1"),
+    ("lut", "LUT"),
+    ("ff", "FF"),
+    ("carry4", "CARRY4"),
+    ("bram", "BRAM"),
+    ("lutram", "LUT RAM"),
+)
+
+
+def chosen_by_text(why: object) -> str:
+    """Why the build has its architecture, from ``hardware.chosen_by``: the design file's
+    key, or the default's reason."""
+    text = show(why)
+    if text == "hardware.architecture":
+        return "set by hardware.architecture in the design file"
+    return text.replace("default: ", "the default: ", 1) if text.startswith("default: ") else text
+
+
+def _mapping(value: Any) -> Mapping[str, Any]:
+    return value if isinstance(value, Mapping) else {}
+
+
+#: The hardware table's columns: always, and those of the synthesized figures.
+HARDWARE_COLUMNS = (
+    "architecture",
+    "latency (cycles)",
+    "latency (µs)",
+    "% of sample period",
+    "fits the sample period",
+)
+SYNTHESIS_COLUMNS = (
+    *(label for _key, label in XILINX_COUNTS),
+    "Fmax (MHz, ECP5 after place-and-route)",
+    "synthesis xc7 (s)",
+    "ECP5 (s)",
+)
+
+
+def _latency_cells(entry: Mapping[str, Any]) -> list[str]:
+    """An architecture's latency (cycles, µs, % of the sample period) and whether it fits;
+    '-' and 'not supported' for one that cannot compute the design."""
+    if not entry.get("supported"):
+        return ["-", "-", "-", "not supported"]
+    return [
+        numbers.count(entry.get("latency_cycles")),
+        numbers.microseconds(entry.get("latency_s")),
+        numbers.percent(entry.get("latency_share")),
+        show(entry.get("fits")),
+    ]
+
+
+def _synthesis_cells(figures: Mapping[str, Any]) -> list[str]:
+    """An architecture's synthesized counts (xc7), its ECP5 Fmax (✓ at or above the clock,
+    ✗ below) and both tools' times; '-' for what was not synthesized."""
+    xilinx, ecp5 = _mapping(figures.get("xilinx")), _mapping(figures.get("ecp5"))
+    ok = figures.get("fmax_ok")
+    mark = " ✓" if ok is True else " ✗" if ok is False else ""
+    fmax = numbers.hz(ecp5["fmax_mhz"]) + mark if ecp5.get("fmax_mhz") is not None else "-"
+    return [
+        *(numbers.count(xilinx.get(key)) for key, _label in XILINX_COUNTS),
+        fmax,
+        numbers.seconds(xilinx.get("seconds")),
+        numbers.seconds(ecp5.get("seconds")),
+    ]
+
+
+def _synthesis_note(synthesis: Mapping[str, Any]) -> dict[str, Any]:
+    """The tools, the ECP5 devices and the critical path per architecture."""
+    ecp5 = {
+        str(name): _mapping(figures.get("ecp5"))
+        for name, figures in _mapping(synthesis.get("architectures")).items()
+        if isinstance(figures, Mapping) and figures.get("ecp5")
+    }
+    nextpnr = synthesis.get("nextpnr")
+    return {
+        "clock_mhz": numbers.mhz(synthesis.get("clock_hz")),
+        "yosys": show(synthesis.get("yosys")),
+        "nextpnr": show(nextpnr) if nextpnr else None,
+        "devices": ", ".join(sorted({show(e.get("device")) for e in ecp5.values()})) or "-",
+        "critical": [
+            f"{name}: from {show(e.get('critical_from'))} to {show(e.get('critical_to'))}"
+            for name, e in ecp5.items()
+            if e.get("critical_from") or e.get("critical_to")
+        ],
+    }
+
+
+def hardware_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """report.json's ``hardware`` as report.md and report.html print it (None without it):
+    the architecture built and why, clock and latency, the sampled margins without and
+    with the computational delay, and per architecture its latency, whether it fits and,
+    when the report has them, the synthesized figures."""
+    hardware = data.get("hardware")
+    if not isinstance(hardware, Mapping):
+        return None
+    built = hardware.get("architecture")
+    synthesis = hardware.get("synthesis")
+    synthesized = (
+        _mapping(synthesis.get("architectures")) if isinstance(synthesis, Mapping) else None
+    )
+    rows, unsupported = [], []
+    for name, entry in _mapping(hardware.get("architectures")).items():
+        row = [f"{name} (built)" if name == built else str(name), *_latency_cells(entry)]
+        if not entry.get("supported"):
+            unsupported.append(f"{name}: {show(entry.get('reason'))}")
+        if synthesized is not None:
+            row += _synthesis_cells(_mapping(synthesized.get(name)))
+        rows.append(row)
+    margins = _mapping(hardware.get("margins"))
+    delay_us = numbers.microseconds(hardware.get("computation_delay_s"))
+    margin_rows = [
+        [label, numbers.db(m.get("gain_margin_db")), numbers.deg(m.get("phase_margin_deg"))]
+        for label, m in (
+            ("without the computational delay", _mapping(margins.get("without_latency"))),
+            (
+                f"with the computational delay ({delay_us} µs)",
+                _mapping(margins.get("with_latency")),
+            ),
+        )
+    ]
+    return {
+        "architecture": show(built),
+        "chosen_by": chosen_by_text(hardware.get("chosen_by")),
+        "clock_mhz": numbers.mhz(hardware.get("clock_hz")),
+        "cycles_per_sample": numbers.count(hardware.get("cycles_per_sample")),
+        "latency_cycles": numbers.count(hardware.get("latency_cycles")),
+        "latency_us": numbers.microseconds(hardware.get("latency_s")),
+        "latency_percent": numbers.percent(hardware.get("latency_share")),
+        "sample_time_us": numbers.microseconds(data.get("sample_time_s")),
+        "margins": margin_rows,
+        "columns": [*HARDWARE_COLUMNS, *(SYNTHESIS_COLUMNS if synthesized is not None else ())],
+        "rows": rows,
+        "unsupported": unsupported,
+        "synthesis": _synthesis_note(synthesis) if isinstance(synthesis, Mapping) else None,
     }

@@ -19,6 +19,7 @@ from nrcgen.report.data import (
     PAPER_TARGETS,
     cell,
     damping_rows,
+    hardware_tables,
     limit_cycle_tables,
     loop_rows,
     report_environment,
@@ -233,6 +234,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "mutation": _mutation(r.get("fixed", {}).get("mutation_coverage")),
         "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
         "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
+        "hardware": hardware_tables(r),
         "figures": figures,
     }
 

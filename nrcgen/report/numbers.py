@@ -4,11 +4,14 @@ report.html alike (report.json keeps 10 significant digits: :func:`nrcgen.report
 The rule, by quantity:
 
 * dB and degrees: to 0.01 (``5.65``); a value that rounds to zero prints ``0.00``, unsigned.
-* Hz, rad/s: 4 significant digits (``624.9``, ``13440``, ``1.235e+06``).
+* Hz, rad/s: 4 significant digits (``624.9``, ``13440``, ``1.235e+06``); a clock or an
+  Fmax in MHz the same (40e6 Hz -> ``40``).
 * times in s, signal values in physical units, gains and other dimensionless design
-  figures (n, nu, kp, a DC gain, a range bound): 4 significant digits.
+  figures (n, nu, kp, a DC gain, a range bound): 4 significant digits; a latency in µs
+  the same (1.275e-06 s -> ``1.275``).
 * LSB amounts (an error bound, a bias, a mean in LSB) and ratios of them (measured/bound),
-  relative errors: 3 significant digits.
+  relative errors: 3 significant digits; a share (of the sample period) as a percentage
+  the same (0.0425 -> ``4.25``).
 * damping ratios: 3 significant digits (``0.234``, ``0.0148``: a lightly damped mode keeps
   its digits, where 3 decimals would print 0.015).
 * gamma ~ 1: as many decimals as 1 - gamma needs for 3 significant digits
@@ -117,6 +120,18 @@ def seconds(value: object) -> str:
     return significant(value, 4)
 
 
+def microseconds(value: object) -> str:
+    """A time in s shown in µs (a latency), 4 significant digits like every time."""
+    x = _number(value)
+    return x if isinstance(x, str) else significant(x * 1e6, 4)
+
+
+def mhz(value: object) -> str:
+    """A frequency in Hz shown in MHz (a clock), 4 significant digits like every frequency."""
+    x = _number(value)
+    return x if isinstance(x, str) else significant(x / 1e6, 4)
+
+
 def figure(value: object) -> str:
     """A signal value in physical units, a gain or a dimensionless design figure (n, nu,
     kp, a DC gain, a range bound): 4 significant digits."""
@@ -131,6 +146,13 @@ def lsb(value: object) -> str:
 def ratio(value: object) -> str:
     """A ratio of LSB amounts (measured/bound) or a relative error, 3 significant digits."""
     return significant(value, 3)
+
+
+def percent(value: object) -> str:
+    """A share (a fraction: of the sample period) as a percentage, 3 significant digits
+    like a ratio."""
+    x = _number(value)
+    return x if isinstance(x, str) else significant(x * 100.0, 3)
 
 
 def damping(value: object) -> str:
@@ -197,7 +219,7 @@ def coefficient(value: object, fmt: int | Mapping[str, Any]) -> str:
 
 def for_key(key: str, value: object) -> str:
     """A report.json value by the unit its key names (docs/report.md): ``_db``, ``_deg``,
-    ``_hz``, ``_lsb`` (also before a further suffix: ``phase_lag_deg_sampled``), a final
+    ``_hz`` (``_mhz``), ``_lsb`` (also before a further suffix: ``phase_lag_deg_sampled``), a final
     ``_rad_s`` or ``_s``; gamma, damping ratio and ratio keys by name;
     a mapping as 'key: value, ...', a list as 'a, b'; anything else :func:`figure`."""
     if isinstance(value, Mapping):
@@ -214,7 +236,7 @@ def _by_key(key: str) -> Callable[[object], str]:
         return db
     if "deg" in words:
         return deg
-    if "hz" in words or name.endswith("_rad_s"):
+    if "hz" in words or "mhz" in words or name.endswith("_rad_s"):
         return hz
     if "lsb" in words:
         return lsb
@@ -241,9 +263,12 @@ FILTERS: dict[str, Callable[..., str]] = {
     "deg": deg,
     "hz": hz,
     "seconds": seconds,
+    "microseconds": microseconds,
+    "mhz": mhz,
     "figure": figure,
     "lsb": lsb,
     "ratio": ratio,
+    "percent": percent,
     "damping": damping,
     "count": count,
     "gamma": gamma,
