@@ -343,3 +343,16 @@ def test_no_hardware_key_no_section(report: dict[str, Any]) -> None:
     assert "## Hardware" not in render_markdown(plain)
     page = render_html(plain, {})
     assert 'id="hardware"' not in page and "table-hardware" not in page
+
+
+@pytest.mark.parametrize("name", ["p621_nrc", "textbook_nrc"])
+def test_the_build_s_md_and_html_list_the_architectures_alike(name: str) -> None:
+    """The build renders report.md from its report and report.html from report.json (keys
+    sorted): the rows are the same, in the same order, the built architecture first."""
+    files = example_build(name)
+    built = json.loads(files["report/report.json"])["hardware"]["architecture"]
+    md_rows = md_tables(hardware_md(files["report/report.md"]))[1][1]
+    html_rows = html_tables(files["report/report.html"])["table-hardware"][1]
+    assert md_rows == html_rows
+    assert md_rows[0][0] == f"{built} (built)"
+    assert [row[0] for row in md_rows[1:]] == sorted(row[0] for row in md_rows[1:])

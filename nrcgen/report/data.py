@@ -381,7 +381,9 @@ def hardware_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         _mapping(synthesis.get("architectures")) if isinstance(synthesis, Mapping) else None
     )
     rows, unsupported = [], []
-    for name, entry in _mapping(hardware.get("architectures")).items():
+    architectures = _mapping(hardware.get("architectures"))
+    # the built one first, the others by name (report.json's order: the same in both texts)
+    for name, entry in sorted(architectures.items(), key=lambda item: (item[0] != built, item[0])):
         row = [f"{name} (built)" if name == built else str(name), *_latency_cells(entry)]
         if not entry.get("supported"):
             unsupported.append(f"{name}: {show(entry.get('reason'))}")
