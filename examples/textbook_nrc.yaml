@@ -17,6 +17,4 @@ tracking:
   kp: 0.7
   wi_hz: 28.0
 
-targets: [c, vhdl, verilog]
-hardware:
-  clock_hz: 40.0e6           # no architecture: the shared-mac when it fits the sample period
+targets: [c, vhdl, verilog]  # no hardware key: the shared-mac when it fits, at 40 MHz

@@ -57,8 +57,14 @@ def test_files_and_headers() -> None:
         "c/p621_nrc.h",
         "c/p621_nrc_main.c",
         "labview/p621_nrc_constants.csv",
+        "verilog/p621_nrc.v",
+        "verilog/p621_nrc_top.v",
+        "verilog/tb_p621_nrc.v",
         "vhdl/p621_nrc.vhd",
+        "vhdl/p621_nrc_top.vhd",
         "vhdl/tb_p621_nrc.vhd",
+        "vivado/p621_nrc.tcl",
+        "vivado/p621_nrc.xdc",
     ]
     digest = design_hash(fixed)
     for path, text in files.items():
@@ -121,9 +127,11 @@ def test_description_is_escaped_for_comments(text: str) -> None:
 
 
 LATENCY = (
-    r"^vhdl\.clock_hz: the VHDL needs 13 clock cycles per sample, but 300000 Hz x 3e-05 s "
-    r"gives only 9$"
+    r"^vhdl\.clock_hz: the node-per-cycle HDL needs 13 clock cycles per sample, but 300000 Hz "
+    r"x 3e-05 s gives only 9$"
 )
+#: The architecture these latency checks are about (the shared-mac's: tests/test_hardware.py).
+NPC = {"architecture": "node-per-cycle"}
 WIDE_PORT = r"^fixed_point\.reference\.word: the generated ports are at most 32 bits, not 40$"
 WIDE_ACCUMULATOR = (
     r"^node '(\w+)': its accumulator needs (\d+) bits; the generated code supports 64 "
@@ -133,7 +141,7 @@ WIDE_ACCUMULATOR = (
 
 def test_latency_is_checked_against_the_sample_period() -> None:
     """300 kHz gives 9 cycles per 30 us sample; the schedule takes one per node plus two."""
-    fixed = _with(vhdl={"clock_hz": 300000.0})
+    fixed = _with(vhdl={"clock_hz": 300000.0}, hardware=NPC)
     schedule = timing(fixed)
     assert schedule.cycles_per_sample == math.floor(300000.0 * 30e-6 + 1e-9) == 9
     assert schedule.latency_cycles == len(fixed.program.nodes) + 2 == 13
@@ -143,11 +151,11 @@ def test_latency_is_checked_against_the_sample_period() -> None:
     assert limits.problems(fixed, ("vhdl",)) == [problem]
     with pytest.raises(QuantizationError, match=LATENCY):
         render(fixed)
-    accepted = _with(vhdl={"clock_hz": 300000.0}, accept={"latency_overrun": True})
+    accepted = _with(vhdl={"clock_hz": 300000.0}, hardware=NPC, accept={"latency_overrun": True})
     assert limits.latency_problem(accepted) == problem  # still late, but accepted
     assert limits.problems(accepted) == []
     assert "vhdl/p621_nrc.vhd" in render(accepted)
-    fits = _with(vhdl={"clock_hz": 13 / 30e-6})  # exactly 13 cycles
+    fits = _with(vhdl={"clock_hz": 13 / 30e-6}, hardware=NPC)  # exactly 13 cycles
     assert timing(fits).cycles_per_sample == 13 and limits.latency_problem(fits) is None
 
 
@@ -222,7 +230,7 @@ def test_a_name_no_language_accepts_is_refused(name: str) -> None:
 def test_every_problem_or_the_first() -> None:
     """A design over every limit: all problems in order (name, ports, accumulators,
     latency), or only the first; render raises the first."""
-    fixed = _with(reference_word=40, coefficient_word=36, vhdl={"clock_hz": 300000.0})
+    fixed = _with(reference_word=40, coefficient_word=36, vhdl={"clock_hz": 300000.0}, hardware=NPC)
     fixed = replace(fixed, design=fixed.design.model_copy(update={"name": "int"}))
     every = limits.problems(fixed)
     assert [p.split(":")[0] for p in every[:2]] == ["name", "fixed_point.reference.word"]
@@ -237,12 +245,16 @@ def test_every_problem_or_the_first() -> None:
 
 
 def test_the_outputs_table_names_each_file_once() -> None:
-    """Every row's template exists; a build of both targets renders every row."""
+    """Every row's template exists; a build of every target renders every row of its
+    architecture, each path once."""
     root = Path(__file__).resolve().parents[1] / "templates"
     assert all((root / output.template).is_file() for output in OUTPUTS)
-    paths = [output.path.format(name="p621_nrc") for output in OUTPUTS]
-    assert sorted(render(_fixed())) == sorted(paths) and len(set(paths)) == len(paths)
-    assert {output.target for output in OUTPUTS} == {"c", "vhdl", None}
+    for architecture in ("shared-mac", "node-per-cycle"):
+        rows = [o for o in OUTPUTS if o.architecture in (None, architecture)]
+        paths = [output.path.format(name="p621_nrc") for output in rows]
+        fixed = _fixed(hardware={"architecture": architecture})
+        assert sorted(render(fixed)) == sorted(paths) and len(set(paths)) == len(paths)
+    assert {output.target for output in OUTPUTS} == {"c", "vhdl", "verilog", "hdl", None}
 
 
 def test_compiled_templates_are_cached_and_a_bad_cache_only_costs_time(

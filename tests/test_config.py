@@ -261,14 +261,25 @@ CASES: list[tuple[str, Mutation, str]] = [
     (
         "empty targets",
         _set("targets", []),
-        r"targets: must name at least one of 'c', 'vhdl', not \[\]",
+        r"targets: must name at least one of 'c', 'vhdl', 'verilog', not \[\]",
     ),
     (
         "bad target",
-        _set("targets", ["c", "verilog"]),
-        r"targets\[1\]: must be one of 'c' or 'vhdl', not 'verilog'",
+        _set("targets", ["c", "asic"]),
+        r"targets\[1\]: must be one of 'c', 'vhdl' or 'verilog', not 'asic'",
     ),
     ("repeated target", _set("targets", ["c", "c"]), r"targets: must not repeat a target"),
+    (
+        "two clocks",
+        _set("hardware.clock_hz", 5.0e7),
+        r"hardware\.clock_hz: 5e\+07 differs from vhdl\.clock_hz 4e\+07 \(give the clock once",
+    ),
+    (
+        "bad architecture",
+        _set("hardware.architecture", "pipelined"),
+        r"hardware\.architecture: must be one of 'shared-mac' or 'node-per-cycle', not 'pipelined'",
+    ),
+    ("hardware clock tiny", _set("hardware.clock_hz", 10.0), r"hardware\.clock_hz: must be in"),
     ("modes empty", _set("plant.modes", []), r"plant\.modes: "),
     ("modes not a list", _set("plant.modes", {"freq_hz": 739.0}), r"plant\.modes: must be a list"),
     ("plant not a mapping", _set("plant", 3), r"plant: must be a mapping, not 3"),

@@ -73,8 +73,14 @@ def test_every_key_of_the_shared_schema_is_accepted() -> None:
         if os.environ.get("CI") == "true":
             pytest.fail(f"{reason} (required in CI)")
         pytest.skip(reason)
-    example = ROOT / "examples" / "p621_nrc.yaml"
-    assert load_design(schema) == load_design(example)
+    example = load_design(ROOT / "examples" / "p621_nrc.yaml")
+    contract = load_design(schema)
+    # the example adds the extensions it shows (issue 15): the Verilog target, the
+    # architecture; everything else is the schema's
+    assert example.targets == (*contract.targets, "verilog")
+    assert example.hardware.architecture == "shared-mac"
+    shown = {"targets": contract.targets, "hardware": contract.hardware}
+    assert example.model_copy(update=shown) == contract
 
 
 def _ci_tools(table_name: str = "TOOLS") -> dict[str, str]:

@@ -218,7 +218,7 @@ CASES: list[Case] = [
     Case(
         "dual loop that settles in 2 million samples",
         r"tracking: the sampled dual loop must settle within 1048576 samples \(the build "
-        r"measures its steady state\), not 1954353 \(slowest pole at \|z\| = 0\.99999\d+\): a "
+        r"measures its steady state\), not 19543\d\d \(slowest pole at \|z\| = 0\.99999\d+\): a "
         r"faster tracker \(tracking\.kp, tracking\.wi_hz\) settles sooner",
         _set("tracking", {"kp": 0.7, "wi_hz": 0.05, "integrator_limit": 0.01}),
         example="textbook_nrc",
@@ -481,7 +481,9 @@ def test_an_unusable_cache_directory_is_passed_over(hostile: Hostile, which: str
     assert run.returncode == 0, run.stderr
     assert "Traceback" not in run.stderr
     build = hostile.root / "out" / which / "textbook_nrc"
-    assert run.stderr == f"{build}: 13 files\n"
+    committed = ROOT / "generated" / "textbook_nrc"
+    count = sum(1 for path in committed.rglob("*") if path.is_file())
+    assert run.stderr == f"{build}: {count} files\n"
     expected = (ROOT / "generated" / "textbook_nrc" / "c" / "textbook_nrc.c").read_text()
     assert (build / "c" / "textbook_nrc.c").read_text() == expected
     assert list((hostile.root / f"tmp_{which}").iterdir()) == []

@@ -26,7 +26,11 @@ EXAMPLES = ("p621_nrc", "textbook_nrc")
 
 @pytest.fixture(scope="module", params=EXAMPLES)
 def fixed(request: pytest.FixtureRequest) -> FixedDesign:
-    return quantize(discretize(nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml")))
+    """The example built as node-per-cycle: the VHDL whose literals these tests read back
+    (the shared-mac's microcode: tests/test_hardware.py)."""
+    design = nrcgen.load_design(ROOT / "examples" / f"{request.param}.yaml")
+    hardware = design.hardware.model_copy(update={"architecture": "node-per-cycle"})
+    return quantize(discretize(design.model_copy(update={"hardware": hardware})))
 
 
 # ---------------------------------------------------------------------------------------

@@ -637,9 +637,12 @@ def test_the_rule_and_the_real_loop_are_both_said(name: str, damping: dict[str, 
 def test_the_example_says_the_figures_its_plant_gives() -> None:
     """examples/p621_nrc.yaml and the README quote the example's margins and bandwidths
     beside the paper's: they are those of `nrcgen analyze` (sampled loop and continuous)."""
+    from nrcgen.build import analyze
     from tests.conftest import ROOT
 
-    analysis = analyze_design(design_from(example_dict()))
+    analysis = analyze(design_from(example_dict()))  # the HDL's latency in the loop
+    plain = analyze_design(design_from(example_dict())).fixed_loops  # without it
+    assert analysis.computation_delay_s > 0.0
     sampled = analysis.fixed_loops
     discrete = analysis.discrete
     assert numbers.db(sampled.outer_loop.gain_margin_db) == numbers.db(
@@ -652,19 +655,26 @@ def test_the_example_says_the_figures_its_plant_gives() -> None:
     assert (
         f"GM {numbers.db(gm)} dB (paper 6 dB), PM {numbers.deg(pm)} deg (paper 59 deg), "
         f"+-1 dB {numbers.hz(bw1)} Hz (paper 845 Hz), +-3 dB {numbers.hz(bw3)} Hz "
-        "(paper 895 Hz)"
+        f"(paper 895 Hz), with the shared-mac HDL's "
+        f"{numbers.significant(analysis.computation_delay_s * 1e6, 3)} us latency in the loop "
+        f"(without it: PM {numbers.deg(plain.outer_loop.phase_margin_deg)} deg, +-1 dB "
+        f"{numbers.hz(plain.dual_loop.bandwidth_1db_hz)} Hz, +-3 dB "
+        f"{numbers.hz(plain.dual_loop.bandwidth_3db_hz)} Hz)"
     ) in yaml_text
+    assert numbers.db(plain.outer_loop.gain_margin_db) == numbers.db(gm)  # 5.64 either way
     assert (
         f"the continuous loop: GM {numbers.db(c_outer.gain_margin_db)} dB, PM "
         f"{numbers.deg(c_outer.phase_margin_deg)} deg at {numbers.hz(c_outer.crossover_hz)} Hz, "
         f"+-1 dB {numbers.hz(c_dual.bandwidth_1db_hz)} Hz, +-3 dB "
         f"{numbers.hz(c_dual.bandwidth_3db_hz)} Hz"
     ) in yaml_text
-    assert f"crosses over at {numbers.hz(sampled.outer_loop.crossover_hz)} Hz" in yaml_text
+    # kp was tuned without the latency (the crossover moves by 0.4 % with it)
+    assert f"crosses over at {numbers.hz(plain.outer_loop.crossover_hz)} Hz" in yaml_text
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert (
-        f"GM {numbers.db(gm)} dB, PM {numbers.deg(pm)}°, ±1/±3 dB bandwidths "
-        f"{numbers.hz(bw1)}/{numbers.hz(bw3)} Hz against the paper's 6 dB, 59°, 845/895 Hz"
+        f"with the shared-mac HDL's latency in it, gives GM {numbers.db(gm)} dB, PM "
+        f"{numbers.deg(pm)}°, ±1/±3 dB bandwidths {numbers.hz(bw1)}/{numbers.hz(bw3)} Hz "
+        "against the paper's 6 dB, 59°, 845/895 Hz"
     ) in readme
     zeta_d = numbers.damping(analysis.continuous.inner_loop.resonant_damping_ratio)
     assert f"zeta_d = {zeta_d})" in yaml_text and f"ζ_d = {zeta_d})" in readme

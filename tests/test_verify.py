@@ -11,6 +11,7 @@ import re
 import shutil
 import subprocess
 import threading
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ from nrcgen.controller.sections import discretize
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim.engine import simulate_bittrue
 from nrcgen.verify import mutation, vectors
-from nrcgen.verify.tools import run_verification, verify_c, verify_vhdl
+from nrcgen.verify.tools import run_verification, verify_c, verify_verilog, verify_vhdl
 from tests import source_mutants
 from tests.conftest import (
     EXAMPLES,
@@ -69,9 +70,11 @@ def test_examples_bit_exact_in_c_and_vhdl(path: Path, tmp_path: Path) -> None:
     for target_result in result.results:
         _assert_pass(target_result)
         print(target_result.summary())
-    assert [r.target for r in result.results] == ["vectors", "sources", "c", "vhdl"]
+    assert [r.target for r in result.results] == ["vectors", "sources", "c", "vhdl", "verilog"]
     assert result.results[2].samples == result.results[3].samples >= 5000
-    assert result.results[1].summary() == "sources: 6 files as design.yaml gives them"
+    assert result.results[4].samples == result.results[2].samples
+    sources = sum(1 for path in render(quantize(discretize(design))) if not path.startswith("."))
+    assert result.results[1].summary() == f"sources: {sources} files as design.yaml gives them"
 
 
 GRID = list(
@@ -184,7 +187,9 @@ def test_vhdl_constant_changes_fail_on_the_vectors(name: str, tmp_path: Path) ->
     GHDL runs them up to the sample where the model says the command first differs (a
     full run of 6000 samples takes GHDL a dozen seconds): it must mismatch exactly there."""
     require_tool("ghdl")
-    fixed = quantize(discretize(design_from(example_dict())))
+    data = example_dict()
+    data["hardware"] = {"architecture": "node-per-cycle"}  # the VHDL whose literals are edited
+    fixed = quantize(discretize(design_from(data)))
     files = render(fixed)
     built = vectors.build_stimulus(fixed)
     assert built.mutation is not None
@@ -203,6 +208,68 @@ def test_vhdl_constant_changes_fail_on_the_vectors(name: str, tmp_path: Path) ->
     assert not result.passed and result.first_mismatch is not None, result.summary()
     assert result.first_mismatch["sample"] == first, result.summary()
     print(result.summary())
+
+
+def _with_code(fixed: FixedDesign, name: str, delta: int) -> FixedDesign:
+    """``fixed`` with coefficient ``name``'s code changed by ``delta`` LSB."""
+    coef = fixed.coefficients[name]
+    return replace(
+        fixed, coefficients={**fixed.coefficients, name: replace(coef, raw=coef.raw + delta)}
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", ["p621_nrc", "textbook_nrc"])
+def test_every_coefficient_change_in_the_shared_mac_fails_on_the_vectors(
+    example: str, tmp_path: Path
+) -> None:
+    """The shared-mac core prints each coefficient pre-shifted into its microcode: the core
+    rendered with any one coefficient code +1 or -1 mismatches on the build's vectors
+    (Icarus, the build's stimulus cut after the sample where the mutated model first
+    differs), at exactly that sample."""
+    require_tool("iverilog")
+    data = example_dict(example)
+    data["hardware"] = {"architecture": "shared-mac"}
+    data["targets"] = ["verilog"]
+    fixed = quantize(discretize(design_from(data)))
+    name = fixed.design.name
+    built = vectors.build_stimulus(fixed)
+    assert built.mutation is not None
+    equivalent = {mutant for mutant, _ in built.mutation.equivalent}
+    reference, measured = built.reference, built.measured
+    expected = simulate_bittrue(fixed, reference, measured).command
+    checked = proven = 0
+    for coefficient in sorted(fixed.coefficients):
+        for delta in (1, -1):
+            mutated = _with_code(fixed, coefficient, delta)
+            files = render(mutated)
+            assert files[f"verilog/{name}.v"] != render(fixed)[f"verilog/{name}.v"]
+            changed = simulate_bittrue(mutated, reference, measured).command
+            differ = [i for i, (a, b) in enumerate(zip(changed, expected, strict=True)) if a != b]
+            if not differ:  # no input tells it apart: the mutation analysis proved it
+                names = {
+                    m.name
+                    for m in mutation.mutants(fixed)
+                    if m.kind == "code" and m.what.split()[2] == coefficient and m.delta == delta
+                }
+                assert names and names <= equivalent, (coefficient, delta, names)
+                proven += 1
+                continue
+            first = differ[0]
+            work = tmp_path / f"{coefficient}{delta:+d}"
+            (work / "verilog").mkdir(parents=True)
+            for relative in (f"verilog/{name}.v", f"verilog/tb_{name}.v"):
+                (work / relative).write_text(files[relative])
+            cut = work / "cut.txt"
+            cut.write_text(vectors.format_vectors(reference[: first + 1], measured[: first + 1]))
+            cut_expected = work / "cut_expected.txt"
+            cut_expected.write_text(vectors.format_expected(expected[: first + 1]))
+            result = verify_verilog(work, name, cut, cut_expected, first + 1)
+            assert not result.passed and result.first_mismatch is not None, (coefficient, delta)
+            assert result.first_mismatch["sample"] == first, (coefficient, delta)
+            checked += 1
+    print(f"{example}: {checked} coefficient changes caught, {proven} proven equivalent")
+    assert checked + proven == 2 * len(fixed.coefficients) and checked > proven
 
 
 def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
@@ -225,7 +292,7 @@ def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
     _, text, line = source_mutants.edit(files, quantize(discretize(design)), alpha, "c")
     edits = {
         f"c/{name}.c": (text, line),
-        f"vhdl/{name}.vhd": (files[f"vhdl/{name}.vhd"].replace("-- Reset:", "-- reset:"), None),
+        f"vhdl/{name}.vhd": (files[f"vhdl/{name}.vhd"].replace("-- ", "--  ", 3), None),
         f"labview/{name}_constants.csv": (
             files[f"labview/{name}_constants.csv"].replace(",10977866,", ",10977867,"),
             None,
@@ -379,7 +446,7 @@ def test_verify_on_another_stimulus(tmp_path: Path) -> None:
     lines[200:200] = ["   \n", "# half way\n"]
     stimulus.write_text("".join(lines))
     result = run_verification(target, stimulus)
-    assert [r.target for r in result.results] == ["sources", "c", "vhdl"]
+    assert [r.target for r in result.results] == ["sources", "c", "vhdl", "verilog"]
     for r in result.results[1:]:
         _assert_pass(r)
         assert r.samples == 400

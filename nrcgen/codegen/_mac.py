@@ -386,6 +386,11 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
         fmt = fixed.fmt(name)
         if not fmt.signed:
             raise QuantizationError(f"fixed_point.{name}: the hardware ports are signed")
+        if name in INPUTS and operand_words(fmt.word) > 1:
+            raise QuantizationError(
+                f"fixed_point.{name}.word: the shared-mac takes inputs of at most "
+                f"{MAC.b_bits} bits, not {fmt.word}"
+            )
         widths[name] = fmt.word
         count = operand_words(fmt.word)
         for k in range(count):
@@ -595,7 +600,11 @@ def _timing(
             key = (bubbles, -priority[i], i) if rule == "bubbles" else (-priority[i], bubbles, i)
             if best is None or key < best[0]:
                 best = (key, i, timed)
-        assert best is not None, "the program's delay-0 terms form a cycle"
+        if best is None:  # an input wider than one word, or delay-0 terms in a cycle
+            raise QuantizationError(
+                "the shared-mac cannot order the program's nodes (a delay-0 cycle or an "
+                "input wider than one register-file word)"
+            )
         _, i, timed = best
         remaining.remove(i)
         last = timed[-1][0]

@@ -157,7 +157,14 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
     sign = w - 1
     bounds = [*schedule.thresholds, sign]
     groups = [
-        {"index": j, "lsb": lo, "msb": hi - 1, "width": hi - lo, "last": j == len(bounds) - 2}
+        {
+            "index": j,
+            "next": j + 1,
+            "lsb": lo,
+            "msb": hi - 1,
+            "width": hi - lo,
+            "last": j == len(bounds) - 2,
+        }
         for j, (lo, hi) in enumerate(zip(bounds, bounds[1:], strict=False))
     ]
     positions = []
@@ -203,6 +210,7 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
         "acc_zero": v_signed(0, w),
         "word_bits": xw,
         "word_msb": xw - 1,
+        "word_low_msb": xw - 2,
         "word_zero": v_signed(0, xw),
         "coef_msb": m.a_bits - 1,
         "ins_bits": ins_bits,
@@ -220,8 +228,10 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
         "pc_max": (1 << pc_bits) - 1,
         "half": schedule.half,
         "half_bit": half_bit,
+        "below_half_msb": half_bit - 1,
         "first_half": int(schedule.first_half),
         "round_position": schedule.round_position,
+        "above_round_bits": w - schedule.round_position,
         "half_even": schedule.half_even,
         "any_clamp": any(p.clamp is not None for p in schedule.posts),
         "offsets": list(schedule.offsets),

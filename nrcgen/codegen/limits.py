@@ -78,8 +78,12 @@ def architecture_problems(fixed: FixedDesign) -> Iterator[str]:
 
 def latency_problem(fixed: FixedDesign) -> str | None:
     """Why the HDL schedule does not fit the sample period, or None (whether or not the
-    design file accepts the overrun)."""
-    t = timing(fixed)
+    design file accepts the overrun; an architecture that cannot compute the design is
+    :func:`architecture_problems`')."""
+    try:
+        t = timing(fixed)
+    except QuantizationError:
+        return None
     if t.latency_cycles <= t.cycles_per_sample:
         return None
     field = "vhdl.clock_hz" if fixed.design.hardware.clock_hz is None else "hardware.clock_hz"

@@ -746,7 +746,11 @@ def tracking_plot(tracking: Mapping[str, Any]) -> str:
     """Reference and output vs time, one panel per frequency (paper Fig. 20 style)."""
     frequencies = list(tracking["frequencies_hz"])
     rows = max(len(frequencies), 1)
-    fig, cells = _figure("tracking", 9.0, 1.0 + 2.2 * rows, rows, left=0.75, top=0.6, hgap=0.55)
+    # right: room for half a time label like "1980.50" at the axis end (a short window late
+    # in a long run needs two decimals on four digits)
+    fig, cells = _figure(
+        "tracking", 9.0, 1.0 + 2.2 * rows, rows, left=0.75, right=0.45, top=0.6, hgap=0.55
+    )
     axes = [fig.panel(row[0]) for row in cells]
     for ax, frequency in zip(axes, frequencies, strict=False):
         trace = _trace_for(tracking, frequency)
