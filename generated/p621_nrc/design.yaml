@@ -42,7 +42,7 @@ fixed_point:
     max_word: 48
 hardware:
   architecture: shared-mac
-  clock_hz: 40000000.0
+  clock_hz: null
 name: p621_nrc
 plant:
   actuator_hz: 1155.0

@@ -41,8 +41,8 @@ fixed_point:
   signals:
     max_word: 48
 hardware:
-  architecture: node-per-cycle
-  clock_hz: 40000000.0
+  architecture: null
+  clock_hz: null
 name: textbook_nrc
 plant:
   actuator_hz: null
