@@ -267,8 +267,8 @@ def format_computation_delay(result: Any, timing: Any) -> str:
     clocked = timing(result.fixed)
     return (
         f"computational delay: {clocked.architecture} HDL, {clocked.latency_cycles} of "
-        f"{clocked.cycles_per_sample} cycles at {numbers.hz(clocked.clock_hz)} = "
-        f"{result.computation_delay_s * 1e6:.3g} us, added to the plant delay in both "
+        f"{clocked.cycles_per_sample} cycles at {numbers.mhz(clocked.clock_hz)} MHz = "
+        f"{numbers.microseconds(result.computation_delay_s)} us, added to the plant delay in both "
         "sampled loops above\n"
     )
 

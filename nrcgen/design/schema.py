@@ -21,6 +21,7 @@ from pydantic import (
     ConfigDict,
     Field,
     field_validator,
+    model_validator,
 )
 from pydantic_core import PydanticCustomError
 
@@ -457,6 +458,22 @@ class Design(_Section):
     hardware: Hardware = Field(default_factory=Hardware)
     accept: Accept = Field(default_factory=Accept)
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_clock(cls, data: Any) -> Any:
+        """A clock given in hardware.clock_hz only is vhdl.clock_hz too: the design (and
+        its canonical dump, which a build's verify and synth reload) holds one clock."""
+        if not isinstance(data, dict):
+            return data
+        hardware, vhdl = data.get("hardware"), data.get("vhdl")
+        if not isinstance(hardware, dict) or not isinstance(vhdl, dict | None):
+            return data
+        clock = hardware.get("clock_hz")
+        if isinstance(clock, int | float) and not isinstance(clock, bool):
+            if vhdl is None or "clock_hz" not in vhdl:
+                return {**data, "vhdl": {**(vhdl or {}), "clock_hz": clock}}
+        return data
 
     _ts = field_validator("sample_time_s")(_positive)
     _ts_range = field_validator("sample_time_s")(_in_range(SAMPLE_TIME_MIN_S, SAMPLE_TIME_MAX_S))
