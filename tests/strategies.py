@@ -218,6 +218,8 @@ def classify_refusal(message: str) -> str:
         return "C accumulator too wide"
     if "gamma_eff" in message or "unit circle" in message:
         return "unstable quantized loop"
+    if message.startswith("hardware.architecture: shared-mac:"):
+        return "shared-mac cannot compute it"
     if "clock" in message:
-        return "VHDL latency"
+        return "HDL latency over the cycle budget"
     return "other: " + message[:60]

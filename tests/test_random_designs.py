@@ -7,16 +7,21 @@ random and small codes):
 * ``model``: |u_fixed - u_float| <= ``error_bound_command`` on every sample, no node ever
   exceeds its proven range (``trace=True``), no internal node overflows or saturates;
 * ``c``: the generated C (gcc, strict flags) == the bit-true Python engine, every sample;
-* ``vhdl``: the GHDL testbench run == the bit-true Python engine, every sample;
+* ``vhdl[ARCH]``, ``verilog[ARCH]`` for every HDL architecture (shared-mac,
+  node-per-cycle): the design rendered with ``hardware.architecture: ARCH`` and
+  ``targets: [c, vhdl, verilog]``, its GHDL / Icarus testbench run == the bit-true Python
+  engine on every sample of its cut of the stream, at the latency the testbench checks;
+  a design the architecture cannot compute (the shared-mac schedule refuses it, or its
+  latency exceeds the cycle budget at 40 MHz) is counted and printed, not verified;
 * and with ``model``: the C loop kernels of :mod:`nrcgen.sim.native` == the Python loops
   (every node of the stream; positions, ADC codes, commands and events in closed loop);
   the stream's single-LSB mutant coverage (:mod:`nrcgen.verify.mutation`) is what a run of every
   mutant on it gives, only mutants of SURVIVING_KINDS survive, and over all designs at
   least MIN_KILLED of the mutants are killed.
 
-The three targets draw the same designs (derandomized, one inner test function), and
-share one model run per design (cached). Designs refused by quantize/render (budget,
-node or accumulator too wide) are ``assume``d away and counted; the counts are printed.
+The targets draw the same designs (derandomized, one inner test function), and share
+one model run per design (cached). Designs refused by quantize/render (budget, node or
+accumulator too wide) are ``assume``d away and counted; the counts are printed.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
-from nrcgen.codegen import render
+from nrcgen.codegen import ARCHITECTURES, render, timing
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError, QuantizationError
 from nrcgen.fixed.quantize import FixedDesign, quantize
@@ -41,15 +46,25 @@ from nrcgen.sim import closedloop, native
 from nrcgen.sim.engine import simulate_bittrue, simulate_float
 from nrcgen.verify import mutation, vectors
 from nrcgen.verify.mutation import MutationCoverage
-from nrcgen.verify.tools import TargetResult, verify_c, verify_vhdl
+from nrcgen.verify.tools import TargetResult, verify_c, verify_verilog, verify_vhdl
 from tests.conftest import design_from, first_difference, require_tool
 from tests.strategies import classify_refusal, designs
 
-#: Distinct accepted designs per target (40: about 90 s for the three targets here).
+#: Distinct accepted designs per target (and per HDL architecture).
 DESIGNS = int(os.environ.get("NRCGEN_RANDOM_DESIGNS", "40"))
-#: Samples per design for GHDL (about 2 ms per sample on a 2-core machine): a cut of the
-#: full stream with its steps, the end of the worst-case windows, random and small codes.
+#: Samples per design for the HDL simulators: a cut of the full stream with its steps, the
+#: end of the worst-case windows, random and small codes (cut_indices). Here (2 cores) GHDL
+#: takes about 0.3 ms per sample of node-per-cycle, Icarus 0.4 ms of shared-mac.
 SAMPLES = int(os.environ.get("NRCGEN_RANDOM_SAMPLES", "3000"))
+#: The shared-mac VHDL's cut: GHDL takes 2-7 ms per sample there (20-50 clocks of numeric_std
+#: arithmetic per sample), so 3000 samples would take 5 minutes for 40 designs. The same
+#: cut_indices at 1000 samples (zeros and the first steps, the last worst-case windows,
+#: random codes, the tail with the quiet part and the mutant segments) kills 94 % of the
+#: single-LSB mutants the whole stream kills (3000: 98 %; 30 random designs); the
+#: shared-mac Verilog, printed from the same schedule, runs the SAMPLES cut.
+SHARED_MAC_VHDL_SAMPLES = int(os.environ.get("NRCGEN_RANDOM_SHARED_MAC_VHDL_SAMPLES", "1000"))
+#: The HDL targets: every language in every architecture.
+HDL_TARGETS = tuple(f"{lang}[{arch}]" for lang in ("vhdl", "verilog") for arch in ARCHITECTURES)
 #: The model and the C run the whole default stream (every worst-case window) up to this.
 FULL_CAP = int(os.environ.get("NRCGEN_RANDOM_FULL_CAP", "8000"))
 #: A clamped integrator that needs more samples than this at full scale to go from clamp to
@@ -76,7 +91,7 @@ class ModelRun:
     reference: list[int]
     measured: list[int]
     expected: list[int]
-    cut: tuple[list[int], list[int], list[int]]  # the GHDL stream: reference, measured, codes
+    cut: tuple[list[int], list[int], list[int]]  # the HDL stream: reference, measured, codes
     error_ratio: float  # max |u_fixed - u_float| / error_bound_command
     range_ratios: dict[str, float]  # per node: max |value| / range_bound
     clamped: frozenset[str]  # clamped integrator states (they reach the clamp by design)
@@ -86,6 +101,8 @@ class ModelRun:
     kernel_problem: str | None = None  # the C loop kernels against the Python reference
     mutation: MutationCoverage | None = None  # the single-LSB mutants the stream kills
     mutation_problem: str | None = None  # the coverage record against a run of the mutants
+    #: the shorter cut of the shared-mac VHDL (SHARED_MAC_VHDL_SAMPLES)
+    short_cut: tuple[list[int], list[int], list[int]] = ([], [], [])
 
 
 #: Closed-loop samples compared between the C loop kernels and the Python loop per design.
@@ -214,10 +231,13 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
     for node in fixed.nodes:
         peak = max(abs(int(v)) for v in bittrue.traces[node.name]) * float(node.fmt.lsb)
         ranges[node.name] = peak / node.range_bound if node.range_bound > 0 else float(peak > 0)
-    keep = cut_indices(built)
-    cut_r = [reference[i] for i in keep]
-    cut_y = [measured[i] for i in keep]
-    cut_u = simulate_bittrue(fixed, cut_r, cut_y).command
+
+    def cut(samples: int) -> tuple[list[int], list[int], list[int]]:
+        keep = cut_indices(built, samples)
+        cut_r = [reference[i] for i in keep]
+        cut_y = [measured[i] for i in keep]
+        return cut_r, cut_y, list(simulate_bittrue(fixed, cut_r, cut_y).command)
+
     windows = {s.name for s in built.segments if s.name.startswith("worst_case:")}
     wanted = {f"worst_case:{n}" for n in vectors.worst_case_nodes(fixed)}
     return ModelRun(
@@ -226,7 +246,8 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
         reference=reference,
         measured=measured,
         expected=list(bittrue.command),
-        cut=(cut_r, cut_y, list(cut_u)),
+        cut=cut(SAMPLES),
+        short_cut=cut(SHARED_MAC_VHDL_SAMPLES),
         error_ratio=float(np.max(error)) / fixed.error_bound_command,
         range_ratios=ranges,
         clamped=frozenset(n.name for n in fixed.nodes if n.clamp_raw is not None),
@@ -241,11 +262,45 @@ def model_run(data: dict[str, Any]) -> ModelRun | str:
     )
 
 
+@dataclass(frozen=True)
+class HardwareRun:
+    """One accepted design rendered in one HDL architecture."""
+
+    architecture: str
+    files: dict[str, str]
+    latency_cycles: int
+    cycles_per_sample: int
+
+
+def hardware_data(data: dict[str, Any], architecture: str) -> dict[str, Any]:
+    """The drawn design with ``hardware.architecture`` and every target set (the clock: the
+    default 40 MHz)."""
+    return data | {"hardware": {"architecture": architecture}, "targets": ["c", "vhdl", "verilog"]}
+
+
+def hardware_run(data: dict[str, Any], architecture: str) -> HardwareRun | str:
+    """The design in ``architecture``; a refusal returns its short reason."""
+    try:
+        fixed = quantize(discretize(design_from(hardware_data(data, architecture))))
+        files = render(fixed)
+    except QuantizationError as exc:
+        return classify_refusal(str(exc))
+    clocked = timing(fixed)
+    assert clocked.architecture == architecture
+    return HardwareRun(architecture, files, clocked.latency_cycles, clocked.cycles_per_sample)
+
+
 def write_sources(
-    run: ModelRun, root: Path, reference: list[int], measured: list[int], expected: list[int]
+    run: ModelRun,
+    root: Path,
+    reference: list[int],
+    measured: list[int],
+    expected: list[int],
+    files: dict[str, str] | None = None,
 ) -> tuple[Path, Path]:
-    """Generated files and vectors in ``root``: (stimulus, expected file)."""
-    for relative, text in run.files.items():
+    """Generated files (``files``, default the run's) and vectors in ``root``: (stimulus,
+    expected file)."""
+    for relative, text in (run.files if files is None else files).items():
         path = root / relative
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
@@ -256,16 +311,30 @@ def write_sources(
     return stimulus, expected_file
 
 
-def run_target(run: ModelRun, target: str) -> TargetResult:
-    """Verify one target (``c`` or ``vhdl``) of a run against the bit-true model."""
+def hdl_stream(target: str) -> str:
+    """Which cut of the stream an HDL target runs: ``cut`` or ``short_cut``."""
+    return "short_cut" if target == "vhdl[shared-mac]" else "cut"
+
+
+def run_target(run: ModelRun, target: str, hardware: HardwareRun | None = None) -> TargetResult:
+    """Verify one target of a run against the bit-true model: ``c``, ``vhdl`` (the run's
+    files: the design's default architecture), or ``vhdl[ARCH]`` / ``verilog[ARCH]`` with
+    the files of ``hardware`` (that architecture)."""
     name = run.fixed.design.name
     with tempfile.TemporaryDirectory(prefix="nrcgen-random-") as tmp:
         root = Path(tmp)
         if target == "c":
             stimulus, _ = write_sources(run, root, run.reference, run.measured, run.expected)
             return verify_c(root, name, stimulus, run.expected)
-        stimulus, expected_file = write_sources(run, root, *run.cut)
-        return verify_vhdl(root, name, stimulus, expected_file, len(run.cut[2]))
+        if target == "vhdl":
+            stimulus, expected_file = write_sources(run, root, *run.cut)
+            return verify_vhdl(root, name, stimulus, expected_file, len(run.cut[2]))
+        language, architecture = target.rstrip("]").split("[")
+        assert hardware is not None and hardware.architecture == architecture, target
+        stream = getattr(run, hdl_stream(target))
+        stimulus, expected_file = write_sources(run, root, *stream, files=hardware.files)
+        verify = verify_vhdl if language == "vhdl" else verify_verilog
+        return verify(root, name, stimulus, expected_file, len(stream[2]))
 
 
 def model_problems(run: ModelRun) -> list[str]:
@@ -288,6 +357,7 @@ def model_problems(run: ModelRun) -> list[str]:
 # ---------------------------------------------------------------------------------------
 
 _CACHE: dict[str, ModelRun | str] = {}
+_HARDWARE_CACHE: dict[tuple[str, str], HardwareRun | str] = {}
 
 
 def _cached_run(data: dict[str, Any]) -> ModelRun | str:
@@ -297,11 +367,22 @@ def _cached_run(data: dict[str, Any]) -> ModelRun | str:
     return _CACHE[key]
 
 
+def _cached_hardware(data: dict[str, Any], architecture: str) -> HardwareRun | str:
+    """The design in ``architecture`` (its VHDL and Verilog targets share one render)."""
+    key = (json.dumps(data, sort_keys=True), architecture)
+    if key not in _HARDWARE_CACHE:
+        _HARDWARE_CACHE[key] = hardware_run(data, architecture)
+    return _HARDWARE_CACHE[key]
+
+
 @dataclass
 class Tally:
     designs: set[str] = field(default_factory=set)
     samples: int = 0
     refusals: dict[str, str] = field(default_factory=dict)  # design key -> reason
+    #: designs the C accepts but the target's architecture refuses: design key -> reason
+    architecture_refusals: dict[str, str] = field(default_factory=dict)
+    latencies: list[tuple[int, int]] = field(default_factory=list)  # (cycles, budget)
     error_ratio: float = 0.0
     range_ratio: float = 0.0  # largest over nodes other than clamped integrator states
     range_node: str = ""
@@ -319,6 +400,19 @@ class Tally:
             f"verified; {sum(refused.values())} refused "
             f"({', '.join(f'{k}: {v}' for k, v in sorted(refused.items())) or 'none'})"
         )
+        if target in HDL_TARGETS:
+            refused = Counter(self.architecture_refusals.values())
+            text += (
+                f"; the architecture refused {sum(refused.values())} designs the C accepts "
+                f"({', '.join(f'{k}: {v}' for k, v in sorted(refused.items())) or 'none'})"
+            )
+            if self.latencies:
+                cycles = [c for c, _ in self.latencies]
+                share = max(c / budget for c, budget in self.latencies)
+                text += (
+                    f"; latency {min(cycles)}..{max(cycles)} cycles, at most "
+                    f"{100 * share:.1f} % of the sample period"
+                )
         if self.known_issue:
             text += f"; {len(self.known_issue)} with a {KNOWN_ISSUE}"
         if target == "model":
@@ -359,18 +453,24 @@ KNOWN_ISSUE_DESIGN: dict[str, Any] = {
 TARGETS = [
     pytest.param("model", id="model"),
     pytest.param("c", id="c", marks=pytest.mark.gcc),
-    pytest.param("vhdl", id="vhdl", marks=pytest.mark.ghdl),
+    *(
+        pytest.param(t, id=t, marks=[pytest.mark.ghdl] if t.startswith("vhdl") else [])
+        for t in HDL_TARGETS
+    ),
 ]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("target", TARGETS)
 def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None:
-    """Python model == C == VHDL, error within the bound, nodes within their ranges."""
+    """Python model == C == VHDL == Verilog in every architecture, error within the bound,
+    nodes within their ranges."""
     if target == "c":
         require_tool("cc")
-    if target == "vhdl":
+    if target.startswith("vhdl"):
         require_tool("ghdl")
+    if target.startswith("verilog"):
+        require_tool("iverilog")
     tally = Tally()
 
     @SETTINGS
@@ -399,13 +499,28 @@ def test_random_designs(target: str, capsys: pytest.CaptureFixture[str]) -> None
             tally.mutants += run.mutation.total
             tally.killed += run.mutation.killed
             tally.equivalent += len(run.mutation.equivalent)
-        else:
+        elif target == "c":
             if run.finer_nodes:  # the case the regression test below pins: counted
                 tally.known_issue.add(key)
             result = run_target(run, target)
             assert result.passed, f"{result.summary()} ({result.detail}) for {data}"
+        else:
+            hardware = _cached_hardware(data, target.rstrip("]").split("[")[1])
+            if isinstance(hardware, str):
+                tally.architecture_refusals[key] = hardware
+                assume(False)
+                return
+            if run.finer_nodes:
+                tally.known_issue.add(key)
+            result = run_target(run, target, hardware)
+            assert result.passed, f"{result.summary()} ({result.detail}) for {data}"
+            assert result.samples == len(getattr(run, hdl_stream(target))[2])
+            tally.latencies.append((hardware.latency_cycles, hardware.cycles_per_sample))
         tally.designs.add(key)
-        tally.samples += len(run.cut[0] if target == "vhdl" else run.expected)
+        if target in HDL_TARGETS:
+            tally.samples += len(getattr(run, hdl_stream(target))[0])
+        else:
+            tally.samples += len(run.expected)
 
     check()
     with capsys.disabled():
