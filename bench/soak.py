@@ -4,8 +4,9 @@
 
 Draws designs from tests/strategies.py (a plain seeded random generator, the same
 distribution as the hypothesis strategy) until the time is up; per accepted design: the
-model's error bound and node ranges, the C (gcc) on the full stream and the VHDL (GHDL) on
-the cut stream, against the bit-true engine. Then the emitted sources are mutated: each
+model's error bound and node ranges, the C (gcc) on the full stream, the node-per-cycle
+VHDL (GHDL) on the cut stream and, with Icarus present, the shared-mac core in VHDL and
+Verilog on its cuts, against the bit-true engine. Then the emitted sources are mutated: each
 coefficient literal of the C, +1 and -1, and ``--vhdl-mutants`` of the VHDL (drawn; GHDL
 is slow), edited in the text (tests/source_mutants.py). Each must fail the regeneration
 check (``verify``'s ``sources`` target, naming the file and line), and on the vectors
@@ -39,7 +40,10 @@ from tests import source_mutants  # noqa: E402
 from tests.strategies import random_design  # noqa: E402
 from tests.test_random_designs import (  # noqa: E402
     KNOWN_ISSUE,
+    HardwareRun,
     ModelRun,
+    hardware_data,
+    hardware_run,
     model_problems,
     model_run,
     run_target,
@@ -121,7 +125,10 @@ def soak(minutes: float, seed: int, vhdl: bool, vhdl_mutants: int = 2) -> dict[s
     """Verify random designs for ``minutes``; the tallies as a JSON-friendly dict."""
     rng = random.Random(seed)
     deadline = time.monotonic() + 60.0 * minutes
-    targets = ["c", "vhdl"] if vhdl else ["c"]
+    # the run's own files are node-per-cycle (the VHDL whose literals are edited); the
+    # shared-mac is verified in both languages from its own render
+    shared = ["vhdl[shared-mac]", "verilog[shared-mac]"] if shutil.which("iverilog") else []
+    targets = ["c", "vhdl", *shared] if vhdl else ["c"]
     stats: dict[str, Any] = {
         "seed": seed,
         "drawn": 0,
@@ -142,7 +149,7 @@ def soak(minutes: float, seed: int, vhdl: bool, vhdl_mutants: int = 2) -> dict[s
         "mutation_failures": [],
     }
     while time.monotonic() < deadline:
-        data = random_design(rng)
+        data = hardware_data(random_design(rng), "node-per-cycle")
         stats["drawn"] += 1
         run = model_run(data)
         if not isinstance(run, ModelRun):
@@ -160,8 +167,13 @@ def soak(minutes: float, seed: int, vhdl: bool, vhdl_mutants: int = 2) -> dict[s
             stats["max_range_ratio"], stats["max_range_node"] = ratio, node
         if run.finer_nodes:  # the case of the fixed shift bug: counted, and verified
             stats["known_issue_skips"] += 1
+        mac = hardware_run(data, "shared-mac") if shared else None
         for target in targets:
-            result = run_target(run, target)
+            if "[" in target and not isinstance(mac, HardwareRun):
+                stats["refusals"][f"shared-mac: {mac}"] += 1
+                continue
+            hardware = mac if isinstance(mac, HardwareRun) and "[" in target else None
+            result = run_target(run, target, hardware)
             if result.passed:
                 stats["samples"][target] += result.samples
             else:
