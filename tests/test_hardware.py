@@ -244,6 +244,7 @@ def _data(
     """An example (by name) or a drawn design with ``hardware`` and ``targets`` set."""
     data = copy.deepcopy(example_dict(source) if isinstance(source, str) else source)
     data["hardware"] = {"architecture": architecture, "clock_hz": clock_hz}
+    data.pop("vhdl", None)  # the clock once, in hardware.clock_hz
     data["targets"] = list(targets)
     return data
 

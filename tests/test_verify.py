@@ -292,7 +292,10 @@ def test_verify_names_an_edited_source_and_its_line(tmp_path: Path) -> None:
     _, text, line = source_mutants.edit(files, quantize(discretize(design)), alpha, "c")
     edits = {
         f"c/{name}.c": (text, line),
-        f"vhdl/{name}.vhd": (files[f"vhdl/{name}.vhd"].replace("-- ", "--  ", 3), None),
+        f"vhdl/{name}.vhd": (
+            files[f"vhdl/{name}.vhd"].replace("-- Generated file", "--  Generated file"),
+            None,
+        ),
         f"labview/{name}_constants.csv": (
             files[f"labview/{name}_constants.csv"].replace(",10977866,", ",10977867,"),
             None,
