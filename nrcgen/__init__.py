@@ -10,6 +10,7 @@ The public API, one name per stage of the pipeline (docs/architecture.md)::
     files = render(fixed)                        # {path: text}: C, VHDL, LabVIEW constants
     codes = simulate_bittrue(fixed, r, y).command  # the bit-true model
     files = build_files(design)                  # every file of `nrcgen build`, as data
+    systems = to_control(design, sampled=True)   # {"C_d": control.StateSpace, ..., "S_yn": ...}
 
 ``LTI`` is nrcgen's state-space type (``to_control()`` / ``LTI.from_control()`` convert to
 and from python-control). The names load their modules (numpy, scipy, pydantic) on first
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     from nrcgen.codegen import render
     from nrcgen.controller.sections import DiscreteDesign, Sections, discretize, sections
     from nrcgen.design import Design, load_design, parse_design
-    from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+    from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, to_control
     from nrcgen.fixed.quantize import FixedDesign, quantize
     from nrcgen.lti.system import LTI
     from nrcgen.sim.closedloop import simulate_closed_loop
@@ -57,6 +58,7 @@ _LAZY = {
     "parse_design": "nrcgen.design",
     "DesignAnalysis": "nrcgen.fixed.design_analysis",
     "analyze_design": "nrcgen.fixed.design_analysis",
+    "to_control": "nrcgen.fixed.design_analysis",
     "FixedDesign": "nrcgen.fixed.quantize",
     "quantize": "nrcgen.fixed.quantize",
     "LTI": "nrcgen.lti.system",
@@ -101,5 +103,6 @@ __all__ = [
     "simulate_bittrue",
     "simulate_closed_loop",
     "simulate_float",
+    "to_control",
     "write_build",
 ]

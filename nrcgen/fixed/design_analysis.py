@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 from nrcgen.analysis.continuous import Analysis, analyze
 from nrcgen.analysis.sampled import SampledAnalysis, SectionError, analyze_sampled, section_errors
+from nrcgen.analysis.systems import continuous_systems, sampled_systems
 from nrcgen.controller.sections import DiscreteDesign, discretize
 from nrcgen.design.schema import Design
 from nrcgen.errors import DesignError, QuantizationError
@@ -142,3 +144,20 @@ def refuse_unstable_dual_loop(analysis: DesignAnalysis) -> None:
                 f"{radius:.9g}) although the continuous one is stable; nrcgen analyze "
                 "shows the loops"
             )
+
+
+def to_control(design: Design, *, sampled: bool = False, quantized: bool = False) -> dict[str, Any]:
+    """C_d, C_t, G, G_d, L, T_yr and S_yn of ``design`` as python-control ``StateSpace``
+    objects (python-control imported here): continuous (the delay as the continuous
+    analysis's Pade approximation), or ``sampled`` at the sample time (dt = T) with the
+    float discretized controller or, ``quantized``, the fixed-point coefficients
+    (:mod:`nrcgen.analysis.systems`)."""
+    if quantized and not sampled:
+        raise ValueError("quantized coefficients are a sampled controller: pass sampled=True")
+    if not sampled:
+        systems = continuous_systems(design)
+    else:
+        discrete = discretize(design)
+        controller = fixed_controller(quantize(discrete)) if quantized else discrete.controller
+        systems = sampled_systems(design, controller)
+    return {name: system.to_control() for name, system in systems.items()}
