@@ -36,6 +36,7 @@ from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
+from nrcgen.fixed.requirements import check_requirements
 from nrcgen.report import figures as plots
 from nrcgen.report import html as html_report
 from nrcgen.report.data import render_markdown
@@ -200,6 +201,9 @@ def build_files(
     report["fixed"] = fixed_part
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
+    checked = check_requirements(analysis)
+    if checked.checks:
+        report["requirements"] = checked.to_dict()
     hardware = hardware_section(analysis, synthesis)
     if hardware is not None:
         report["hardware"] = hardware

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import sys
 from collections.abc import Sequence
@@ -32,7 +33,12 @@ from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.report import numbers
-from nrcgen.report.data import analysis_damping_rows, loop_state, margin_targets
+from nrcgen.report.data import (
+    REQUIREMENT_LABELS,
+    analysis_damping_rows,
+    loop_state,
+    margin_targets,
+)
 from nrcgen.sim import native
 from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
 
@@ -256,8 +262,59 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_fixed(result.fixed)
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
             + format_computation_delay(result, timing)
+            + format_requirements(result)
         )
     return 0
+
+
+def format_requirements(result: Any) -> str:
+    """The design file's requirements, per loop: value and met / NOT MET (nothing when
+    the design file sets none)."""
+    from nrcgen.fixed.requirements import LOOPS, check_requirements
+
+    checked = check_requirements(result)
+    if not checked.checks:
+        return ""
+    lines = ["", "requirements (design file)"]
+    header = f"  {'':34}" + "".join(f"{loop.replace('_', ' '):>22}" for loop in LOOPS)
+    lines.append(header)
+    for requirement in dict.fromkeys(c.requirement for c in checked.checks):
+        label, unit = REQUIREMENT_LABELS[requirement]
+        first = next(c for c in checked.checks if c.requirement == requirement)
+        sign = ">=" if first.bound == "min" else "<="
+        limit = numbers.for_key(requirement, first.limit)
+        row = f"  {f'{label} {sign} {limit} {unit}'.rstrip():34}"
+        for loop in LOOPS:
+            check = next(
+                (c for c in checked.checks if c.requirement == requirement and c.loop == loop),
+                None,
+            )
+            if check is None:
+                row += f"{'-':>22}"
+                continue
+            shown = (
+                check.note
+                if check.value is None or check.note
+                else (numbers.for_key(requirement, check.value))
+            )
+            row += f"{shown + (' met' if check.passed else ' NOT MET'):>22}"
+        lines.append(row)
+    lines.append(checked.summary())
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from nrcgen.codegen import computation_delay_s
+    from nrcgen.fixed.requirements import check_requirements
+
+    design = _load(args)
+    result = analyze_design(design, computation_delay_s)
+    checked = check_requirements(result)
+    if not checked.checks:
+        _out(f"{args.design}: no requirements in the design file (requirements: ...)\n")
+        return 0
+    _out(format_requirements(result).lstrip("\n"))
+    return 0 if checked.passed else 1
 
 
 def format_computation_delay(result: Any, timing: Any) -> str:
@@ -377,6 +434,14 @@ def _cmd_build(args: argparse.Namespace) -> int:
     files = build_files(design, _progress(), synthesis=synthesis)
     target = write_build(files, Path(args.output), design.name, _say, _note)
     print(f"{target}: {len(files)} files", file=sys.stderr)
+    requirements = json.loads(files["report/report.json"]).get("requirements")
+    if requirements is not None and not requirements["passed"]:
+        failed = [c for c in requirements["checks"] if not c["passed"]]
+        _note(
+            f"{len(failed)} of {len(requirements['checks'])} requirement checks not met "
+            f"(first: {failed[0]['requirement']} on {failed[0]['loop']}); nrcgen check "
+            f"{args.design} lists them"
+        )
     return 0
 
 
@@ -533,6 +598,11 @@ def build_parser() -> argparse.ArgumentParser:
     verify_cmd.add_argument("build", help="a build directory DIR/NAME")
     verify_cmd.add_argument("--stimulus", help="other vectors ('reference measured' lines)")
     verify_cmd.set_defaults(run=_cmd_verify)
+    check_cmd = commands.add_parser(
+        "check", help="check the design file's requirements on every loop (exit 1: not met)"
+    )
+    check_cmd.add_argument("design", help="design.yaml")
+    check_cmd.set_defaults(run=_cmd_check)
     synth_cmd = commands.add_parser(
         "synth", help="synthesize a build's HDL (yosys; nextpnr-ecp5 for Fmax) into its report"
     )

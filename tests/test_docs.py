@@ -34,7 +34,7 @@ def _paths(model: type[BaseModel], prefix: str = "") -> list[str]:
 
 def test_every_schema_key_is_documented() -> None:
     doc = (ROOT / "docs" / "design-file.md").read_text()
-    documented = set(re.findall(r"`([a-z_.*\[\]]+)`", doc))
+    documented = set(re.findall(r"`([a-z0-9_.*\[\]]+)`", doc))
     missing = [path for path in _paths(Design) if path not in documented]
     assert not missing, f"undocumented design keys: {missing}"
 

@@ -406,6 +406,31 @@ class Hardware(_Section):
     _clock_range = field_validator("clock_hz")(_in_range(CLOCK_MIN_HZ, CLOCK_MAX_HZ))
 
 
+class Requirements(_Section):
+    """What the design must achieve (extension, issue 16): minimums of the margins, the
+    +-1/+-3 dB bandwidths of T_yr and the resonant damping ratio of the inner loop;
+    maximums of the peaks of |T_yr| and |S_yn| and of the proven command error bound.
+    Checked on the continuous, sampled-float and sampled-fixed loops (``nrcgen check``)."""
+
+    gain_margin_db: Finite | None = None
+    phase_margin_deg: Finite | None = None
+    bandwidth_1db_hz: Finite | None = None
+    bandwidth_3db_hz: Finite | None = None
+    resonant_damping_ratio: Finite | None = None
+    peak_tyr_db: Finite | None = None
+    peak_syn_db: Finite | None = None
+    error_bound_command_lsb: Finite | None = None
+
+    _bandwidths = field_validator("bandwidth_1db_hz", "bandwidth_3db_hz")(_positive)
+    _bound = field_validator("error_bound_command_lsb")(_positive)
+    _phase = field_validator("phase_margin_deg")(_in_range(0.0, 180.0))
+    _damping = field_validator("resonant_damping_ratio")(_in_range(0.0, 1.0))
+
+    def given(self) -> dict[str, float]:
+        """The requirements the design file sets, in the schema's order."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
 class Accept(_Section):
     """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
 
@@ -456,6 +481,7 @@ class Design(_Section):
     targets: Annotated[tuple[Target, ...], ListOf] = ("c", "vhdl")
     vhdl: Vhdl = Field(default_factory=Vhdl)
     hardware: Hardware = Field(default_factory=Hardware)
+    requirements: Requirements = Field(default_factory=Requirements)
     accept: Accept = Field(default_factory=Accept)
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
 

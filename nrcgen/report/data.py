@@ -40,6 +40,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         "damping_rule": DAMPING_RULE_NOTE,
         "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
         "hardware": hardware_tables(data),
+        "requirements": requirements_table(data),
     }
     return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
@@ -416,4 +417,63 @@ def hardware_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         "rows": rows,
         "unsupported": unsupported,
         "synthesis": _synthesis_note(synthesis) if isinstance(synthesis, Mapping) else None,
+    }
+
+
+#: How the requirements table names each requirement (name, unit).
+REQUIREMENT_LABELS = {
+    "gain_margin_db": ("GM", "dB"),
+    "phase_margin_deg": ("PM", "deg"),
+    "bandwidth_1db_hz": ("+-1 dB bandwidth", "Hz"),
+    "bandwidth_3db_hz": ("+-3 dB bandwidth", "Hz"),
+    "resonant_damping_ratio": ("resonant damping ratio", ""),
+    "peak_tyr_db": ("peak T_yr", "dB"),
+    "peak_syn_db": ("peak S_yn", "dB"),
+    "error_bound_command_lsb": ("command error bound", "LSB"),
+}
+#: The requirements table's loops (report.json names, column titles).
+REQUIREMENT_LOOPS = (
+    ("continuous", "continuous"),
+    ("sampled_float", "sampled, float controller"),
+    ("sampled_fixed", "sampled, fixed-point controller"),
+)
+
+
+def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """report.json's ``requirements`` as a table (None without): a row per requirement
+    ("GM >= 6.00 dB"), a column per loop with the value and met / NOT MET ("-": not a
+    figure of that loop), and the verdict."""
+    requirements = data.get("requirements")
+    if not isinstance(requirements, Mapping):
+        return None
+    checks = list(requirements.get("checks") or [])
+    rows = []
+    for name in dict.fromkeys(str(c["requirement"]) for c in checks):
+        mine = {c["loop"]: c for c in checks if c["requirement"] == name}
+        first = next(iter(mine.values()))
+        label, unit = REQUIREMENT_LABELS.get(name, (name, ""))
+        sign = ">=" if first["bound"] == "min" else "<="
+        row = [f"{label} {sign} {numbers.for_key(name, first['limit'])} {unit}".rstrip()]
+        for loop, _ in REQUIREMENT_LOOPS:
+            check = mine.get(loop)
+            if check is None:
+                row.append("-")
+                continue
+            value = (
+                check["note"]
+                if check["value"] is None or check["note"]
+                else (numbers.for_key(name, check["value"]))
+            )
+            row.append(f"{value} {'met' if check['passed'] else 'NOT MET'}")
+        rows.append(row)
+    failed = sum(1 for c in checks if not c["passed"])
+    verdict = (
+        f"all {len(checks)} checks met"
+        if failed == 0
+        else f"NOT MET: {failed} of {len(checks)} checks"
+    )
+    return {
+        "columns": ["requirement", *(title for _, title in REQUIREMENT_LOOPS)],
+        "rows": rows,
+        "verdict": verdict,
     }

@@ -23,6 +23,7 @@ from nrcgen.report.data import (
     limit_cycle_tables,
     loop_rows,
     report_environment,
+    requirements_table,
     round_floats,
     show,
 )
@@ -235,6 +236,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),
         "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
         "hardware": hardware_tables(r),
+        "requirements": requirements_table(r),
         "figures": figures,
     }
 
