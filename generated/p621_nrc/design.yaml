@@ -61,6 +61,15 @@ plant:
   - freq_hz: 2600.0
     weight: 0.02
     zeta: 0.02
+requirements:
+  bandwidth_1db_hz: null
+  bandwidth_3db_hz: null
+  error_bound_command_lsb: null
+  gain_margin_db: null
+  peak_syn_db: null
+  peak_tyr_db: null
+  phase_margin_deg: null
+  resonant_damping_ratio: null
 sample_time_s: 3.0e-05
 targets:
 - c

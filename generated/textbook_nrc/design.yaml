@@ -52,6 +52,15 @@ plant:
   - freq_hz: 739.0
     weight: 1.0
     zeta: 0.01
+requirements:
+  bandwidth_1db_hz: null
+  bandwidth_3db_hz: null
+  error_bound_command_lsb: null
+  gain_margin_db: null
+  peak_syn_db: null
+  peak_tyr_db: null
+  phase_margin_deg: null
+  resonant_damping_ratio: null
 sample_time_s: 3.0e-05
 targets:
 - c
