@@ -52,6 +52,53 @@ def measure(example: Path, target_mhz: float | None) -> list[dict[str, Any]]:
     return rows
 
 
+def print_rows(rows: list[dict[str, Any]], indent: str = "") -> None:
+    """The table: one row per design and architecture (printed as each is measured)."""
+    print(
+        f"{indent}design        architecture    DSP  LUT    FF CARRY4 BRAM LUTRAM  Fmax MHz  "
+        "cycles  us     share %  synth s  pnr s"
+    )
+    for row in rows:
+        x, t = row["xc7"], row["ecp5"]
+        print(
+            f"{indent}{row['design']:13} {row['architecture']:15} {x['dsp48e1']:4} {x['lut']:4} "
+            f"{x['ff']:5} {x['carry4']:6} {x['bram']:4} {x['lutram']:6} "
+            f"{t['fmax_mhz']:9.2f} {row['latency_cycles']:7} {row['latency_us']:6.3f} "
+            f"{row['share_percent']:8.2f} {x['seconds']:8.1f} {t['seconds']:6.1f}",
+            flush=True,
+        )
+
+
+def ratios(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per design with both architectures: the issue's goal figures of this run (LUTs and
+    DSPs of the shared-mac, its Fmax / clock and latency / period, node-per-cycle's Fmax /
+    clock)."""
+    by = {(r["design"], r["architecture"]): r for r in rows}
+    out = {}
+    for design in sorted({r["design"] for r in rows}):
+        shared, npc = by.get((design, "shared-mac")), by.get((design, "node-per-cycle"))
+        if shared is None or npc is None:
+            continue
+        out[design] = {
+            "lut_ratio": shared["xc7"]["lut"] / npc["xc7"]["lut"],
+            "dsp": shared["xc7"]["dsp48e1"],
+            "npc_dsp": npc["xc7"]["dsp48e1"],
+            "fmax_over_clock": shared["ecp5"]["fmax_mhz"] / shared["clock_mhz"],
+            "npc_fmax_over_clock": npc["ecp5"]["fmax_mhz"] / npc["clock_mhz"],
+            "latency_share": shared["share_percent"] / 100,
+        }
+    return out
+
+
+def measure_examples(target_mhz: float | None = None) -> list[dict[str, Any]]:
+    """Every shipped example in every architecture that computes it."""
+    rows = []
+    for example in sorted((ROOT / "examples").glob("*.yaml")):
+        rows += measure(example, target_mhz)
+    assert set(ARCHITECTURES) >= {r["architecture"] for r in rows}
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument(
@@ -59,36 +106,15 @@ def main() -> None:
     )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    rows: list[dict[str, Any]] = []
-    print(
-        "design        architecture    DSP  LUT    FF CARRY4 BRAM LUTRAM  Fmax MHz  "
-        "cycles  us     share %  synth s  pnr s"
-    )
-    for example in sorted((ROOT / "examples").glob("*.yaml")):
-        for row in measure(example, args.target_mhz):
-            rows.append(row)
-            x, t = row["xc7"], row["ecp5"]
-            print(
-                f"{row['design']:13} {row['architecture']:15} {x['dsp48e1']:4} {x['lut']:4} "
-                f"{x['ff']:5} {x['carry4']:6} {x['bram']:4} {x['lutram']:6} "
-                f"{t['fmax_mhz']:9.2f} {row['latency_cycles']:7} {row['latency_us']:6.3f} "
-                f"{row['share_percent']:8.2f} {x['seconds']:8.1f} {t['seconds']:6.1f}",
-                flush=True,
-            )
-    by = {(r["design"], r["architecture"]): r for r in rows}
-    for design in sorted({r["design"] for r in rows}):
-        shared, npc = by.get((design, "shared-mac")), by.get((design, "node-per-cycle"))
-        if shared is None or npc is None:
-            continue
-        lut_ratio = shared["xc7"]["lut"] / npc["xc7"]["lut"]
+    rows = measure_examples(args.target_mhz)
+    print_rows(rows)
+    for design, r in ratios(rows).items():
         print(
-            f"{design}: shared-mac / node-per-cycle LUTs {lut_ratio:.3f}, "
-            f"DSP {shared['xc7']['dsp48e1']} vs {npc['xc7']['dsp48e1']}; shared-mac Fmax / clock "
-            f"{shared['ecp5']['fmax_mhz'] / shared['clock_mhz']:.2f}, node-per-cycle "
-            f"{npc['ecp5']['fmax_mhz'] / npc['clock_mhz']:.2f}; latency / period "
-            f"{shared['share_percent'] / 100:.4f}"
+            f"{design}: shared-mac / node-per-cycle LUTs {r['lut_ratio']:.3f}, "
+            f"DSP {r['dsp']} vs {r['npc_dsp']}; shared-mac Fmax / clock "
+            f"{r['fmax_over_clock']:.2f}, node-per-cycle {r['npc_fmax_over_clock']:.2f}; "
+            f"latency / period {r['latency_share']:.4f}"
         )
-    assert set(ARCHITECTURES) >= {r["architecture"] for r in rows}
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2), encoding="utf-8")
 

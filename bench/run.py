@@ -489,40 +489,22 @@ def profile_reference(fixed: FixedDesign, n: int = 20_000, top: int = 12) -> str
 
 def hardware_rows() -> None:
     """Section 4: per example and architecture the synthesized counts, Fmax and the time
-    synthesis takes, and the issue-15 goals as ratios of this run."""
+    synthesis takes (bench/hardware.py), and the issue-15 goals as ratios of this run."""
     sys.path.insert(0, str(ROOT / "bench"))
-    from hardware import measure
+    from hardware import measure_examples, print_rows, ratios
 
     print(
         "\n4. Hardware (yosys synth_xilinx -family xc7; nextpnr-ecp5 --85k at the design's clock)"
     )
-    print(
-        f"   {'design':13} {'architecture':15} {'DSP':>4} {'LUT':>5} {'FF':>5} {'CARRY4':>6} "
-        f"{'BRAM':>4} {'Fmax MHz':>9} {'cycles':>6} {'share':>7} {'synth s':>8} {'P&R s':>6}"
-    )
-    rows = {}
-    for example in sorted((ROOT / "examples").glob("*.yaml")):
-        for row in measure(example, None):
-            x, t = row["xc7"], row["ecp5"]
-            rows[(row["design"], row["architecture"])] = row
-            print(
-                f"   {row['design']:13} {row['architecture']:15} {x['dsp48e1']:4} {x['lut']:5} "
-                f"{x['ff']:5} {x['carry4']:6} {x['bram']:4} {t['fmax_mhz']:9.2f} "
-                f"{row['latency_cycles']:6} {row['share_percent'] / 100:7.4f} "
-                f"{x['seconds']:8.1f} {t['seconds']:6.1f}",
-                flush=True,
-            )
-    shared, npc = rows.get(("p621_nrc", "shared-mac")), rows.get(("p621_nrc", "node-per-cycle"))
-    if shared and npc:
-        lut = shared["xc7"]["lut"] / npc["xc7"]["lut"]
-        fmax = shared["ecp5"]["fmax_mhz"] / shared["clock_mhz"]
+    rows = measure_examples()
+    print_rows(rows, indent="   ")
+    r = ratios(rows).get("p621_nrc")
+    if r is not None:
         print("   goals (p621_nrc, shared-mac):")
-        print(
-            f"     DSP48E1 {shared['xc7']['dsp48e1']} <= 4: {goal(shared['xc7']['dsp48e1'] <= 4)}"
-        )
+        print(f"     DSP48E1 {r['dsp']} <= 4: {goal(r['dsp'] <= 4)}")
+        lut, fmax, share = r["lut_ratio"], r["fmax_over_clock"], r["latency_share"]
         print(f"     LUT ratio to node-per-cycle {lut:.3f} <= 0.20: {goal(lut <= 0.20)}")
         print(f"     Fmax / clock {fmax:.2f} >= 1.5: {goal(fmax >= 1.5)}")
-        share = shared["share_percent"] / 100
         print(f"     latency / sample period {share:.4f} <= 0.05: {goal(share <= 0.05)}")
 
 

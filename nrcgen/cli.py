@@ -34,10 +34,10 @@ from nrcgen.fixed.gamma import GammaMatching
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.report import numbers
 from nrcgen.report.data import (
-    REQUIREMENT_LABELS,
     analysis_damping_rows,
     loop_state,
     margin_targets,
+    requirements_table,
 )
 from nrcgen.sim import native
 from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
@@ -248,9 +248,7 @@ def _out(text: str) -> None:
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
-    from nrcgen.codegen import computation_delay_s, timing
-
-    result = analyze_design(design, computation_delay_s)  # the build's (nrcgen.build.analyze)
+    result = _analyze(design)
     if args.json:
         _out(to_json(result.to_dict()))
     else:
@@ -261,54 +259,42 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_gamma(result.gamma)
             + format_fixed(result.fixed)
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
-            + format_computation_delay(result, timing)
+            + format_computation_delay(result)
             + format_requirements(result)
         )
     return 0
 
 
 def format_requirements(result: Any) -> str:
-    """The design file's requirements, per loop: value and met / NOT MET (nothing when
-    the design file sets none)."""
+    """The design file's requirements, per loop: value and met / NOT MET, the rows of the
+    report's table (nothing when the design file sets none)."""
     from nrcgen.fixed.requirements import LOOPS, check_requirements
 
     checked = check_requirements(result)
-    if not checked.checks:
+    table = requirements_table({"requirements": checked.to_dict()})
+    if table is None or not checked.checks:
         return ""
     lines = ["", "requirements (design file)"]
-    header = f"  {'':34}" + "".join(f"{loop.replace('_', ' '):>22}" for loop in LOOPS)
-    lines.append(header)
-    for requirement in dict.fromkeys(c.requirement for c in checked.checks):
-        label, unit = REQUIREMENT_LABELS[requirement]
-        first = next(c for c in checked.checks if c.requirement == requirement)
-        sign = ">=" if first.bound == "min" else "<="
-        limit = numbers.for_key(requirement, first.limit)
-        row = f"  {f'{label} {sign} {limit} {unit}'.rstrip():34}"
-        for loop in LOOPS:
-            check = next(
-                (c for c in checked.checks if c.requirement == requirement and c.loop == loop),
-                None,
-            )
-            if check is None:
-                row += f"{'-':>22}"
-                continue
-            shown = (
-                check.note
-                if check.value is None or check.note
-                else (numbers.for_key(requirement, check.value))
-            )
-            row += f"{shown + (' met' if check.passed else ' NOT MET'):>22}"
-        lines.append(row)
+    lines.append(f"  {'':34}" + "".join(f"{loop.replace('_', ' '):>22}" for loop in LOOPS))
+    for first, *cells in table["rows"]:
+        lines.append(f"  {first:34}" + "".join(f"{cell:>22}" for cell in cells))
     lines.append(checked.summary())
     return "\n".join(lines) + "\n"
 
 
-def _cmd_check(args: argparse.Namespace) -> int:
+def _analyze(design: Design) -> Any:
+    """Every analysis, the sampled loops through the HDL's latency (``nrcgen.build.analyze``
+    without importing the build)."""
     from nrcgen.codegen import computation_delay_s
+
+    return analyze_design(design, computation_delay_s)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
     from nrcgen.fixed.requirements import check_requirements
 
     design = _load(args)
-    result = analyze_design(design, computation_delay_s)
+    result = _analyze(design)
     checked = check_requirements(result)
     if not checked.checks:
         _out(f"{args.design}: no requirements in the design file (requirements: ...)\n")
@@ -317,8 +303,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0 if checked.passed else 1
 
 
-def format_computation_delay(result: Any, timing: Any) -> str:
+def format_computation_delay(result: Any) -> str:
     """The HDL's latency the sampled loops include (nothing without an HDL target)."""
+    from nrcgen.codegen import timing
+
     if result.computation_delay_s == 0.0:
         return ""
     clocked = timing(result.fixed)
@@ -429,8 +417,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
     design = _load(args)
     synthesis = None
     if args.synth:
-        synthesis = _synthesize(design, None, args.no_pnr)
-        _refuse_slow_core(design, synthesis)  # before anything is written
+        synthesis, problem = _synthesize(design, None, args.no_pnr)
+        if problem is not None:
+            raise DesignError(problem)  # before anything is written
     files = build_files(design, _progress(), synthesis=synthesis)
     target = write_build(files, Path(args.output), design.name, _say, _note)
     print(f"{target}: {len(files)} files", file=sys.stderr)
@@ -445,8 +434,12 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
-def _synthesize(design: Design, architectures: list[str] | None, no_pnr: bool) -> Any:
-    from nrcgen.verify.synth import synthesize
+def _synthesize(
+    design: Design, architectures: list[str] | None, no_pnr: bool
+) -> tuple[Any, str | None]:
+    """The synthesis figures (one line per architecture on stderr) and why the built core
+    is refused: slower than its clock and not accepted (None: it is not)."""
+    from nrcgen.verify.synth import fmax_problem, synthesize
 
     fixed = quantize(discretize(design))
     synthesis = synthesize(fixed, architectures, not no_pnr, _say)
@@ -459,19 +452,13 @@ def _synthesize(design: Design, architectures: list[str] | None, no_pnr: bool) -
         if ecp5 is not None:
             line += f"; Fmax {ecp5['fmax_mhz']:.1f} MHz on {ecp5['device']}"
         print(line, file=sys.stderr)
-    return synthesis
-
-
-def _refuse_slow_core(design: Design, synthesis: Any) -> None:
-    from nrcgen.verify.synth import fmax_problem
-
-    problem = fmax_problem(quantize(discretize(design)), synthesis)
-    if problem is not None and not design.accept.fmax_shortfall:
-        raise DesignError(problem)
+    problem = fmax_problem(fixed, synthesis)
+    return synthesis, None if design.accept.fmax_shortfall else problem
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
     from nrcgen.build import build_files, write_report
+    from nrcgen.codegen import HDL_TARGETS
 
     build = Path(args.build)
     design_file = build / "design.yaml"
@@ -479,13 +466,14 @@ def _cmd_synth(args: argparse.Namespace) -> int:
         raise NrcgenError(f"{build}: not an nrcgen build (no design.yaml)")
     design = load_design(design_file)
     args.design, args.loaded = str(design_file), True
-    if not any(target in ("vhdl", "verilog") for target in design.targets):
+    if not any(target in HDL_TARGETS for target in design.targets):
         raise DesignError("targets: the build has no HDL target to synthesize")
-    synthesis = _synthesize(design, args.architecture, args.no_pnr)
+    synthesis, problem = _synthesize(design, args.architecture, args.no_pnr)
     files = build_files(design, _progress(), synthesis=synthesis)
     target = write_report(files, build.resolve().parent, design.name, _say, _note)
     print(f"{target}: report.json, report.md, report.html with the synthesis", file=sys.stderr)
-    _refuse_slow_core(design, synthesis)  # the figures are in the report either way
+    if problem is not None:  # the figures are in the report either way
+        raise DesignError(problem)
     return 0
 
 

@@ -79,6 +79,24 @@ def p621() -> Design:
     return design_from(example_dict())
 
 
+def run_nrcgen(*args: str, cwd: Path, timeout: float = 600) -> Any:
+    """``python -m nrcgen ARGS`` in a process of its own, this checkout on its path: the
+    CompletedProcess (text, stdout and stderr captured, no check)."""
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "nrcgen", *args],
+        cwd=cwd,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
 def require_tool(name: str) -> str:
     """The tool's path; skips without it, except in CI (CI=true), where that is a failure."""
     import os

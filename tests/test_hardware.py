@@ -28,11 +28,9 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import random
 import re
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +71,13 @@ from nrcgen.verify.synth import (
     xilinx_counts,
 )
 from nrcgen.verify.tools import verify_verilog, verify_vhdl
-from tests.conftest import ROOT, design_from, example_dict, first_difference, require_tool
+from tests.conftest import (
+    design_from,
+    example_dict,
+    first_difference,
+    require_tool,
+    run_nrcgen,
+)
 from tests.strategies import random_design
 
 EXAMPLES = ("p621_nrc", "textbook_nrc")
@@ -274,7 +278,7 @@ def test_schedule_model_matches_the_engine(name: str) -> None:
     output = [w.edge for w in schedule.writes if w.word is None]
     assert output == [max(w.edge for w in schedule.writes)]
     assert schedule.latency == output[0] + 1
-    assert schedule.check_budget() is None
+    assert schedule.latency <= schedule.cycles_per_sample  # fits the sample period
     assert timing(fixed).latency_cycles == schedule.latency
 
 
@@ -476,19 +480,6 @@ def test_default_architecture_when_the_shared_mac_cannot_compute(
     )
 
 
-def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run(
-        [sys.executable, "-m", "nrcgen", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env=env,
-        timeout=300,
-        check=False,
-    )
-
-
 def _write_design(path: Path, data: dict[str, Any]) -> Path:
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return path
@@ -515,7 +506,9 @@ def test_overrun_when_neither_architecture_fits(tmp_path: Path) -> None:
         render(fixed)
     assert str(refused.value) == message
     design = _write_design(tmp_path / "slow.yaml", _data("p621_nrc", None, 4.0e5))
-    _one_line_error(_cli("build", str(design), "-o", "out", cwd=tmp_path), f"{design}: {message}")
+    _one_line_error(
+        run_nrcgen("build", str(design), "-o", "out", cwd=tmp_path), f"{design}: {message}"
+    )
     assert not (tmp_path / "out" / "p621_nrc").exists()
     # accepted: built, late
     accepted = _fixed("p621_nrc", None, clock_hz=4.0e5, accept={"latency_overrun": True})
@@ -530,7 +523,7 @@ def test_clock_given_twice_must_agree(tmp_path: Path) -> None:
     data = _data("textbook_nrc", "node-per-cycle") | {"vhdl": {"clock_hz": 50.0e6}}
     design = _write_design(tmp_path / "clocks.yaml", data)
     _one_line_error(
-        _cli("build", str(design), "-o", "out", cwd=tmp_path),
+        run_nrcgen("build", str(design), "-o", "out", cwd=tmp_path),
         f"{design}: hardware.clock_hz: 4e+07 differs from vhdl.clock_hz 5e+07 (give the "
         "clock once, in hardware.clock_hz)",
     )
@@ -548,7 +541,7 @@ def test_verilog_only_target_builds_and_verifies(tmp_path: Path) -> None:
     require_tool("iverilog")
     data = _data("textbook_nrc", "shared-mac", targets=("verilog",))
     design = _write_design(tmp_path / "textbook_nrc.yaml", data)
-    built = _cli("build", str(design), "-o", "out", cwd=tmp_path)
+    built = run_nrcgen("build", str(design), "-o", "out", cwd=tmp_path)
     assert built.returncode == 0, built.stderr
     root = tmp_path / "out" / "textbook_nrc"
     kinds = {path.relative_to(root).parts[0] for path in root.rglob("*") if path.is_file()}
@@ -556,7 +549,7 @@ def test_verilog_only_target_builds_and_verifies(tmp_path: Path) -> None:
     assert not {"c", "vhdl"} & kinds, kinds
     samples = len((root / "vectors" / "stimulus.txt").read_text().splitlines())
     assert samples > 1000
-    verified = _cli("verify", str(root), cwd=tmp_path)
+    verified = run_nrcgen("verify", str(root), cwd=tmp_path)
     assert verified.returncode == 0, verified.stdout + verified.stderr
     assert f"verilog: {samples} samples bit-exact" in verified.stdout.splitlines()
     assert not re.search(r"^(c|vhdl):", verified.stdout, re.MULTILINE), verified.stdout

@@ -5,9 +5,6 @@ code, the build's note and the report's table."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +15,7 @@ from nrcgen.build import analyze
 from nrcgen.errors import DesignError
 from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.requirements import BOUNDS, LOOPS, check_requirements
-from tests.conftest import ROOT, design_from, example_dict
+from tests.conftest import ROOT, design_from, example_dict, run_nrcgen
 
 ALL = {
     "gain_margin_db": 6.0,
@@ -104,25 +101,12 @@ def test_an_unstable_loop_fails_every_requirement() -> None:
             assert not check.passed and check.note == "unstable"
 
 
-def _nrcgen(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run(
-        [sys.executable, "-m", "nrcgen", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
-
-
 def test_check_exit_codes_and_the_build_note(tmp_path: Path) -> None:
     """``nrcgen check``: exit 1 and a table naming what is not met; exit 0 when all are;
     a build still builds, says so in one line, and its report holds the table."""
     failing = tmp_path / "failing.yaml"
     failing.write_text(yaml.safe_dump(_with({"gain_margin_db": 6.0, "bandwidth_3db_hz": 800.0})))
-    ran = _nrcgen("check", str(failing), cwd=tmp_path)
+    ran = run_nrcgen("check", str(failing), cwd=tmp_path)
     assert ran.returncode == 1, ran.stderr
     assert "GM >= 6.00 dB" in ran.stdout and "NOT MET" in ran.stdout
     assert ran.stdout.strip().splitlines()[-1] == (
@@ -130,12 +114,12 @@ def test_check_exit_codes_and_the_build_note(tmp_path: Path) -> None:
     )
     passing = tmp_path / "passing.yaml"
     passing.write_text(yaml.safe_dump(_with({"gain_margin_db": 5.0, "phase_margin_deg": 50.0})))
-    ok = _nrcgen("check", str(passing), cwd=tmp_path)
+    ok = run_nrcgen("check", str(passing), cwd=tmp_path)
     assert ok.returncode == 0 and ok.stdout.strip().endswith("requirements: all 6 checks met")
-    none = _nrcgen("check", str(ROOT / "examples" / "p621_nrc.yaml"), cwd=tmp_path)
+    none = run_nrcgen("check", str(ROOT / "examples" / "p621_nrc.yaml"), cwd=tmp_path)
     assert none.returncode == 0 and "no requirements in the design file" in none.stdout
 
-    built = _nrcgen("build", str(failing), "-o", "out", cwd=tmp_path)
+    built = run_nrcgen("build", str(failing), "-o", "out", cwd=tmp_path)
     assert built.returncode == 0, built.stderr
     notes = [line for line in built.stderr.splitlines() if "requirement" in line]
     assert notes == [

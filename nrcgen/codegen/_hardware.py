@@ -14,10 +14,10 @@ when it supports the design and fits the sample period, else node-per-cycle
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from nrcgen.codegen import _mac
 from nrcgen.codegen._mac import Schedule, build_schedule
 from nrcgen.errors import QuantizationError
 from nrcgen.fixed.quantize import FixedDesign
@@ -54,8 +54,7 @@ class Timing:
 
 def cycles_per_sample(fixed: FixedDesign) -> int:
     """Whole clock cycles in one sample period (the budget of any architecture)."""
-    design = fixed.design
-    return math.floor(design.clock_hz * design.sample_time_s + 1e-9)
+    return _mac.cycles_per_sample(fixed.design.clock_hz, fixed.design.sample_time_s)
 
 
 _SCHEDULES: dict[int, tuple[FixedDesign, Schedule | QuantizationError]] = {}

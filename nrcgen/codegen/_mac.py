@@ -268,16 +268,6 @@ class Schedule:
         """Idle issue slots between the first and the last operation."""
         return self.last_issue - self.ops[0].edge + 1 - len(self.ops)
 
-    def check_budget(self) -> str | None:
-        """Why the schedule does not fit the sample period, or None."""
-        if self.latency > self.cycles_per_sample:
-            return (
-                f"hardware.clock_hz: the shared-mac architecture needs {self.latency} clock "
-                f"cycles per sample, but {self.clock_hz:g} Hz x {self.sample_time_s:g} s "
-                f"gives only {self.cycles_per_sample}"
-            )
-        return None
-
 
 def cycles_per_sample(clock_hz: float, sample_time_s: float) -> int:
     """floor(clock_hz * sample_time_s): the clock cycles one sample period holds."""

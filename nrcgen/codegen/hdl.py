@@ -84,18 +84,15 @@ def node_per_cycle_context(fixed: FixedDesign) -> dict[str, Any]:
 
 
 def _clock(fixed: FixedDesign) -> dict[str, Any]:
-    """The clock figures the wrappers' comments and the constraint print."""
+    """The clock figures the wrappers' comments and the constraint print beyond
+    :func:`nrcgen.codegen.vhdl.context`'s (clock, latency, budget, architecture)."""
     clocked = timing(fixed)
     clock_hz = clocked.clock_hz
     latency = clocked.latency_cycles
     budget = clocked.cycles_per_sample
     targets = fixed.design.targets
     return {
-        "architecture": clocked.architecture,
-        "clock_hz": f"{clock_hz:g}",
         "clock_period_ns": f"{1e9 / clock_hz:.3f}",
-        "latency_cycles": latency,
-        "cycles_per_sample": budget,
         "latency_us": f"{latency / clock_hz * 1e6:.3f}",
         "latency_share": f"{100.0 * latency / budget:.2f}" if budget else "inf",
         "languages": [lang for lang in ("verilog", "vhdl") if lang in targets],
@@ -195,7 +192,6 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
     reference_ext = extended("reference", fixed.fmt("reference").word)
     in_y_ext = extended("in_y", fixed.fmt("measured").word)
     context = base | {
-        "architecture": "shared-mac",
         "mult": {
             "name": m.name,
             "dsp": m.dsp,

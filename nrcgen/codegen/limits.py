@@ -86,7 +86,7 @@ def latency_problem(fixed: FixedDesign) -> str | None:
         return None
     if t.latency_cycles <= t.cycles_per_sample:
         return None
-    field = "vhdl.clock_hz" if fixed.design.hardware.clock_hz is None else "hardware.clock_hz"
+    field = fixed.design.clock_key
     return (
         f"{field}: the {t.architecture} HDL needs {t.latency_cycles} clock cycles per sample, "
         f"but {t.clock_hz:g} Hz x {fixed.design.sample_time_s:g} s gives only "

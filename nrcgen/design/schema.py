@@ -530,6 +530,11 @@ class Design(_Section):
         return self.vhdl.clock_hz
 
     @property
+    def clock_key(self) -> str:
+        """Where the design file gives the clock (the field a clock error names)."""
+        return "vhdl.clock_hz" if self.hardware.clock_hz is None else "hardware.clock_hz"
+
+    @property
     def nyquist_hz(self) -> float:
         return 0.5 / self.sample_time_s
 

@@ -17,6 +17,7 @@ from nrcgen._json import round_floats
 from nrcgen.analysis.continuous import InnerLoop
 from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
 from nrcgen.codegen import environment
+from nrcgen.fixed.requirements import LOOPS
 from nrcgen.report import numbers
 from nrcgen.report.numbers import for_key, show
 
@@ -431,12 +432,12 @@ REQUIREMENT_LABELS = {
     "peak_syn_db": ("peak S_yn", "dB"),
     "error_bound_command_lsb": ("command error bound", "LSB"),
 }
-#: The requirements table's loops (report.json names, column titles).
-REQUIREMENT_LOOPS = (
-    ("continuous", "continuous"),
-    ("sampled_float", "sampled, float controller"),
-    ("sampled_fixed", "sampled, fixed-point controller"),
-)
+#: The requirements table's column title of each loop (:data:`nrcgen.fixed.requirements.LOOPS`).
+REQUIREMENT_LOOP_TITLES = {
+    "continuous": "continuous",
+    "sampled_float": "sampled, float controller",
+    "sampled_fixed": "sampled, fixed-point controller",
+}
 
 
 def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -454,7 +455,7 @@ def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
         label, unit = REQUIREMENT_LABELS.get(name, (name, ""))
         sign = ">=" if first["bound"] == "min" else "<="
         row = [f"{label} {sign} {numbers.for_key(name, first['limit'])} {unit}".rstrip()]
-        for loop, _ in REQUIREMENT_LOOPS:
+        for loop in LOOPS:
             check = mine.get(loop)
             if check is None:
                 row.append("-")
@@ -473,7 +474,7 @@ def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
         else f"NOT MET: {failed} of {len(checks)} checks"
     )
     return {
-        "columns": ["requirement", *(title for _, title in REQUIREMENT_LOOPS)],
+        "columns": ["requirement", *(REQUIREMENT_LOOP_TITLES[loop] for loop in LOOPS)],
         "rows": rows,
         "verdict": verdict,
     }

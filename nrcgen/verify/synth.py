@@ -316,7 +316,7 @@ def fmax_problem(fixed: FixedDesign, synthesis: dict[str, Any]) -> str | None:
     if not figures or figures["fmax_ok"] is not False:
         return None
     ecp5 = figures["ecp5"]
-    field = "vhdl.clock_hz" if fixed.design.hardware.clock_hz is None else "hardware.clock_hz"
+    field = fixed.design.clock_key
     return (
         f"{field}: the {built} core reaches {ecp5['fmax_mhz']:.1f} MHz after place and route "
         f"({ecp5['device']}), below the {fixed.design.clock_hz / 1e6:g} MHz clock; set "
