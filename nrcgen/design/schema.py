@@ -15,6 +15,8 @@ import enum
 import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
+import numpy.typing as npt
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -232,6 +234,24 @@ class Plant(_Section):
     @property
     def actuator_rad_s(self) -> float | None:
         return None if self.actuator_hz is None else 2.0 * math.pi * self.actuator_hz
+
+    def residues(self) -> list[float]:
+        """The modes' residues g w_m / sum w (so that G(0) = gain)."""
+        total = sum(mode.weight for mode in self.modes)
+        return [self.gain * mode.weight / total for mode in self.modes]
+
+    def modal_response(self, omega_rad_s: npt.ArrayLike) -> np.ndarray:
+        """G(jw) without the delay: the modes times the actuator (Sec. I-A); the delay's
+        factor is :func:`nrcgen.lti.plant.plant_response`'s (exact or Pade)."""
+        w = np.asarray(omega_rad_s, dtype=float)
+        s = 1j * w
+        total = np.zeros(w.shape, dtype=complex)
+        for mode, residue in zip(self.modes, self.residues(), strict=True):
+            wm = mode.omega_rad_s
+            total += residue * wm**2 / (s**2 + 2.0 * mode.zeta * wm * s + wm**2)
+        if self.actuator_rad_s is not None:
+            total *= self.actuator_rad_s / (s + self.actuator_rad_s)
+        return total
 
 
 class Damping(_Section):

@@ -71,22 +71,13 @@ def pade_phase_error_deg(delay_s: float, order: int, omega_rad_s: Array) -> Arra
     return np.degrees(approx + x)
 
 
-def _mode_residues(plant: Plant) -> list[float]:
-    total = sum(mode.weight for mode in plant.modes)
-    return [plant.gain * mode.weight / total for mode in plant.modes]
-
-
 def plant_response(plant: Plant, omega_rad_s: Array, pade_order: int | None = None) -> Array:
-    """G(jw): modes x actuator x delay; exact delay unless ``pade_order`` is given."""
+    """G(jw): modes x actuator (:meth:`Plant.modal_response`) x delay; exact delay unless
+    ``pade_order`` is given."""
     w = np.asarray(omega_rad_s, dtype=float)
-    s = 1j * w
-    total = np.zeros(w.shape, dtype=complex)
-    for mode, residue in zip(plant.modes, _mode_residues(plant), strict=True):
-        wm = mode.omega_rad_s
-        total += residue * wm**2 / (s**2 + 2.0 * mode.zeta * wm * s + wm**2)
-    if plant.actuator_rad_s is not None:
-        total *= plant.actuator_rad_s / (s + plant.actuator_rad_s)
+    total = plant.modal_response(w)
     if plant.delay_s > 0.0:
+        s = 1j * w
         if pade_order is None:
             total *= np.exp(-s * plant.delay_s)
         else:
@@ -108,7 +99,7 @@ def mode_ss(omega_rad_s: float, zeta: float, residue: float) -> LTI:
 def plant_ss(plant: Plant, pade_order: int) -> LTI:
     """State space of G(s): actuator, then the parallel modes, then the Pade delay."""
     modes: LTI | None = None
-    for mode, residue in zip(plant.modes, _mode_residues(plant), strict=True):
+    for mode, residue in zip(plant.modes, plant.residues(), strict=True):
         block = mode_ss(mode.omega_rad_s, mode.zeta, residue)
         modes = block if modes is None else modes.parallel(block)
     assert modes is not None
