@@ -47,9 +47,17 @@ MARKER = _outdir.MARKER
 REPORT_FILES = ("report/report.json", "report/report.md", "report/report.html")
 
 
+#: A build's copy of a measured plant response (plant.frf), beside its design.yaml.
+FRF_FILE = "plant_frf.csv"
+
+
 def canonical_design(design: Design) -> str:
-    """The validated design as YAML (sorted keys): what verify rebuilds the model from."""
-    return yaml.safe_dump(design.model_dump(mode="json"), sort_keys=True, allow_unicode=False)
+    """The validated design as YAML (sorted keys): what verify rebuilds the model from. A
+    measured plant's file is the build's copy (:data:`FRF_FILE`), named with its digest."""
+    data = design.model_dump(mode="json")
+    if design.plant.frf is not None:
+        data["plant"]["frf"]["file"] = FRF_FILE
+    return yaml.safe_dump(data, sort_keys=True, allow_unicode=False)
 
 
 Progress = Callable[[str], None]
@@ -187,9 +195,9 @@ def build_files(
     files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")
-    loop_section, tracking = closed_loop_section(analysis.loop_fixed)
+    loop_section, tracking = closed_loop_section(analysis.time_domain_fixed)
     say("limit cycles, the truncation offset and the plots")
-    cycles = limitcycles.limit_cycles(analysis.loop_fixed)
+    cycles = limitcycles.limit_cycles(analysis.time_domain_fixed)
     images = plots.all_plots(analysis, trace, tracking)
     clocked = timing(fixed)
     digest = design_hash(fixed)
@@ -210,7 +218,9 @@ def build_files(
     report["build"] = {
         "version": __version__,
         "design_hash": digest,
-        "files": sorted([*files, *REPORT_FILES, "design.yaml"]),
+        "files": sorted(
+            [*files, *REPORT_FILES, "design.yaml", *([FRF_FILE] if design.plant.frf else [])]
+        ),
         "latency_cycles": clocked.latency_cycles,
         "cycles_per_sample": clocked.cycles_per_sample,
         "clock_hz": design.clock_hz,
@@ -223,6 +233,8 @@ def build_files(
     report_data = json.loads(files["report/report.json"])
     files["report/report.html"] = html_report.render_html(report_data, images)
     files["design.yaml"] = canonical_design(design)
+    if design.plant.frf is not None:
+        files[FRF_FILE] = design.plant.frf.points.csv()
     files[MARKER] = f"nrcgen {__version__} build of {design.name} ({digest})\n"
     return files
 
@@ -314,7 +326,8 @@ def write_report(
     with _outdir.locked(out_dir, waiting, notes) as journal:
         build = out_dir / name
         if not (build.is_symlink() or build.exists()):
-            keep = {path: files[path] for path in (*REPORT_FILES, "design.yaml", MARKER)}
+            kept = (*REPORT_FILES, "design.yaml", FRF_FILE, MARKER)
+            keep = {path: files[path] for path in kept if path in files}
             _outdir.replace(out_dir, journal, "", name, keep, files[MARKER])
             return build / "report"
         if not _outdir.is_real_dir(build) or not _outdir.marker_names(

@@ -56,7 +56,7 @@ CASES: list[tuple[str, Mutation, str]] = [
     (
         "unknown key",
         _set("plant.mdoes", 1),
-        r"plant\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, gain, modes",
+        r"plant\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, fit, frf, gain, modes",
     ),
     (
         "unknown top key",

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from nrcgen.controller.sections import sections as controller_sections
 from nrcgen.design.schema import Design, Plant
 from nrcgen.lti.plant import pade_phase_error_deg, plant_response, plant_ss
 from nrcgen.lti.system import LTI, hz
+
+if TYPE_CHECKING:
+    from nrcgen.analysis.measured import MeasuredStability
 
 Array = np.ndarray
 Response = Callable[[Array], Array]
@@ -125,11 +129,16 @@ class Analysis:
     outer_loop: OuterLoop
     dual_loop: DualLoop
     tuning: Tuning
+    nyquist: MeasuredStability | None = None
 
     def to_dict(self) -> dict[str, object]:
-        """``nrcgen analyze --json``'s continuous part (docs/report.md)."""
+        """``nrcgen analyze --json``'s continuous part (docs/report.md); ``nyquist`` for a
+        measured plant only."""
         out = asdict(self)
         out["tuning"] = self.tuning.to_dict()
+        del out["nyquist"]
+        if self.nyquist is not None:
+            out["nyquist"] = self.nyquist.to_dict()
         return out
 
 
@@ -138,11 +147,15 @@ class Analysis:
 
 
 def frequency_grid_rad_s(design: Design) -> Array:
-    """Log grid from F_MIN_HZ to just below Nyquist (rad/s)."""
+    """Log grid from F_MIN_HZ (a measured plant: its first point) to just below Nyquist
+    (rad/s)."""
     f_max = design.nyquist_hz * (1.0 - 1e-9)
-    decades = math.log10(f_max / F_MIN_HZ)
+    f_min = F_MIN_HZ
+    if design.plant.frf is not None:
+        f_min = design.plant.frf.points.freq_hz[0] * (1.0 + 1e-9)
+    decades = math.log10(f_max / f_min)
     count = max(200, int(decades * GRID_PER_DECADE))
-    return 2.0 * math.pi * np.logspace(math.log10(F_MIN_HZ), math.log10(f_max), count)
+    return 2.0 * math.pi * np.logspace(math.log10(f_min), math.log10(f_max), count)
 
 
 def loop_responses(
@@ -512,6 +525,20 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     inner = analyze_inner_loop(design, omega, parts)
     poles = dual_loop_poles(design, inner.delay_pade_order, parts)
     closed_stable = bool(np.all(poles.real < 0.0))
+    nyquist = None
+    if design.plant.frf is not None:  # the data's Nyquist count has a say (issue 16)
+        from nrcgen.analysis.measured import measured_stability
+
+        nyquist = measured_stability(
+            design,
+            lambda w: loop_responses(design, w, parts=parts),
+            lambda w: (parts.response("tracker", w), parts.response("damping", w)),
+            omega,
+            sampled=False,
+        )
+        closed_stable = closed_stable and nyquist.dual_stable
+        if not nyquist.inner_stable:
+            inner = replace(inner, stable=False, marginal=False)
     outer = OuterLoop.of(margins(_response_fn(design, "L", parts), omega), closed_stable)
     t_db = _db(_response_fn(design, "T_yr", parts))
     peak, peak_f = peak_db(t_db, omega)
@@ -534,4 +561,5 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
         outer_loop=outer,
         dual_loop=dual,
         tuning=tuning.summary(design, outer.crossover_hz, parts),
+        nyquist=nyquist,
     )

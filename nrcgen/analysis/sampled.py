@@ -26,13 +26,14 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from nrcgen.analysis import continuous as analysis
 from nrcgen.analysis.continuous import OuterLoop
 from nrcgen.analysis.loops import loop_functions
+from nrcgen.analysis.measured import MeasuredStability, measured_stability
 from nrcgen.controller.sections import DiscreteController, DiscreteDesign
 from nrcgen.design.schema import Design
 from nrcgen.lti.discretize import (
@@ -40,7 +41,7 @@ from nrcgen.lti.discretize import (
     phase_error_deg,
     warped_corner_rad_s,
 )
-from nrcgen.lti.plant import sampled_plant
+from nrcgen.lti.plant import sampled_plant, sampled_plant_response
 from nrcgen.lti.system import LTI, hz
 
 Array = np.ndarray
@@ -106,15 +107,19 @@ class SampledAnalysis:
     inner_loop: SampledInnerLoop
     outer_loop: OuterLoop
     dual_loop: SampledDualLoop
+    nyquist: MeasuredStability | None = None
 
     def loops(self) -> dict[str, object]:
         """The three loops as report.json has them (``inner_loop``, ``outer_loop``,
-        ``dual_loop``)."""
-        return {
+        ``dual_loop``; ``nyquist`` for a measured plant)."""
+        out: dict[str, object] = {
             "inner_loop": self.inner_loop.to_dict(),
             "outer_loop": asdict(self.outer_loop),
             "dual_loop": asdict(self.dual_loop),
         }
+        if self.nyquist is not None:
+            out["nyquist"] = self.nyquist.to_dict()
+        return out
 
     def to_dict(self) -> dict[str, object]:
         return {"method": self.method, "prewarp_hz": self.prewarp_hz, **self.loops()}
@@ -235,7 +240,7 @@ def sampled_loop_responses(
     The analyses ask for several responses on the same grid one after the other: the last
     few grids' results are remembered (returned as copies, so callers cannot alter them);
     single-frequency probes are not."""
-    plant_fn = sampled_plant(design).system().response_fn()
+    plant_fn = sampled_plant_response(design)
     memo: dict[bytes, dict[str, Array]] = {}
 
     def evaluate(omega_rad_s: Array) -> dict[str, Array]:
@@ -272,6 +277,18 @@ def analyze_sampled(design: Design, controller: DiscreteController) -> SampledAn
     closed_stable = bool(np.all(np.abs(dual_poles) < 1.0))
     omega = analysis.frequency_grid_rad_s(design)
     loops = sampled_loop_responses(design, controller)
+    nyquist = None
+    if design.plant.frf is not None:  # the data's Nyquist count has a say (issue 16)
+        nyquist = measured_stability(
+            design,
+            loops,
+            controller.response,
+            np.append(omega, math.pi / design.sample_time_s),
+            sampled=True,
+        )
+        closed_stable = closed_stable and nyquist.dual_stable
+        if not nyquist.inner_stable:
+            inner = replace(inner, stable=False, marginal=False)
 
     def pick(key: str) -> Response:
         return lambda w: loops(w)[key]
@@ -295,6 +312,7 @@ def analyze_sampled(design: Design, controller: DiscreteController) -> SampledAn
         inner_loop=inner,
         outer_loop=outer,
         dual_loop=dual,
+        nyquist=nyquist,
     )
 
 

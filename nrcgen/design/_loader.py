@@ -378,8 +378,10 @@ def _read_text(path: Path) -> str:
         ) from None
 
 
-def parse_design(text: str, source: str = "<design>") -> Design:
-    """Parse and validate design YAML text; ``source`` names it in error messages."""
+def parse_design(text: str, source: str = "<design>", base_dir: str | Path | None = None) -> Design:
+    """Parse and validate design YAML text; ``source`` names it in error messages, and
+    ``base_dir`` is where a measured response's file (``plant.frf``) is looked for (the
+    current directory when None)."""
     if len(text) > MAX_FILE_BYTES:
         raise DesignError(
             f"{source}: the text must be at most {MAX_FILE_BYTES} characters (a design is "
@@ -409,7 +411,7 @@ def parse_design(text: str, source: str = "<design>") -> Design:
     if bad_key is not None:
         raise DesignError(f"{source}: keys must be strings, not {bad_key!r}")
     try:
-        design = Design.model_validate(raw)
+        design = Design.model_validate(raw, context={"base_dir": base_dir or "."})
     except ValidationError as exc:
         raise DesignError(f"{source}: {_first_error_message(exc)}") from None
     problem = check_design(design)
@@ -421,4 +423,4 @@ def parse_design(text: str, source: str = "<design>") -> Design:
 def load_design(path: str | Path) -> Design:
     """Read and validate a design file; raises :class:`DesignError` with one clear line."""
     path = Path(path)
-    return parse_design(_read_text(path), str(path))
+    return parse_design(_read_text(path), str(path), path.parent)

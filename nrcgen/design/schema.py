@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import enum
 import math
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -22,11 +23,14 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
 
+from nrcgen.design.frf import MeasuredResponse, low_frequency_gain, read_frf
 from nrcgen.design.identifiers import identifier_problem
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -134,6 +138,8 @@ MAX_SECTIONS = MAX_NOTCHES + 4
 #: Smallest load case eta (the first mode at eta f_1: a load of 1/eta^2 - 1 = 99 times the
 #: moving mass).
 LOAD_ETA_MIN = 0.1
+#: A measured response must start at or below this fraction of the first mode's frequency.
+MEASURED_LOW_END_FRACTION = 0.1
 #: hardware.clock_hz (and vhdl.clock_hz), Hz.
 CLOCK_MIN_HZ, CLOCK_MAX_HZ = 1e3, 1e10
 
@@ -207,17 +213,133 @@ class Mode(_Section):
         return 2.0 * math.pi * self.freq_hz
 
 
+class MeasuredFrf(_Section):
+    """plant.frf: a measured frequency response (issue 16; :mod:`nrcgen.design.frf`), the
+    file's path relative to the design file. The design keeps the points (``points``) and
+    their digest; its dump names the digest only (a build writes its own copy of the
+    points and names that file)."""
+
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, strict=True, arbitrary_types_allowed=True
+    )
+
+    file: str = Field(default="", exclude=True)
+    sha256: str
+    points: MeasuredResponse = Field(exclude=True)
+    #: A delay the loop adds to the measured one (the HDL's computation, issue 15).
+    added_delay_s: Finite = Field(default=0.0, ge=0.0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _read(cls, data: Any, info: ValidationInfo) -> Any:
+        """The file read (relative to the context's ``base_dir``) into ``points``; a
+        given ``sha256`` must be the points' (a build's design names its copy's)."""
+        if isinstance(data, str):
+            data = {"file": data}
+        if not isinstance(data, dict) or isinstance(data.get("points"), MeasuredResponse):
+            return data
+        name = data.get("file")
+        if not isinstance(name, str) or not name:
+            return data  # the field's own error names what is wrong
+        base = Path((info.context or {}).get("base_dir", "."))
+        points = read_frf(base / name)
+        digest = data.get("sha256", points.sha256)
+        if digest != points.sha256:
+            raise ValueError(
+                f"{name}: its points have changed since this design named them "
+                f"(sha256 {points.sha256[:16]}..., not {str(digest)[:16]}...)"
+            )
+        return {**data, "sha256": points.sha256, "points": points}
+
+    @model_validator(mode="after")
+    def _digest(self) -> MeasuredFrf:
+        if self.sha256 != self.points.sha256:
+            raise ValueError(
+                f"sha256 must be the points' ({self.points.sha256}), not {self.sha256!r}"
+            )
+        return self
+
+
+class PlantFit(_Section):
+    """plant.fit: how a measured plant without a model gets one (:mod:`nrcgen.design.fit`):
+    the number of modes (None: chosen from the data), a fitted delay and actuator."""
+
+    modes: Annotated[int, Field(ge=1, le=MAX_MODES)] | None = None
+    delay: bool = True
+    actuator: bool = True
+
+
+#: A measured plant's given gain may differ from the data's G(0) by this many times the
+#: reading's uncertainty, or by this fraction of it, whichever is larger.
+GAIN_AGREEMENT_SIGMAS, GAIN_AGREEMENT_FRACTION = 3.0, 1e-3
+
+
 class Plant(_Section):
-    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau)."""
+    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau); or a measured
+    response (``frf``) with such a model fitted to it (or given) for the time domain."""
 
     gain: Finite
     modes: Annotated[tuple[Mode, ...], ListOf, _at_most(MAX_MODES, "modes"), Field(min_length=1)]
     actuator_hz: Finite | None = None
     delay_s: Finite = 0.0
+    frf: MeasuredFrf | None = None
+    fit: PlantFit = Field(default_factory=PlantFit)
 
     _gain = field_validator("gain")(_positive)
     _gain_range = field_validator("gain")(_in_range(GAIN_MIN, GAIN_MAX))
     _actuator = field_validator("actuator_hz")(_positive)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _measured(cls, data: Any, info: ValidationInfo) -> Any:
+        """A measured plant: G(0) from the data's low-frequency end unless given, and the
+        model fitted to the points unless ``modes`` are given (Sec. V-B's identified
+        model)."""
+        if not isinstance(data, dict) or data.get("frf") is None:
+            return data
+        try:
+            frf = MeasuredFrf.model_validate(data["frf"], context=info.context)
+        except ValidationError as exc:  # the file's one line, named as the key it came from
+            error = exc.errors(include_url=False)[0]
+            where = ".".join(["frf", *map(str, error["loc"])])
+            raise ValueError(f"{where}: {error['msg'].removeprefix('Value error, ')}") from None
+        data = {**data, "frf": frf}
+        low = low_frequency_gain(frf.points)
+        if "gain" not in data:
+            data["gain"] = low.gain
+        if "modes" not in data:
+            from nrcgen.design.fit import fit_plant  # the fit builds a Plant: imported late
+
+            options = PlantFit.model_validate(data.get("fit", {}))
+            fitted = fit_plant(
+                np.asarray(frf.points.freq_hz),
+                frf.points.response,
+                modes=options.modes,
+                delay=options.delay,
+                actuator=options.actuator,
+                gain=data["gain"],
+            ).plant
+            data = {
+                **data,
+                "modes": fitted.modes,
+                "actuator_hz": fitted.actuator_hz,
+                "delay_s": fitted.delay_s,
+            }
+        return data
+
+    @model_validator(mode="after")
+    def _gain_agrees(self) -> Plant:
+        if self.frf is None:
+            return self
+        low = low_frequency_gain(self.frf.points)
+        allowed = max(GAIN_AGREEMENT_SIGMAS * low.uncertainty, GAIN_AGREEMENT_FRACTION * low.gain)
+        if abs(self.gain - low.gain) > allowed:
+            raise ValueError(
+                f"gain {self.gain:.6g} differs from the measured G(0) = {low.gain:.6g} +- "
+                f"{low.uncertainty:.2g} (the FRF's {low.points} points up to "
+                f"{low.f_max_hz:.4g} Hz) by more than {allowed:.2g}; omit gain to use the data's"
+            )
+        return self
 
     @field_validator("delay_s")
     @classmethod
@@ -668,6 +790,21 @@ def check_design(design: Design) -> str | None:
             return (
                 f"{path}: {what}{verb} at least {FREQUENCY_MIN_FRACTION:g} x Nyquist "
                 f"({lowest:g} Hz for sample_time_s {design.sample_time_s:g}), not {freq:g} Hz"
+            )
+    frf = design.plant.frf
+    if frf is not None:
+        first, last = frf.points.freq_hz[0], frf.points.freq_hz[-1]
+        lowest_needed = MEASURED_LOW_END_FRACTION * design.plant.modes[0].freq_hz
+        if last < nyquist:
+            return (
+                f"plant.frf: the analysis needs the response up to Nyquist ({nyquist:g} Hz "
+                f"for sample_time_s {design.sample_time_s:g}); the data ends at {last:g} Hz"
+            )
+        if first > lowest_needed:
+            return (
+                f"plant.frf: the analysis needs the response from {lowest_needed:g} Hz "
+                f"({MEASURED_LOW_END_FRACTION:g} x the first mode, for G(0) and the loops "
+                f"below crossover); the data starts at {first:g} Hz"
             )
     corner = design.damping.n * design.plant.modes[0].freq_hz
     if corner < NRC_CORNER_MIN_FRACTION * nyquist:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from nrcgen.analysis.continuous import Analysis, analyze
+from nrcgen.analysis.measured import measured_plant_summary
 from nrcgen.analysis.sampled import SampledAnalysis, SectionError, analyze_sampled, section_errors
 from nrcgen.analysis.systems import continuous_systems, sampled_systems
 from nrcgen.controller.sections import DiscreteDesign, discretize
@@ -54,6 +55,17 @@ class DesignAnalysis:
             self.fixed, design=with_loop_delay(self.fixed.design, self.computation_delay_s)
         )
 
+    @property
+    def time_domain_fixed(self) -> FixedDesign:
+        """:attr:`loop_fixed` with the plant's model only: a measured plant's time domain
+        (closed loop, Table I, limit cycles) runs on its fitted or given model."""
+        fixed = self.loop_fixed
+        plant = fixed.design.plant
+        if plant.frf is None:
+            return fixed
+        model = fixed.design.model_copy(update={"plant": plant.model_copy(update={"frf": None})})
+        return replace(fixed, design=model)
+
     def discrete_dict(self) -> dict[str, object]:
         """report.json's ``discrete``: the sampled loops with the float controller and the
         sections' discretization errors."""
@@ -71,11 +83,15 @@ class DesignAnalysis:
         return fixed
 
     def to_dict(self) -> dict[str, object]:
-        """``nrcgen analyze --json`` (report.json without the build's sections)."""
-        return self.continuous.to_dict() | {
+        """``nrcgen analyze --json`` (report.json without the build's sections); a
+        measured plant's ``measured_plant``."""
+        out = self.continuous.to_dict() | {
             "discrete": self.discrete_dict(),
             "fixed": self.fixed_dict(),
         }
+        if self.fixed.design.plant.frf is not None:
+            out["measured_plant"] = measured_plant_summary(self.fixed.design)
+        return out
 
 
 def with_loop_delay(design: Design, delay_s: float) -> Design:
@@ -83,8 +99,11 @@ def with_loop_delay(design: Design, delay_s: float) -> Design:
     which the paper's measured plant delay includes, Sec. V)."""
     if delay_s == 0.0:
         return design
-    plant = design.plant.model_copy(update={"delay_s": design.plant.delay_s + delay_s})
-    return design.model_copy(update={"plant": plant})
+    update: dict[str, object] = {"delay_s": design.plant.delay_s + delay_s}
+    frf = design.plant.frf
+    if frf is not None:  # the data's delay is measured: the added one multiplies it
+        update["frf"] = frf.model_copy(update={"added_delay_s": frf.added_delay_s + delay_s})
+    return design.model_copy(update={"plant": design.plant.model_copy(update=update)})
 
 
 def analyze_design(

@@ -14,6 +14,7 @@ rad/s (modes as [[0, w], [-w, -2 zeta w]]), which keeps eigenvalues accurate.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from math import factorial
 
@@ -21,6 +22,7 @@ import numpy as np
 import scipy.linalg
 
 from nrcgen.design.schema import Design, Plant
+from nrcgen.lti.measured import measured_response, sampled_measured_response
 from nrcgen.lti.system import LTI
 
 Array = np.ndarray
@@ -73,8 +75,11 @@ def pade_phase_error_deg(delay_s: float, order: int, omega_rad_s: Array) -> Arra
 
 def plant_response(plant: Plant, omega_rad_s: Array, pade_order: int | None = None) -> Array:
     """G(jw): modes x actuator (:meth:`Plant.modal_response`) x delay; exact delay unless
-    ``pade_order`` is given."""
+    ``pade_order`` is given. A measured plant's is its data's
+    (:func:`nrcgen.lti.measured.measured_response`, the delay measured)."""
     w = np.asarray(omega_rad_s, dtype=float)
+    if plant.frf is not None:
+        return measured_response(plant.frf.points, w, plant.frf.added_delay_s)
     total = plant.modal_response(w)
     if plant.delay_s > 0.0:
         s = 1j * w
@@ -123,6 +128,16 @@ class SampledPlant:
     def system(self) -> LTI:
         """The sampled plant as an LTI at its sample time."""
         return LTI(self.phi, self.gamma_u, self.c, 0.0, self.sample_time_s)
+
+
+def sampled_plant_response(design: Design) -> Callable[[Array], Array]:
+    """The ZOH plant's response at z = e^{jwT}: the sampled model's, or a measured plant's
+    from its data (:func:`nrcgen.lti.measured.sampled_measured_response`)."""
+    frf = design.plant.frf
+    if frf is None:
+        return sampled_plant(design).system().response_fn()
+    t = design.sample_time_s
+    return lambda w: sampled_measured_response(frf.points, t, w, frf.added_delay_s)
 
 
 def _zoh_integrals(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

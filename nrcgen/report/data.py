@@ -42,6 +42,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
         "hardware": hardware_tables(data),
         "requirements": requirements_table(data),
+        "measured_plant": measured_plant_tables(data),
     }
     return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
@@ -478,3 +479,57 @@ def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
         "rows": rows,
         "verdict": verdict,
     }
+
+
+def _nyquist_cell(count: object) -> str:
+    if not isinstance(count, Mapping):
+        return "-"
+    poles = count.get("unstable_poles")
+    text = "stable" if poles == 0 else f"UNSTABLE ({poles} poles)"
+    if not count.get("end_below_one", True):
+        text += f", |L| = {numbers.figure(count.get('end_gain'))} at the data's end"
+    return text
+
+
+def measured_plant_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """report.json's ``measured_plant`` (None without): a line on the data and G(0), the
+    Nyquist counts per loop, and the model's error against the data per band."""
+    plant = data.get("measured_plant")
+    if not isinstance(plant, Mapping):
+        return None
+    low, high = plant["gamma_range"]
+    summary = (
+        f"{plant['file'] or 'in memory'}: {plant['points']} points, "
+        f"{numbers.hz(plant['f_min_hz'])} .. {numbers.hz(plant['f_max_hz'])} Hz "
+        f"(sha256 {str(plant['sha256'])[:16]}); G(0) from its {plant['measured_gain_points']} "
+        f"points up to {numbers.hz(plant['measured_gain_f_max_hz'])} Hz: "
+        f"{numbers.significant(plant['measured_gain'], 6)} +- "
+        f"{numbers.significant(plant['measured_gain_uncertainty'], 2)} (the design's g "
+        f"{numbers.significant(plant['gain'], 6)}), so gamma = k G(0) lies in "
+        f"{numbers.gamma(low)} .. {numbers.gamma(high)} (design: {numbers.gamma(plant['gamma'])})"
+    )
+    loops = (
+        ("continuous", data.get("nyquist")),
+        ("sampled, float controller", _mapping(data.get("discrete")).get("nyquist")),
+        ("sampled, fixed point", _mapping(data.get("fixed")).get("nyquist")),
+    )
+    nyquist = [
+        [
+            name,
+            _nyquist_cell(_mapping(counts).get("inner")),
+            _nyquist_cell(_mapping(counts).get("dual")),
+        ]
+        for name, counts in loops
+    ]
+    errors = [
+        [
+            f"{numbers.hz(row['f_min_hz'])} .. {numbers.hz(row['f_max_hz'])}",
+            numbers.count(row["points"]),
+            numbers.ratio(row["rms_rel_error"]),
+            numbers.ratio(row["max_rel_error"]),
+            numbers.significant(row["max_mag_error_db"], 3),
+            numbers.significant(row["max_phase_error_deg"], 3),
+        ]
+        for row in plant.get("model_error") or []
+    ]
+    return {"summary": summary, "nyquist": nyquist, "errors": errors}

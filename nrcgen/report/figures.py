@@ -109,8 +109,11 @@ _SVG_SIZE = re.compile(rf'^<svg xmlns="{re.escape(SVG_NAMESPACE)}" width="(\d+)"
 
 
 def frequency_grid_hz(design: Design, f_min_hz: float = LOOP_F_MIN_HZ) -> Array:
-    """Log grid from ``f_min_hz`` to just below Nyquist, POINTS_PER_DECADE per decade."""
+    """Log grid from ``f_min_hz`` (at least a measured plant's first point) to just below
+    Nyquist, POINTS_PER_DECADE per decade."""
     f_max = design.nyquist_hz * (1.0 - 1e-9)
+    if design.plant.frf is not None:
+        f_min_hz = max(f_min_hz, design.plant.frf.points.freq_hz[0] * (1.0 + 1e-9))
     decades = math.log10(f_max / f_min_hz)
     count = max(100, int(decades * POINTS_PER_DECADE))
     return np.logspace(math.log10(f_min_hz), math.log10(f_max), count)

@@ -22,6 +22,7 @@ from nrcgen.report.data import (
     hardware_tables,
     limit_cycle_tables,
     loop_rows,
+    measured_plant_tables,
     report_environment,
     requirements_table,
     round_floats,
@@ -237,6 +238,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
         "hardware": hardware_tables(r),
         "requirements": requirements_table(r),
+        "measured_plant": measured_plant_tables(r),
         "figures": figures,
     }
 

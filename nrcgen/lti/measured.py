@@ -1,0 +1,146 @@
+"""A measured plant in the analyses: its response between the points, its sampled (ZOH)
+response, and the Nyquist count of unstable closed-loop poles on the data (issue 16).
+
+* :func:`measured_response`: G(jw) between the measured points, a cubic spline through
+  log|G| and the unwrapped phase against log w (it passes through every point; the
+  analysis's crossings and band exits fall between points). Outside the data it is a
+  one-line :class:`~nrcgen.errors.DesignError`: the analysis never extrapolates data.
+* :func:`sampled_measured_response`: the response of the ZOH-driven, sampled plant at
+  z = e^{jwT},  G(z) = (1 - e^{-jwT}) sum_k G(j w_k) / (j w_k T),  w_k = w + k 2 pi/T, the
+  sum over the aliases the data covers (|w_k| at most its last frequency); the aliases
+  beyond it are neglected (for a plant that rolls off as 1/w^2 they fall with |k|^-3).
+* :func:`nyquist_unstable_poles`: closed-loop poles in the right half plane (or outside
+  the unit circle) of 1 + L from the winding of 1 + L along the data, for an open loop
+  with no unstable poles (a stable plant and controller; integrators of L at s = 0 or
+  z = 1 are passed by on the stable side). The winding below the first point is taken
+  from L's low-frequency asymptote, above the last point (continuous) from the
+  assumption that |L| < 1 there; :func:`nyquist_unstable_poles` says whether the data's
+  last point supports it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.interpolate
+
+from nrcgen.design.frf import MeasuredResponse
+from nrcgen.errors import DesignError
+
+Array = np.ndarray
+#: Relative slack on the data's ends (a root finder's probe at the last point).
+EDGE_TOLERANCE = 1e-9
+
+_SPLINES: dict[str, tuple[scipy.interpolate.CubicSpline, scipy.interpolate.CubicSpline]] = {}
+
+
+def _splines(
+    points: MeasuredResponse,
+) -> tuple[scipy.interpolate.CubicSpline, scipy.interpolate.CubicSpline]:
+    key = points.sha256
+    if key not in _SPLINES:
+        if len(_SPLINES) > 16:
+            _SPLINES.clear()
+        x = np.log(points.omega_rad_s)
+        g = points.response
+        _SPLINES[key] = (
+            scipy.interpolate.CubicSpline(x, np.log(np.abs(g))),
+            scipy.interpolate.CubicSpline(x, np.unwrap(np.angle(g))),
+        )
+    return _SPLINES[key]
+
+
+def covers(points: MeasuredResponse, omega_rad_s: Array) -> bool:
+    """Whether every frequency lies within the data (with :data:`EDGE_TOLERANCE`)."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    low, high = points.omega_rad_s[0], points.omega_rad_s[-1]
+    return bool(
+        np.all(w >= low * (1.0 - EDGE_TOLERANCE)) and np.all(w <= high * (1.0 + EDGE_TOLERANCE))
+    )
+
+
+def measured_response(
+    points: MeasuredResponse, omega_rad_s: Array, added_delay_s: float = 0.0
+) -> Array:
+    """G(jw) between the measured points (the module docstring), times e^{-jw tau_a} for
+    a delay the loop adds; a DesignError beyond them."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    if not covers(points, w):
+        asked = 2.0 * math.pi
+        outside = w[(w < points.omega_rad_s[0]) | (w > points.omega_rad_s[-1])]
+        raise DesignError(
+            f"plant.frf: the analysis needs the response at {float(outside[0]) / asked:.6g} Hz, "
+            f"beyond the data ({points.freq_hz[0]:.6g} .. {points.freq_hz[-1]:.6g} Hz)"
+        )
+    x = np.log(np.clip(w, points.omega_rad_s[0], points.omega_rad_s[-1]))
+    log_mag, phase = _splines(points)
+    return np.exp(log_mag(x) + 1j * (phase(x) - w * added_delay_s))
+
+
+def aliases_covered(points: MeasuredResponse, sample_time_s: float) -> int:
+    """How many aliases on each side the data covers at every frequency below Nyquist."""
+    ws = 2.0 * math.pi / sample_time_s
+    return max(int(math.floor((points.omega_rad_s[-1] - ws / 2.0) / ws)), 0)
+
+
+def sampled_measured_response(
+    points: MeasuredResponse, sample_time_s: float, omega_rad_s: Array, added_delay_s: float = 0.0
+) -> Array:
+    """The ZOH plant's response at z = e^{jwT} from the measured points (the module
+    docstring), with the aliases the data covers."""
+    w = np.asarray(omega_rad_s, dtype=float)
+    t = sample_time_s
+    ws = 2.0 * math.pi / t
+
+    def g(x: Array) -> Array:
+        return measured_response(points, x, added_delay_s)
+
+    total = g(w) / (1j * w * t)
+    for k in range(1, aliases_covered(points, t) + 1):
+        up = w + k * ws
+        down = k * ws - w  # G(-j x) = conj G(j x)
+        total += g(up) / (1j * up * t)
+        total += np.conj(g(down)) / (-1j * down * t)
+    return (1.0 - np.exp(-1j * w * t)) * total
+
+
+@dataclass(frozen=True)
+class NyquistCount:
+    """Unstable closed-loop poles of 1 + L counted on the data, and whether |L| at the
+    last frequency is below 1 (the assumption beyond the data, continuous loops)."""
+
+    unstable_poles: int
+    end_gain: float
+    end_below_one: bool
+
+
+def nyquist_unstable_poles(
+    one_plus_l: Array, low_frequency_arg_rad: float, sampled: bool, integrators: int
+) -> NyquistCount:
+    """Closed-loop poles outside the stable region, from 1 + L on an increasing grid.
+
+    Z = -(2 D - q pi)/(2 pi) with D the change of arg(1 + L) from w = 0+ to the end
+    (infinity, or Nyquist when ``sampled``) and q the integrators (each passed on the
+    stable side). ``low_frequency_arg_rad``: arg(1 + L) as w -> 0+ (from L's asymptote);
+    the branch of the first point is the one nearest it, and the end is arg 1 = 0
+    (continuous) or the real 1 + L(-1) (sampled), on the branch nearest the data's last.
+    """
+    values = np.asarray(one_plus_l, dtype=complex)
+    phase = np.unwrap(np.angle(values))
+    start = phase[0] + 2.0 * math.pi * round((low_frequency_arg_rad - phase[0]) / (2.0 * math.pi))
+    end = phase[-1] + (start - phase[0])
+    end_gain = float(abs(values[-1] - 1.0))
+    if sampled:
+        target = 0.0 if values[-1].real > 0 else math.pi
+    else:
+        target = 0.0
+    end = target + 2.0 * math.pi * round((end - target) / (2.0 * math.pi))
+    change = end - low_frequency_arg_rad
+    unstable = -(2.0 * change - integrators * math.pi) / (2.0 * math.pi)
+    return NyquistCount(
+        unstable_poles=int(round(unstable)),
+        end_gain=end_gain,
+        end_below_one=end_gain < 1.0,
+    )
