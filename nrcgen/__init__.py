@@ -11,6 +11,7 @@ The public API, one name per stage of the pipeline (docs/architecture.md)::
     codes = simulate_bittrue(fixed, r, y).command  # the bit-true model
     files = build_files(design)                  # every file of `nrcgen build`, as data
     systems = to_control(design, sampled=True)   # {"C_d": control.StateSpace, ..., "S_yn": ...}
+    design = design_with_plant(design, sys)      # a control.StateSpace/TF/FRD as the plant
 
 ``LTI`` is nrcgen's state-space type (``to_control()`` / ``LTI.from_control()`` convert to
 and from python-control). The names load their modules (numpy, scipy, pydantic) on first
@@ -34,6 +35,7 @@ if TYPE_CHECKING:
     from nrcgen.design import Design, load_design, parse_design
     from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, to_control
     from nrcgen.fixed.quantize import FixedDesign, quantize
+    from nrcgen.lti.modal import design_with_plant, plant_from_control, plant_to_control
     from nrcgen.lti.system import LTI
     from nrcgen.sim.closedloop import simulate_closed_loop
     from nrcgen.sim.engine import simulate_bittrue, simulate_float
@@ -62,6 +64,9 @@ _LAZY = {
     "FixedDesign": "nrcgen.fixed.quantize",
     "quantize": "nrcgen.fixed.quantize",
     "LTI": "nrcgen.lti.system",
+    "design_with_plant": "nrcgen.lti.modal",
+    "plant_from_control": "nrcgen.lti.modal",
+    "plant_to_control": "nrcgen.lti.modal",
     "simulate_closed_loop": "nrcgen.sim.closedloop",
     "simulate_bittrue": "nrcgen.sim.engine",
     "simulate_float": "nrcgen.sim.engine",
@@ -93,9 +98,12 @@ __all__ = [
     "analyze_design",
     "analyze_sampled",
     "build_files",
+    "design_with_plant",
     "discretize",
     "load_design",
     "parse_design",
+    "plant_from_control",
+    "plant_to_control",
     "quantize",
     "render",
     "run_verification",

@@ -236,8 +236,10 @@ class MeasuredFrf(_Section):
         given ``sha256`` must be the points' (a build's design names its copy's)."""
         if isinstance(data, str):
             data = {"file": data}
-        if not isinstance(data, dict) or isinstance(data.get("points"), MeasuredResponse):
+        if not isinstance(data, dict):
             return data
+        if isinstance(data.get("points"), MeasuredResponse):  # given in memory (the API)
+            return {"sha256": data["points"].sha256, **data}
         name = data.get("file")
         if not isinstance(name, str) or not name:
             return data  # the field's own error names what is wrong
