@@ -27,7 +27,7 @@ from nrcgen.analysis.sampled import SampledAnalysis, SampledInnerLoop
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.controller.sections import discretize
 from nrcgen.design import load_design
-from nrcgen.design.schema import Design
+from nrcgen.design.schema import NOMINAL, Design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
@@ -38,6 +38,7 @@ from nrcgen.report.data import (
     loop_state,
     margin_targets,
     requirements_table,
+    robustness_table,
 )
 from nrcgen.sim import native
 from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
@@ -261,6 +262,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
             + format_computation_delay(result)
             + format_requirements(result)
+            + format_robustness(result)
         )
     return 0
 
@@ -275,10 +277,30 @@ def format_requirements(result: Any) -> str:
     if table is None or not checked.checks:
         return ""
     lines = ["", "requirements (design file)"]
-    lines.append(f"  {'':34}" + "".join(f"{loop.replace('_', ' '):>22}" for loop in LOOPS))
+    width = max(34, *(len(row[0]) for row in table["rows"]))
+    lines.append(f"  {'':{width}}" + "".join(f"{loop.replace('_', ' '):>22}" for loop in LOOPS))
     for first, *cells in table["rows"]:
-        lines.append(f"  {first:34}" + "".join(f"{cell:>22}" for cell in cells))
+        lines.append(f"  {first:{width}}" + "".join(f"{cell:>22}" for cell in cells))
     lines.append(checked.summary())
+    return "\n".join(lines) + "\n"
+
+
+def format_robustness(result: Any) -> str:
+    """The nominal controller on every plant (the report's robustness table; nothing
+    without plant variants)."""
+    if not result.variants:
+        return ""
+    table = robustness_table({"robustness": result.robustness.to_dict()})
+    assert table is not None
+    rows = [table["columns"], *table["rows"]]
+    widths = [max(len(str(row[i])) for row in rows) for i in range(len(rows[0]))]
+    lines = ["", "robustness (the controller on the plant variants; (worst): the worst case)"]
+    for row in rows:
+        first, second, *cells = row
+        lines.append(
+            f"  {first:<{widths[0]}}  {second:<{widths[1]}}"
+            + "".join(f"  {cell:>{width}}" for cell, width in zip(cells, widths[2:], strict=True))
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -426,9 +448,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
     requirements = json.loads(files["report/report.json"]).get("requirements")
     if requirements is not None and not requirements["passed"]:
         failed = [c for c in requirements["checks"] if not c["passed"]]
+        first = failed[0]
+        plant = "" if first["plant"] == NOMINAL else f" of plant {first['plant']}"
         _note(
             f"{len(failed)} of {len(requirements['checks'])} requirement checks not met "
-            f"(first: {failed[0]['requirement']} on {failed[0]['loop']}); nrcgen check "
+            f"(first: {first['requirement']} on {first['loop']}{plant}); nrcgen check "
             f"{args.design} lists them"
         )
     return 0

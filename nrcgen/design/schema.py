@@ -125,8 +125,13 @@ WEIGHT_SUM_MIN_FRACTION = 1e-6
 #: plant.delay_s and one. The analysis computes the sampled loops' poles a few hundred
 #: times (O(states^3)): about 15 s at this size; the paper's plant sampled at 1 us has 152.
 MAX_PLANT_STATES = 256
-#: Modes of the plant, notches of the tracker, loaded-plant cases.
-MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA = 32, 16, 16
+#: Modes of the plant, notches of the tracker, loaded-plant cases, plant variants.
+MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA, MAX_VARIANTS = 32, 16, 16, 16
+#: A plant variant's gain and frequency scales: 0.1 .. 10 (a first mode at 0.1 f_1 is a
+#: load of 99 times the moving mass, as LOAD_ETA_MIN).
+VARIANT_SCALE_MIN, VARIANT_SCALE_MAX = 0.1, 10.0
+#: The nominal plant's name among the variants' (report.json's ``robustness``).
+NOMINAL = "nominal"
 #: Sections a design can have: pi, the notches, lowpass, nrc, nrc_taming.
 MAX_SECTIONS = MAX_NOTCHES + 4
 #: Smallest load case eta (the first mode at eta f_1: a load of 1/eta^2 - 1 = 99 times the
@@ -205,8 +210,9 @@ class Mode(_Section):
         return 2.0 * math.pi * self.freq_hz
 
 
-class Plant(_Section):
-    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau)."""
+class PlantModel(_Section):
+    """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau): a plant's model,
+    the nominal one's or a plant variant's (``plant.variants[].plant``)."""
 
     gain: Finite
     modes: Annotated[tuple[Mode, ...], ListOf, _at_most(MAX_MODES, "modes"), Field(min_length=1)]
@@ -232,6 +238,92 @@ class Plant(_Section):
     @property
     def actuator_rad_s(self) -> float | None:
         return None if self.actuator_hz is None else 2.0 * math.pi * self.actuator_hz
+
+
+#: The changes a plant variant can make to the nominal plant (``plant.variants[]``).
+VARIANT_CHANGES = ("gain_scale", "first_mode_scale", "mode_freq_scale", "zeta_scale", "delay_add_s")
+
+
+class PlantVariant(_Section):
+    """A named plant analysed with the nominal controller (extension, issue 16): a change
+    to the nominal plant (its gain, the first mode's frequency times eta: the paper's load
+    case, Sec. III-B; every mode's frequency or damping ratio; more delay), or a whole
+    ``plant`` model. :meth:`resolve` makes it a :class:`Plant`."""
+
+    name: str
+    gain_scale: Finite | None = None
+    first_mode_scale: Finite | None = None
+    mode_freq_scale: Finite | None = None
+    zeta_scale: Finite | None = None
+    delay_add_s: Finite | None = None
+    plant: PlantModel | None = None
+
+    _scales = field_validator("gain_scale", "first_mode_scale", "mode_freq_scale")(
+        _in_range(VARIANT_SCALE_MIN, VARIANT_SCALE_MAX)
+    )
+    _zeta = field_validator("zeta_scale")(_in_range(RATIO_MIN, RATIO_MAX))
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value: str) -> str:
+        problem = identifier_problem(value)
+        if problem is not None:
+            raise ValueError(problem)
+        if value == NOMINAL:
+            raise ValueError(f"must not be {NOMINAL!r} (the nominal plant's name)")
+        return value
+
+    @model_validator(mode="after")
+    def _one_form(self) -> PlantVariant:
+        changes = self.changes()
+        if self.plant is not None and changes:
+            raise ValueError(
+                "give either changes to the nominal plant or a whole plant, not both "
+                f"(plant and {', '.join(changes)})"
+            )
+        if self.plant is None and not changes:
+            raise ValueError(
+                f"give a change to the nominal plant ({', '.join(VARIANT_CHANGES)}) or a "
+                "whole plant (plant: {gain, modes, ...})"
+            )
+        return self
+
+    def changes(self) -> dict[str, float]:
+        """The changes given, in the schema's order."""
+        return {key: value for key in VARIANT_CHANGES if (value := getattr(self, key)) is not None}
+
+    def resolve(self, nominal: Plant) -> Plant:
+        """The variant's plant, without variants: its own model, or the nominal one with
+        the changes made (frequencies and damping ratios scaled, the gain scaled, the delay
+        added). The ranges of the result are :func:`check_design`'s."""
+        if self.plant is not None:
+            fields = {key: getattr(self.plant, key) for key in PlantModel.model_fields}
+            return Plant(**fields)
+        every = 1.0 if self.mode_freq_scale is None else self.mode_freq_scale
+        first = 1.0 if self.first_mode_scale is None else self.first_mode_scale
+        zeta = 1.0 if self.zeta_scale is None else self.zeta_scale
+        modes = tuple(
+            mode.model_copy(
+                update={
+                    "freq_hz": mode.freq_hz * every * (first if index == 0 else 1.0),
+                    "zeta": mode.zeta * zeta,
+                }
+            )
+            for index, mode in enumerate(nominal.modes)
+        )
+        update = {
+            "gain": nominal.gain * (1.0 if self.gain_scale is None else self.gain_scale),
+            "modes": modes,
+            "delay_s": nominal.delay_s + (0.0 if self.delay_add_s is None else self.delay_add_s),
+            "variants": (),
+        }
+        return nominal.model_copy(update=update)
+
+
+class Plant(PlantModel):
+    """The nominal plant, the one the controller is designed on, and its variants."""
+
+    variants: Annotated[tuple[PlantVariant, ...], ListOf, _at_most(MAX_VARIANTS, "variants")] = ()
 
 
 class Damping(_Section):
@@ -624,6 +716,97 @@ def _design_frequencies(design: Design) -> list[tuple[str, float]]:
     return freqs
 
 
+def _states_problem(design: Design, plant: Plant, path: str) -> str | None:
+    """The sampled plant's state count within MAX_PLANT_STATES (``path``: the delay's)."""
+    delay_samples = plant.delay_s / design.sample_time_s
+    others = 2 * len(plant.modes) + (plant.actuator_hz is not None) + 1
+    if others + delay_samples > MAX_PLANT_STATES:  # compared as a float: no int(1e300)
+        most = (MAX_PLANT_STATES - others) * design.sample_time_s
+        return (
+            f"{path}: must be at most {most:g} s ({MAX_PLANT_STATES - others} samples "
+            f"of sample_time_s {design.sample_time_s:g}: the sampled plant has a state per "
+            f"sample, at most {MAX_PLANT_STATES} states), not {plant.delay_s:g} s "
+            f"({delay_samples:.4g} samples)"
+        )
+    return None
+
+
+def _weights_problem(plant: Plant, path: str) -> str | None:
+    weights = sum(mode.weight for mode in plant.modes)
+    if not weights > 0:
+        return f"{path}: the weights must sum to > 0 (G(0) = gain), not {weights!r}"
+    magnitude = sum(abs(mode.weight) for mode in plant.modes)
+    if weights < WEIGHT_SUM_MIN_FRACTION * magnitude:
+        return (
+            f"{path}: the weights must sum to at least {WEIGHT_SUM_MIN_FRACTION:g} of "
+            f"the sum of their magnitudes ({magnitude:g}; the residues are divided by the "
+            f"sum), not {weights!r}"
+        )
+    return None
+
+
+def _variant_problem(design: Design, index: int, variant: PlantVariant) -> str | None:
+    """A variant's plant within the nominal plant's limits: frequencies in the analysed
+    band, damping ratios in (0, 1), the gain's range, a delay >= 0, the state count."""
+    at = f"plant.variants[{index}]"
+    plant = variant.resolve(design.plant)
+    nyquist, lowest = design.nyquist_hz, FREQUENCY_MIN_FRACTION * design.nyquist_hz
+    band = (
+        f"[{lowest:g}, {nyquist:g}) Hz (below Nyquist for sample_time_s {design.sample_time_s:g})"
+    )
+    if variant.plant is not None:
+        freqs = [(f"modes[{i}].freq_hz", mode.freq_hz) for i, mode in enumerate(plant.modes)]
+        if plant.actuator_hz is not None:
+            freqs.append(("actuator_hz", plant.actuator_hz))
+        for key, freq in freqs:
+            if not lowest <= freq < nyquist:
+                return f"{at}.plant.{key}: must be in {band}, not {freq:g} Hz"
+        return _states_problem(design, plant, f"{at}.plant.delay_s") or _weights_problem(
+            plant, f"{at}.plant.modes"
+        )
+    changes = variant.changes()
+    frequency_key = next(
+        (key for key in ("first_mode_scale", "mode_freq_scale") if key in changes), None
+    )
+    for mode_index, mode in enumerate(plant.modes):
+        if frequency_key is not None and not lowest <= mode.freq_hz < nyquist:
+            return (
+                f"{at}.{frequency_key}: puts plant.modes[{mode_index}] at {mode.freq_hz:g} Hz, "
+                f"which must be in {band}"
+            )
+        if "zeta_scale" in changes and not 0.0 < mode.zeta < 1.0:
+            return (
+                f"{at}.zeta_scale: makes plant.modes[{mode_index}].zeta {mode.zeta:g}, "
+                f"which must be in (0, 1)"
+            )
+    if "gain_scale" in changes and not GAIN_MIN <= plant.gain <= GAIN_MAX:
+        return (
+            f"{at}.gain_scale: makes plant.gain {plant.gain:g}, which must be in "
+            f"[{GAIN_MIN:g}, {GAIN_MAX:g}]"
+        )
+    if "delay_add_s" in changes:
+        if plant.delay_s < 0.0:
+            return f"{at}.delay_add_s: makes plant.delay_s {plant.delay_s:g}, which must be >= 0"
+        return _states_problem(design, plant, f"{at}.delay_add_s")
+    return None
+
+
+def _variants_problem(design: Design) -> str | None:
+    """Unique names, and each variant's plant within the limits (:func:`_variant_problem`)."""
+    seen: set[str] = set()
+    for index, variant in enumerate(design.plant.variants):
+        if variant.name in seen:
+            return (
+                f"plant.variants[{index}].name: must be unique among the variants, not "
+                f"{variant.name!r} again"
+            )
+        seen.add(variant.name)
+        problem = _variant_problem(design, index, variant)
+        if problem is not None:
+            return problem
+    return None
+
+
 def check_design(design: Design) -> str | None:
     """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
     clock = design.hardware.clock_hz
@@ -656,31 +839,19 @@ def check_design(design: Design) -> str | None:
             f"{NRC_CORNER_MIN_FRACTION:g} x Nyquist ({NRC_CORNER_MIN_FRACTION * nyquist:g} Hz "
             f"for sample_time_s {design.sample_time_s:g}), not {corner:g} Hz"
         )
-    plant = design.plant
-    delay_samples = plant.delay_s / design.sample_time_s
-    others = 2 * len(plant.modes) + (plant.actuator_hz is not None) + 1
-    if others + delay_samples > MAX_PLANT_STATES:  # compared as a float: no int(1e300)
-        most = (MAX_PLANT_STATES - others) * design.sample_time_s
-        return (
-            f"plant.delay_s: must be at most {most:g} s ({MAX_PLANT_STATES - others} samples "
-            f"of sample_time_s {design.sample_time_s:g}: the sampled plant has a state per "
-            f"sample, at most {MAX_PLANT_STATES} states), not {plant.delay_s:g} s "
-            f"({delay_samples:.4g} samples)"
-        )
+    problem = _states_problem(design, design.plant, "plant.delay_s")
+    if problem is not None:
+        return problem
     damping = design.damping
     if (damping.k is None) == (damping.gamma is None):
         which = "both" if damping.k is not None else "neither"
         return f"damping: give exactly one of k and gamma, not {which}"
-    weights = sum(mode.weight for mode in design.plant.modes)
-    if not weights > 0:
-        return f"plant.modes: the weights must sum to > 0 (G(0) = gain), not {weights!r}"
-    magnitude = sum(abs(mode.weight) for mode in design.plant.modes)
-    if weights < WEIGHT_SUM_MIN_FRACTION * magnitude:
-        return (
-            f"plant.modes: the weights must sum to at least {WEIGHT_SUM_MIN_FRACTION:g} of "
-            f"the sum of their magnitudes ({magnitude:g}; the residues are divided by the "
-            f"sum), not {weights!r}"
-        )
+    problem = _weights_problem(design.plant, "plant.modes")
+    if problem is not None:
+        return problem
+    problem = _variants_problem(design)
+    if problem is not None:
+        return problem
     which = "gamma" if damping.gamma is not None else "k"
     if design.gamma < GAMMA_MIN:
         return (

@@ -16,7 +16,7 @@ from nrcgen.analysis.continuous import Analysis, analyze
 from nrcgen.analysis.sampled import SampledAnalysis, SectionError, analyze_sampled, section_errors
 from nrcgen.analysis.systems import continuous_systems, sampled_systems
 from nrcgen.controller.sections import DiscreteDesign, discretize
-from nrcgen.design.schema import Design
+from nrcgen.design.schema import NOMINAL, Design
 from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.fixed.gamma import GammaMatching, analyze_gamma
 from nrcgen.fixed.quantize import (
@@ -26,13 +26,15 @@ from nrcgen.fixed.quantize import (
     fixed_controller,
     quantize,
 )
+from nrcgen.fixed.variants import PlantAnalysis, Robustness, analyze_variants
 
 
 @dataclass(frozen=True)
 class DesignAnalysis:
     """Every analysis of one design: ``discrete`` and ``fixed_loops`` are the sampled loops
     with the float discretized and with the quantized controller, ``sections`` the float
-    sections' discretization errors."""
+    sections' discretization errors, ``variants`` the nominal controller's loops on each
+    of ``plant.variants`` (:mod:`nrcgen.fixed.variants`)."""
 
     discretized: DiscreteDesign
     continuous: Analysis
@@ -43,6 +45,19 @@ class DesignAnalysis:
     fixed_loops: SampledAnalysis
     coefficient_effects: CoefficientEffects
     computation_delay_s: float = 0.0
+    variants: tuple[PlantAnalysis, ...] = ()
+
+    @property
+    def nominal(self) -> PlantAnalysis:
+        """The nominal plant's loops, as a variant's are given."""
+        return PlantAnalysis(
+            NOMINAL, self.fixed.design, self.continuous, self.discrete, self.fixed_loops
+        )
+
+    @property
+    def robustness(self) -> Robustness:
+        """The nominal plant and the variants, and the worst case of each figure."""
+        return Robustness((self.nominal, *self.variants))
 
     @property
     def loop_fixed(self) -> FixedDesign:
@@ -71,11 +86,15 @@ class DesignAnalysis:
         return fixed
 
     def to_dict(self) -> dict[str, object]:
-        """``nrcgen analyze --json`` (report.json without the build's sections)."""
-        return self.continuous.to_dict() | {
+        """``nrcgen analyze --json`` (report.json without the build's sections);
+        ``robustness`` when the design has plant variants."""
+        out = self.continuous.to_dict() | {
             "discrete": self.discrete_dict(),
             "fixed": self.fixed_dict(),
         }
+        if self.variants:
+            out["robustness"] = self.robustness.to_dict()
+        return out
 
 
 def with_loop_delay(design: Design, delay_s: float) -> Design:
@@ -113,8 +132,9 @@ def analyze_design(
             "to accept it"
         )
     effects = coefficient_effects(fixed, controller)
+    variants = analyze_variants(discretized, fixed, lambda loop: with_loop_delay(loop, delay_s))
     return DesignAnalysis(
-        discretized, continuous, discrete, sections, gamma, fixed, loops, effects, delay_s
+        discretized, continuous, discrete, sections, gamma, fixed, loops, effects, delay_s, variants
     )
 
 

@@ -1,7 +1,8 @@
 """The design file's requirements checked on every loop (issue 16, item 4): the
 continuous loop (Sec. II-IV), the sampled loop with the float controller and the sampled
 loop with the fixed-point controller (the HDL's latency in both when the caller's
-analysis has it: :func:`nrcgen.build.analyze`).
+analysis has it: :func:`nrcgen.build.analyze`), on the nominal plant and on every plant
+variant (the nominal controller on the variant's plant, :mod:`nrcgen.fixed.variants`).
 
 A minimum is met by a value at or above it, a maximum by one at or below it. A margin
 without a crossing is infinite (met), a bandwidth that |T_yr| does not leave below the
@@ -11,31 +12,27 @@ stable. The proven command error bound is a figure of the fixed-point controller
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 
-from nrcgen.analysis.continuous import DualLoop, InnerLoop, OuterLoop
-from nrcgen.analysis.sampled import SampledDualLoop, SampledInnerLoop
+from nrcgen.design.schema import NOMINAL
 from nrcgen.fixed.design_analysis import DesignAnalysis
+from nrcgen.fixed.variants import FIGURES, LOOPS
 
-#: requirement -> "min" or "max"
-BOUNDS = {
-    "gain_margin_db": "min",
-    "phase_margin_deg": "min",
-    "bandwidth_1db_hz": "min",
-    "bandwidth_3db_hz": "min",
-    "resonant_damping_ratio": "min",
-    "peak_tyr_db": "max",
-    "peak_syn_db": "max",
+#: requirement -> "min" or "max": a loop's figures as a worst case ranks them, and the
+#: fixed-point controller's proven error bound.
+BOUNDS: dict[str, str] = {
+    **{figure: sense for figure, sense in FIGURES.items() if sense is not None},
     "error_bound_command_lsb": "max",
 }
-#: The loops, as report.json names them.
-LOOPS = ("continuous", "sampled_float", "sampled_fixed")
+__all__ = ["BOUNDS", "LOOPS", "Check", "RequirementsResult", "check_requirements"]
 
 
 @dataclass(frozen=True)
 class Check:
-    """One requirement on one loop: its value (None: no crossing, or beyond the band) and
-    the verdict, with why a value is missing or the loop unstable."""
+    """One requirement on one loop of one plant (the nominal or a variant's name): its
+    value (None: no crossing, or beyond the band) and the verdict, with why a value is
+    missing or the loop unstable."""
 
     requirement: str
     bound: str
@@ -44,6 +41,7 @@ class Check:
     value: float | None
     passed: bool
     note: str = ""
+    plant: str = NOMINAL
 
 
 @dataclass(frozen=True)
@@ -67,36 +65,27 @@ class RequirementsResult:
         if self.passed:
             return f"requirements: all {len(self.checks)} checks met"
         names = ", ".join(dict.fromkeys(c.requirement for c in self.failures))
+        plants = list(dict.fromkeys(c.plant for c in self.failures))
+        if plants != [NOMINAL]:
+            which = "plants" if len(plants) > 1 else "plant"
+            names += f"; on {which} {', '.join(plants)}"
         return f"requirements NOT MET: {len(self.failures)} of {len(self.checks)} checks ({names})"
 
 
-def _figures(
-    inner: InnerLoop | SampledInnerLoop, outer: OuterLoop, dual: DualLoop | SampledDualLoop
-) -> dict[str, float | None]:
-    return {
-        "gain_margin_db": outer.gain_margin_db,
-        "phase_margin_deg": outer.phase_margin_deg,
-        "bandwidth_1db_hz": dual.bandwidth_1db_hz,
-        "bandwidth_3db_hz": dual.bandwidth_3db_hz,
-        "resonant_damping_ratio": inner.resonant_damping_ratio,
-        "peak_tyr_db": dual.peak_db,
-        "peak_syn_db": dual.sensitivity_peak_db,
-    }
+Values = dict[tuple[str, str], tuple[bool, dict[str, float | None]]]
 
 
-def _values(analysis: DesignAnalysis) -> dict[str, tuple[bool, dict[str, float | None]]]:
-    """Per loop: stable, and each requirement's value (absent: not a figure of it)."""
-    c, d, f = analysis.continuous, analysis.discrete, analysis.fixed_loops
-    fixed = _figures(f.inner_loop, f.outer_loop, f.dual_loop)
-    fixed["error_bound_command_lsb"] = analysis.fixed.error_bound_command_lsb
-    return {
-        "continuous": (bool(c.dual_loop.stable), _figures(c.inner_loop, c.outer_loop, c.dual_loop)),
-        "sampled_float": (
-            bool(d.dual_loop.stable),
-            _figures(d.inner_loop, d.outer_loop, d.dual_loop),
-        ),
-        "sampled_fixed": (bool(f.dual_loop.stable), fixed),
-    }
+def _values(analysis: DesignAnalysis) -> Values:
+    """Per plant (nominal first) and loop: stable, and each requirement's value (absent:
+    not a figure of it; the error bound is the nominal fixed-point controller's)."""
+    out: Values = {}
+    for plant in analysis.robustness.plants:
+        for loop, figures in plant.loops().items():
+            values = {key: value for key, value in asdict(figures).items() if key in BOUNDS}
+            if plant.name == NOMINAL and loop == "sampled_fixed":
+                values["error_bound_command_lsb"] = analysis.fixed.error_bound_command_lsb
+            out[plant.name, loop] = (figures.stable, values)
+    return out
 
 
 def check_requirements(analysis: DesignAnalysis) -> RequirementsResult:
@@ -106,18 +95,18 @@ def check_requirements(analysis: DesignAnalysis) -> RequirementsResult:
     values = _values(analysis)
     for requirement, limit in given.items():
         bound = BOUNDS[requirement]
-        for loop in LOOPS:
-            stable, figures = values[loop]
+        for (plant, loop), (stable, figures) in values.items():
             if requirement not in figures:
                 continue
             value = figures[requirement]
+            check = functools.partial(Check, requirement, bound, limit, loop, plant=plant)
             if not stable:
-                checks.append(Check(requirement, bound, limit, loop, value, False, "unstable"))
+                checks.append(check(value, False, "unstable"))
                 continue
             if value is None:
                 note = "no crossing" if "margin" in requirement else "beyond the analysed band"
-                checks.append(Check(requirement, bound, limit, loop, None, True, note))
+                checks.append(check(None, True, note))
                 continue
             met = bool(value >= limit if bound == "min" else value <= limit)
-            checks.append(Check(requirement, bound, limit, loop, float(value), met))
+            checks.append(check(float(value), met))
     return RequirementsResult(tuple(checks))

@@ -17,6 +17,7 @@ from nrcgen._json import round_floats
 from nrcgen.analysis.continuous import InnerLoop
 from nrcgen.analysis.tuning import PAPER_GAIN_MARGIN_DB, PAPER_PHASE_MARGIN_DEG
 from nrcgen.codegen import environment
+from nrcgen.design.schema import NOMINAL
 from nrcgen.fixed.requirements import LOOPS
 from nrcgen.report import numbers
 from nrcgen.report.numbers import for_key, show
@@ -42,6 +43,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         "limit_cycles": limit_cycle_tables(data.get("limit_cycles")),
         "hardware": hardware_tables(data),
         "requirements": requirements_table(data),
+        "robustness": robustness_table(data),
     }
     return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
@@ -442,19 +444,25 @@ REQUIREMENT_LOOP_TITLES = {
 
 def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
     """report.json's ``requirements`` as a table (None without): a row per requirement
-    ("GM >= 6.00 dB"), a column per loop with the value and met / NOT MET ("-": not a
-    figure of that loop), and the verdict."""
+    and plant ("GM >= 6.00 dB", a variant's rows named "(plant NAME)"), a column per loop
+    with the value and met / NOT MET ("-": not a figure of that loop), and the verdict."""
     requirements = data.get("requirements")
     if not isinstance(requirements, Mapping):
         return None
     checks = list(requirements.get("checks") or [])
     rows = []
-    for name in dict.fromkeys(str(c["requirement"]) for c in checks):
-        mine = {c["loop"]: c for c in checks if c["requirement"] == name}
+    keys = dict.fromkeys((str(c["requirement"]), str(c.get("plant", NOMINAL))) for c in checks)
+    for name, plant in keys:
+        mine = {
+            c["loop"]: c
+            for c in checks
+            if c["requirement"] == name and c.get("plant", NOMINAL) == plant
+        }
         first = next(iter(mine.values()))
         label, unit = REQUIREMENT_LABELS.get(name, (name, ""))
         sign = ">=" if first["bound"] == "min" else "<="
-        row = [f"{label} {sign} {numbers.for_key(name, first['limit'])} {unit}".rstrip()]
+        where = "" if plant == NOMINAL else f" (plant {plant})"
+        row = [f"{label} {sign} {numbers.for_key(name, first['limit'])} {unit}".rstrip() + where]
         for loop in LOOPS:
             check = mine.get(loop)
             if check is None:
@@ -478,3 +486,53 @@ def requirements_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
         "rows": rows,
         "verdict": verdict,
     }
+
+
+#: How the robustness table names each figure of a loop (name, unit), in its row order.
+ROBUSTNESS_LABELS = {
+    "gain_margin_db": ("GM", "dB"),
+    "phase_margin_deg": ("PM", "deg"),
+    "crossover_hz": ("crossover", "Hz"),
+    "bandwidth_1db_hz": ("+-1 dB bandwidth", "Hz"),
+    "bandwidth_3db_hz": ("+-3 dB bandwidth", "Hz"),
+    "peak_tyr_db": ("peak T_yr", "dB"),
+    "peak_syn_db": ("peak S_yn", "dB"),
+    "resonant_damping_ratio": ("resonant damping ratio", ""),
+}
+#: The mark of the worst plant's value in the robustness table.
+WORST_MARK = " (worst)"
+
+
+def _plant_change(plant: Mapping[str, Any]) -> str:
+    """What a plant of the robustness table is: the nominal, its changes, or a whole plant."""
+    if plant["name"] == NOMINAL:
+        return "the design's plant"
+    changes = plant.get("changes") or {}
+    return numbers.for_key("", dict(changes)) if changes else "whole plant"
+
+
+def robustness_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """report.json's ``robustness`` as a table (None without): a column per plant (the
+    nominal first), a row per loop and figure; the worst plant's value of each figure
+    marked (:data:`WORST_MARK`), an unstable loop "UNSTABLE"; "-": no crossing (a margin)
+    or beyond the analysed band (a bandwidth)."""
+    robustness = data.get("robustness")
+    if not isinstance(robustness, Mapping):
+        return None
+    plants = list(robustness.get("plants") or [])
+    worst = robustness.get("worst") or {}
+    rows = [["", "plant", *(_plant_change(plant) for plant in plants)]]
+    for loop in LOOPS:
+        title = REQUIREMENT_LOOP_TITLES[loop]
+        for key, what in (("stable", "dual loop"), ("inner_stable", "inner loop")):
+            states = ("stable" if plant[loop][key] else "UNSTABLE" for plant in plants)
+            rows.append([title, what, *states])
+        for figure, (label, unit) in ROBUSTNESS_LABELS.items():
+            cells = []
+            for plant in plants:
+                text = numbers.for_key(figure, plant[loop][figure])
+                if worst.get(loop, {}).get(figure) == plant["name"]:
+                    text += WORST_MARK
+                cells.append(text)
+            rows.append([title, f"{label} ({unit})" if unit else label, *cells])
+    return {"columns": ["loop", "figure", *(plant["name"] for plant in plants)], "rows": rows}

@@ -48,6 +48,15 @@ CONTINUOUS = {"color": "black", "dash": "-", "label": "continuous design"}
 FLOAT = {"color": "tab:blue", "dash": "--", "label": "sampled, float controller"}
 FIXED = {"color": "tab:red", "dash": ":", "label": "sampled, fixed-point controller"}
 WHOLE_CONTROLLER: dict[str, Part] = {"C_t": "tracker", "C_d": "damping"}
+#: The plant variants' colours (sampled loop, fixed-point controller), in turn.
+VARIANT_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
+
+
+def variant_style(index: int, name: str) -> dict[str, Any]:
+    """How the ``index``-th plant variant's sampled fixed-point response is drawn."""
+    color = VARIANT_COLORS[index % len(VARIANT_COLORS)]
+    label = f"plant {name}, fixed"
+    return {"color": color, "dash": "-", "width": 0.9, "label": label, "zorder": 1.5}
 
 
 # ---------------------------------------------------------------------------------------
@@ -266,16 +275,21 @@ def _sampled(design: Design, controller: DiscreteController, omega: Array) -> di
 def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[str, Any]:
     """``freq_hz`` and the loop functions (G, C_t, C_d, G_d, L, T_yr, S_yn, PS_yd,
     T_xr_prime, S_xn) of the ``continuous`` design (exact delay), the sampled loop with
-    the ``float`` discrete controller and with the ``fixed`` (quantized) controller.
+    the ``float`` discrete controller and with the ``fixed`` (quantized) controller, and
+    ``variants``: per plant variant, its sampled loop with the fixed-point controller.
     Default grid: the loop plots' (:func:`frequency_grid_hz`)."""
     design = analysis.fixed.design
     f = np.asarray(frequency_grid_hz(design) if freq_hz is None else freq_hz)
     w = 2.0 * math.pi * f
+    quantized = fixed_controller(analysis.fixed)
     return {
         "freq_hz": f,
         "continuous": loop_responses(design, w, parts=analysis.discretized.sections),
         "float": _sampled(design, analysis.discretized.controller, w),
-        "fixed": _sampled(design, fixed_controller(analysis.fixed), w),
+        "fixed": _sampled(design, quantized, w),
+        "variants": {
+            variant.name: _sampled(variant.design, quantized, w) for variant in analysis.variants
+        },
     }
 
 
@@ -293,10 +307,14 @@ def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | N
     top.plot(f, _db(data["continuous"]["G_d"]), **{**CONTINUOUS, "label": "|G_d| continuous"})
     top.plot(f, _db(data["float"]["G_d"]), **{**FLOAT, "label": "|G_d| sampled, float"})
     top.plot(f, _db(data["fixed"]["G_d"]), **{**FIXED, "label": "|G_d| sampled, fixed"})
+    variants = data.get("variants", {})
+    for index, (name, loops) in enumerate(variants.items()):
+        top.plot(f, _db(loops["G_d"]), **variant_style(index, name))
     _scale_db(
         top,
         f,
-        [_db(data[kind][key]) for kind in ("continuous", "float", "fixed") for key in ("G", "G_d")],
+        [_db(data[kind][key]) for kind in ("continuous", "float", "fixed") for key in ("G", "G_d")]
+        + [_db(loops["G_d"]) for loops in variants.values()],
         design.nyquist_hz,
     )
     bottom.plot(
@@ -487,10 +505,14 @@ def dual_loop_plot(analysis: DesignAnalysis, data: dict[str, Any] | None = None)
         ax.plot(f, _db(data["continuous"][key]), **CONTINUOUS)
         ax.plot(f, _db(data["float"][key]), **FLOAT)
         ax.plot(f, _db(data["fixed"][key]), **FIXED)
+        variants = data.get("variants", {})
+        for index, (name, loops) in enumerate(variants.items()):
+            ax.plot(f, _db(loops[key]), **variant_style(index, name))
         _scale_db(
             ax,
             f,
-            [_db(data[kind][key]) for kind in ("continuous", "float", "fixed")],
+            [_db(data[kind][key]) for kind in ("continuous", "float", "fixed")]
+            + [_db(loops[key]) for loops in variants.values()],
             design.nyquist_hz,
         )
         _mark_f1(ax, design)
@@ -870,12 +892,14 @@ CAPTIONS = {
         "loops",
         "Dual loop (paper Figs. 16-18): |T_yr|, |S_yn|, |PS_yd|, |T'_xr|, |S_xn| and the outer "
         "open loop |L| of the continuous design (exact delay) and of the sampled loop "
-        "(z = e^{jwT}, exact ZOH plant) with the float and with the fixed-point controller.",
+        "(z = e^{jwT}, exact ZOH plant) with the float and with the fixed-point controller; "
+        "thin solid lines: the fixed-point controller on each plant variant.",
     ),
     "inner_loop_magnitude": (
         "loops",
         "Plant |G| and inner loop |G_d| (paper Figs. 8/10): continuous and sampled, float and "
-        "fixed-point NRC; below, the relative deviation fixed vs float (largest at DC, where "
+        "fixed-point NRC (thin solid lines: |G_d| of each plant variant, sampled, fixed "
+        "point); below, the relative deviation fixed vs float (largest at DC, where "
         "gamma_eff sets the gain g/(1 - gamma_eff)).",
     ),
     "inner_loop_poles": (

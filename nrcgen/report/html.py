@@ -24,6 +24,7 @@ from nrcgen.report.data import (
     loop_rows,
     report_environment,
     requirements_table,
+    robustness_table,
     round_floats,
     show,
 )
@@ -237,6 +238,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "limit_cycles": limit_cycle_tables(r.get("limit_cycles")),
         "hardware": hardware_tables(r),
         "requirements": requirements_table(r),
+        "robustness": robustness_table(r),
         "figures": figures,
     }
 

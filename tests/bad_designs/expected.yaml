@@ -28,7 +28,7 @@ python_object_new.yaml: "line 4, column 7: YAML syntax error: could not determin
 python_name.yaml: "line 18, column 7: YAML syntax error: could not determine a constructor for the tag 'tag:yaml.org,2002:python/name:os.system'"
 
 # --- keys and types
-unknown_key.yaml: "plant\\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, gain, modes"
+unknown_key.yaml: "plant\\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, gain, modes, variants"
 unknown_key_newline.yaml: "'kp\\\\nnrcgen: error: forged': unknown key 'kp\\\\nnrcgen: error: forged'; valid keys: accept, .*"
 unknown_key_escape.yaml: "'\\\\x1b\\[2J\\\\x1b\\[31mred': unknown key '\\\\x1b\\[2J\\\\x1b\\[31mred'; valid keys: accept, .*"
 unknown_key_cyrillic.yaml: "'pl\\\\u0430nt': unknown key 'pl\u0430nt'; valid keys: accept, .*"
