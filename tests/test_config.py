@@ -56,7 +56,8 @@ CASES: list[tuple[str, Mutation, str]] = [
     (
         "unknown key",
         _set("plant.mdoes", 1),
-        r"plant\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, fit, frf, gain, modes",
+        r"plant\.mdoes: unknown key 'mdoes'; valid keys: actuator_hz, delay_s, fit, frf, gain, "
+        r"modes, variants",
     ),
     (
         "unknown top key",

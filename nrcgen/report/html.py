@@ -25,6 +25,7 @@ from nrcgen.report.data import (
     measured_plant_tables,
     report_environment,
     requirements_table,
+    robustness_table,
     round_floats,
     show,
 )
@@ -239,6 +240,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "hardware": hardware_tables(r),
         "requirements": requirements_table(r),
         "measured_plant": measured_plant_tables(r),
+        "robustness": robustness_table(r),
         "figures": figures,
     }
 
