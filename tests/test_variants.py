@@ -274,7 +274,7 @@ def test_requirements_fail_on_a_variant(tmp_path: Path, capsys: pytest.CaptureFi
                 }
             ],
             r"plant\.variants\[0\]\.plant\.variants: unknown key 'variants'; valid keys: "
-            r"actuator_hz, delay_s, gain, modes$",
+            r"actuator_hz, delay_s, fit, frf, gain, modes$",
         ),
         (
             [{"name": f"v{i}", "gain_scale": 1.0} for i in range(17)],
