@@ -55,9 +55,26 @@ def canonical_design(design: Design) -> str:
     """The validated design as YAML (sorted keys): what verify rebuilds the model from. A
     measured plant's file is the build's copy (:data:`FRF_FILE`), named with its digest."""
     data = design.model_dump(mode="json")
-    if design.plant.frf is not None:
-        data["plant"]["frf"]["file"] = FRF_FILE
+    for path, (keys, _) in measured_files(design).items():
+        entry = data
+        for key in keys:
+            entry = entry[key]
+        entry["frf"]["file"] = path
     return yaml.safe_dump(data, sort_keys=True, allow_unicode=False)
+
+
+def measured_files(design: Design) -> dict[str, tuple[tuple[Any, ...], str]]:
+    """A build's copies of the measured responses (the nominal plant's :data:`FRF_FILE`,
+    a measured variant's ``plant_frf_NAME.csv``): path -> (where its ``frf`` sits in the
+    design's dump, the CSV text)."""
+    out: dict[str, tuple[tuple[Any, ...], str]] = {}
+    if design.plant.frf is not None:
+        out[FRF_FILE] = (("plant",), design.plant.frf.points.csv())
+    for index, variant in enumerate(design.plant.variants):
+        if variant.plant is not None and variant.plant.frf is not None:
+            path = f"plant_frf_{variant.name}.csv"
+            out[path] = (("plant", "variants", index, "plant"), variant.plant.frf.points.csv())
+    return out
 
 
 Progress = Callable[[str], None]
@@ -218,9 +235,7 @@ def build_files(
     report["build"] = {
         "version": __version__,
         "design_hash": digest,
-        "files": sorted(
-            [*files, *REPORT_FILES, "design.yaml", *([FRF_FILE] if design.plant.frf else [])]
-        ),
+        "files": sorted([*files, *REPORT_FILES, "design.yaml", *measured_files(design)]),
         "latency_cycles": clocked.latency_cycles,
         "cycles_per_sample": clocked.cycles_per_sample,
         "clock_hz": design.clock_hz,
@@ -233,8 +248,8 @@ def build_files(
     report_data = json.loads(files["report/report.json"])
     files["report/report.html"] = html_report.render_html(report_data, images)
     files["design.yaml"] = canonical_design(design)
-    if design.plant.frf is not None:
-        files[FRF_FILE] = design.plant.frf.points.csv()
+    for path, (_, text) in measured_files(design).items():
+        files[path] = text
     files[MARKER] = f"nrcgen {__version__} build of {design.name} ({digest})\n"
     return files
 
@@ -326,8 +341,12 @@ def write_report(
     with _outdir.locked(out_dir, waiting, notes) as journal:
         build = out_dir / name
         if not (build.is_symlink() or build.exists()):
-            kept = (*REPORT_FILES, "design.yaml", FRF_FILE, MARKER)
-            keep = {path: files[path] for path in kept if path in files}
+            kept = (*REPORT_FILES, "design.yaml", MARKER)
+            keep = {
+                path: text
+                for path, text in files.items()
+                if path in kept or (path.startswith("plant_frf") and path.endswith(".csv"))
+            }
             _outdir.replace(out_dir, journal, "", name, keep, files[MARKER])
             return build / "report"
         if not _outdir.is_real_dir(build) or not _outdir.marker_names(

@@ -890,6 +890,29 @@ def _weights_problem(plant: Plant, path: str) -> str | None:
     return None
 
 
+def _measured_problem(design: Design, plant: PlantModel, at: str) -> str | None:
+    """A measured plant's data covers the analysed band: up to Nyquist, and from a tenth
+    of its first mode (None: no data, or it does)."""
+    frf = plant.frf
+    if frf is None:
+        return None
+    nyquist = design.nyquist_hz
+    first, last = frf.points.freq_hz[0], frf.points.freq_hz[-1]
+    lowest_needed = MEASURED_LOW_END_FRACTION * plant.modes[0].freq_hz
+    if last < nyquist:
+        return (
+            f"{at}: the analysis needs the response up to Nyquist ({nyquist:g} Hz "
+            f"for sample_time_s {design.sample_time_s:g}); the data ends at {last:g} Hz"
+        )
+    if first > lowest_needed:
+        return (
+            f"{at}: the analysis needs the response from {lowest_needed:g} Hz "
+            f"({MEASURED_LOW_END_FRACTION:g} x the first mode, for G(0) and the loops "
+            f"below crossover); the data starts at {first:g} Hz"
+        )
+    return None
+
+
 def _variant_problem(design: Design, index: int, variant: PlantVariant) -> str | None:
     """A variant's plant within the nominal plant's limits: frequencies in the analysed
     band, damping ratios in (0, 1), the gain's range, a delay >= 0, the state count."""
@@ -906,8 +929,10 @@ def _variant_problem(design: Design, index: int, variant: PlantVariant) -> str |
         for key, freq in freqs:
             if not lowest <= freq < nyquist:
                 return f"{at}.plant.{key}: must be in {band}, not {freq:g} Hz"
-        return _states_problem(design, plant, f"{at}.plant.delay_s") or _weights_problem(
-            plant, f"{at}.plant.modes"
+        return (
+            _states_problem(design, plant, f"{at}.plant.delay_s")
+            or _weights_problem(plant, f"{at}.plant.modes")
+            or _measured_problem(design, plant, f"{at}.plant.frf")
         )
     changes = variant.changes()
     frequency_key = next(
@@ -977,21 +1002,9 @@ def check_design(design: Design) -> str | None:
                 f"{path}: {what}{verb} at least {FREQUENCY_MIN_FRACTION:g} x Nyquist "
                 f"({lowest:g} Hz for sample_time_s {design.sample_time_s:g}), not {freq:g} Hz"
             )
-    frf = design.plant.frf
-    if frf is not None:
-        first, last = frf.points.freq_hz[0], frf.points.freq_hz[-1]
-        lowest_needed = MEASURED_LOW_END_FRACTION * design.plant.modes[0].freq_hz
-        if last < nyquist:
-            return (
-                f"plant.frf: the analysis needs the response up to Nyquist ({nyquist:g} Hz "
-                f"for sample_time_s {design.sample_time_s:g}); the data ends at {last:g} Hz"
-            )
-        if first > lowest_needed:
-            return (
-                f"plant.frf: the analysis needs the response from {lowest_needed:g} Hz "
-                f"({MEASURED_LOW_END_FRACTION:g} x the first mode, for G(0) and the loops "
-                f"below crossover); the data starts at {first:g} Hz"
-            )
+    problem = _measured_problem(design, design.plant, "plant.frf")
+    if problem is not None:
+        return problem
     corner = design.damping.n * design.plant.modes[0].freq_hz
     if corner < NRC_CORNER_MIN_FRACTION * nyquist:
         return (
