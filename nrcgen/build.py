@@ -41,6 +41,7 @@ from nrcgen.report import figures as plots
 from nrcgen.report import html as html_report
 from nrcgen.report.data import render_markdown
 from nrcgen.sim import closedloop, limitcycles
+from nrcgen.sim.noise import describe as describe_noise
 from nrcgen.verify import vectors
 
 MARKER = _outdir.MARKER
@@ -79,8 +80,11 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
 
     The FRF grid and the trace frequencies come from the design's analytic loop, built
     once here: its band edges, crossover and resonances (``closedloop.default_frf_grid``,
-    ``closedloop.trace_frequencies``)."""
+    ``closedloop.trace_frequencies``). The design's ``noise:``, when declared, enters
+    Table I beside the noise-free figures (``closedloop.tracking_table``; the section's
+    ``noise``: its levels); the bandwidths and traces stay noise-free."""
     t = fixed.design.sample_time_s
+    noise = fixed.design.noise
     engines: tuple[closedloop.Engine, ...] = ("float", "bittrue")
     settle = closedloop.settle_samples(fixed)  # the same transient for every run
     loops = closedloop.analytic_loops(fixed, engines)  # the analytic T_yr, built once
@@ -90,6 +94,7 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
         engines=engines,
         skip=settle,
         loops=loops,
+        noise=noise,
     )
     bandwidths = closedloop.measured_bandwidths(fixed, engines, skip=settle, loops=loops)
     traces = {}
@@ -107,6 +112,9 @@ def closed_loop_section(fixed: FixedDesign) -> tuple[dict[str, Any], dict[str, A
             "output": result.measured[part],
         }
     section = {"amplitude": amplitude, "tracking_table": table, "bandwidths": bandwidths}
+    levels = describe_noise(noise, t)
+    if levels is not None:
+        section["noise"] = levels
     plot_data = {"frequencies_hz": trace_frequencies, "traces": traces, "table": table}
     return section, plot_data
 

@@ -338,6 +338,16 @@ def _closed_loop_rows(result: Any, start: int, stop: int) -> bytes:
 _ROWS_PER_WRITE = 65536
 
 
+def _noise_text(fixed: FixedDesign) -> str:
+    """The design's noise in words: each rms per sample and the seed."""
+    noise, ts = fixed.design.noise, fixed.design.sample_time_s
+    sensor, disturbance = noise.sensor_rms_at(ts), noise.disturbance_rms_at(ts)
+    return (
+        f"noise: sensor rms {numbers.figure(sensor)}, disturbance rms "
+        f"{numbers.figure(disturbance)}, seed {noise.seed}"
+    )
+
+
 def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> int:
     from nrcgen.sim.closedloop import MAX_SAMPLES, reference_signal, simulate_closed_loop
 
@@ -355,10 +365,20 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
     if output is not None:
         check_output(output)
     reference = reference_signal(args.reference, args.duration, ts)
-    result = simulate_closed_loop(fixed, reference, engine=args.engine)
+    declared = fixed.design.noise.declared
+    noisy = declared and not args.no_noise and args.engine != "continuous"
+    noise = fixed.design.noise if noisy else None
+    result = simulate_closed_loop(fixed, reference, engine=args.engine, noise=noise)
+    if not declared:
+        said = ""
+    elif noisy:
+        said = f"; {_noise_text(fixed)}"
+    else:
+        why = "--no-noise" if args.no_noise else "the continuous engine has no noise model"
+        said = f"; noise-free ({why})"
     if output is not None:
         with atomic_output(output) as stream:
-            header = f"# time_s reference measured position command  ({args.engine})\n"
+            header = f"# time_s reference measured position command  ({args.engine}{said})\n"
             stream.write(header.encode("ascii"))
             for start in range(0, len(reference), _ROWS_PER_WRITE):
                 stream.write(_closed_loop_rows(result, start, start + _ROWS_PER_WRITE))
@@ -368,7 +388,7 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
         f"{len(reference)} samples closed loop ({args.engine}); max |y - r| = "
         f"{numbers.figure(float(max(abs(error))))}, "
         f"rms {numbers.figure(float((error**2).mean() ** 0.5))}; "
-        f"overflow/saturation events: {events or 'none'}",
+        f"overflow/saturation events: {events or 'none'}{said}",
         file=sys.stderr,
     )
     return 0
@@ -555,6 +575,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulate_cmd.add_argument("--reference", help="sine:F:A | step:A | chirp:F0:F1:A | file:PATH")
     simulate_cmd.add_argument("--duration", type=float, help="closed-loop duration in seconds")
+    simulate_cmd.add_argument(
+        "--no-noise",
+        action="store_true",
+        help="with --closed-loop: leave out the design file's noise (sensor, disturbance)",
+    )
     simulate_cmd.set_defaults(run=_cmd_simulate)
     build_cmd = commands.add_parser("build", help="generate C, VHDL, vectors and reports")
     build_cmd.add_argument("design", help="design.yaml")

@@ -134,6 +134,9 @@ MAX_SECTIONS = MAX_NOTCHES + 4
 LOAD_ETA_MIN = 0.1
 #: hardware.clock_hz (and vhdl.clock_hz), Hz.
 CLOCK_MIN_HZ, CLOCK_MAX_HZ = 1e3, 1e10
+#: noise.seed is below this (numpy's SeedSequence takes any nonnegative int; a file's seed
+#: fits a signed 64-bit integer, as every YAML and JSON reader keeps it).
+NOISE_SEED_LIMIT = 2**63
 
 
 class _Section(BaseModel):
@@ -431,6 +434,74 @@ class Requirements(_Section):
         return {k: v for k, v in self.model_dump().items() if v is not None}
 
 
+def _non_negative(value: float | None) -> float | None:
+    if value is not None and not value >= 0:
+        raise ValueError(f"must be >= 0, not {value!r}")
+    return value
+
+
+class Noise(_Section):
+    """Sensor noise and a process disturbance in the closed-loop simulation (extension,
+    issue 16): white and Gaussian, one value per sample, each level an rms or a one-sided
+    density (rms = density sqrt(fs/2), fs = 1/T). The sensor noise (measured units) is
+    added to the position before the ADC quantizes it (the controller sees it); the
+    disturbance (command units) is added to the command at the plant input and held with it
+    over the period. ``seed``: the generators (:func:`nrcgen.sim.noise.noise_samples`).
+    Nothing given: no noise (``nrcgen simulate --closed-loop`` and Table I as without the
+    section)."""
+
+    sensor_rms: Finite | None = None
+    sensor_density_per_sqrt_hz: Finite | None = None
+    disturbance_rms: Finite | None = None
+    disturbance_density_per_sqrt_hz: Finite | None = None
+    seed: int = 0
+
+    _levels = field_validator(
+        "sensor_rms",
+        "sensor_density_per_sqrt_hz",
+        "disturbance_rms",
+        "disturbance_density_per_sqrt_hz",
+    )(_non_negative)
+
+    @field_validator("seed")
+    @classmethod
+    def _seed(cls, value: int) -> int:
+        if not 0 <= value < NOISE_SEED_LIMIT:
+            raise ValueError(f"must be in [0, 2**63), not {value!r}")
+        return value
+
+    @property
+    def declared(self) -> bool:
+        """A level is given (zero included): the simulations show the figures with noise."""
+        return any(
+            value is not None
+            for value in (
+                self.sensor_rms,
+                self.sensor_density_per_sqrt_hz,
+                self.disturbance_rms,
+                self.disturbance_density_per_sqrt_hz,
+            )
+        )
+
+    def sensor_rms_at(self, sample_time_s: float) -> float:
+        """The sensor noise's rms per sample (measured units; 0.0 when not given)."""
+        return _rms(self.sensor_rms, self.sensor_density_per_sqrt_hz, sample_time_s)
+
+    def disturbance_rms_at(self, sample_time_s: float) -> float:
+        """The disturbance's rms per sample (command units; 0.0 when not given)."""
+        return _rms(self.disturbance_rms, self.disturbance_density_per_sqrt_hz, sample_time_s)
+
+
+def _rms(rms: float | None, density: float | None, sample_time_s: float) -> float:
+    """White noise sampled at fs = 1/T: a one-sided density D over [0, fs/2] has the
+    variance D^2 fs/2."""
+    if rms is not None:
+        return rms
+    if density is not None:
+        return density * math.sqrt(0.5 / sample_time_s)
+    return 0.0
+
+
 class Accept(_Section):
     """Explicit acceptance of designs nrcgen otherwise refuses (extension)."""
 
@@ -482,6 +553,7 @@ class Design(_Section):
     vhdl: Vhdl = Field(default_factory=Vhdl)
     hardware: Hardware = Field(default_factory=Hardware)
     requirements: Requirements = Field(default_factory=Requirements)
+    noise: Noise = Field(default_factory=Noise)
     accept: Accept = Field(default_factory=Accept)
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
 
@@ -721,6 +793,15 @@ def check_design(design: Design) -> str | None:
             "fixed_point.nrc_structure: must be 'auto', 'split' or 'df1' with method 'zoh' "
             "(the ZOH NRC is not an all-pass), not 'allpass'"
         )
+    noise = design.noise
+    for signal in ("sensor", "disturbance"):
+        if getattr(noise, f"{signal}_rms") is not None and (
+            getattr(noise, f"{signal}_density_per_sqrt_hz") is not None
+        ):
+            return (
+                f"noise.{signal}_density_per_sqrt_hz: give at most one of "
+                f"noise.{signal}_rms and noise.{signal}_density_per_sqrt_hz, not both"
+            )
     limit = design.tracking.integrator_limit
     if limit is not None and design.tracking.wi_hz == 0:
         return f"tracking.integrator_limit: must be null without an integrator, not {limit!r}"

@@ -124,6 +124,21 @@ def _tracking(data: Any) -> dict[str, Any] | None:
     return {"columns": keys, "rows": _rows(table, keys)}
 
 
+def _noise(closed_loop: Any) -> str | None:
+    """The sentence over the tracking table when the design declares noise (its columns
+    ``*_noise``), or None."""
+    noise = (closed_loop or {}).get("noise")
+    if not isinstance(noise, Mapping):
+        return None
+    return (
+        "The *_noise columns are the runs with the design file's noise: sensor rms "
+        f"{numbers.figure(noise.get('sensor_rms'))} (measured units, before the ADC), "
+        f"disturbance rms {numbers.figure(noise.get('disturbance_rms'))} (command units, "
+        f"at the plant input), seed {show(noise.get('seed'))}; the others are noise-free. "
+        "rms_over_max = e_rms/e_max (1/sqrt 2 = 0.707 for a sinusoidal error)."
+    )
+
+
 def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[str, Any]:
     """Everything report.html.j2 prints, as strings (numbers: report.json's values rounded
     by :mod:`nrcgen.report.numbers`)."""
@@ -231,6 +246,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "tracking": _tracking(
             r.get("tracking") or (r.get("closed_loop") or {}).get("tracking_table")
         ),
+        "noise": _noise(r.get("closed_loop")),
         "measured_error": _measured_error(r.get("fixed", {}).get("measured_error")),
         "mutation": _mutation(r.get("fixed", {}).get("mutation_coverage")),
         "bandwidths": _bandwidths((r.get("closed_loop") or {}).get("bandwidths")),

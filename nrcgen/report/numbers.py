@@ -220,7 +220,8 @@ def coefficient(value: object, fmt: int | Mapping[str, Any]) -> str:
 def for_key(key: str, value: object) -> str:
     """A report.json value by the unit its key names (docs/report.md): ``_db``, ``_deg``,
     ``_hz`` (``_mhz``), ``_lsb`` (also before a further suffix: ``phase_lag_deg_sampled``), a final
-    ``_rad_s`` or ``_s``; gamma, damping ratio and ratio keys by name;
+    ``_rad_s`` or ``_s``; gamma, damping ratio and ratio keys (``over_bound``,
+    ``over_max``, ``rel_error``, ``one_minus``) by name;
     a mapping as 'key: value, ...', a list as 'a, b'; anything else :func:`figure`."""
     if isinstance(value, Mapping):
         return ", ".join(f"{k}: {for_key(str(k), v)}" for k, v in value.items()) or "-"
@@ -246,7 +247,8 @@ def _by_key(key: str) -> Callable[[object], str]:
         return gamma
     if "damping_ratio" in name:
         return damping
-    if "over_bound" in name or "rel_error" in name or name.startswith("one_minus"):
+    ratios = ("over_bound", "over_max", "rel_error")
+    if any(part in name for part in ratios) or name.startswith("one_minus"):
         return ratio
     return figure
 

@@ -12,7 +12,9 @@ The loop of Sec. II, u = C_t (r - y) - C_d y, closed around the real plant model
 * the controller is one of three engines: ``bittrue`` (the integer schedule exactly as the
   generated C and VHDL compute it), ``float`` (the same structure and quantized
   coefficients without rounding: :func:`nrcgen.sim.engine.simulate_float`), or ``continuous``
-  (the ideal analog loop, see :func:`simulate_closed_loop`).
+  (the ideal analog loop, see :func:`simulate_closed_loop`);
+* optionally the design file's ``noise:`` (:mod:`nrcgen.sim.noise`): white sensor noise
+  before the ADC and a process disturbance at the plant input (``bittrue`` and ``float``).
 
 On that loop: the tracking errors of Sec. V-E (Table I: e_max and e_rms after removing the
 phase lag, t_d = phi_l/(360 f), N_d = round(|t_d|/t_s)), the frequency response T_yr
@@ -36,13 +38,14 @@ from nrcgen._files import open_regular
 from nrcgen.analysis import continuous as analysis
 from nrcgen.analysis.sampled import sampled_loop_responses
 from nrcgen.controller.sections import discretize
-from nrcgen.design.schema import Design
+from nrcgen.design.schema import Design, Noise
 from nrcgen.errors import DesignError, NrcgenError
 from nrcgen.fixed.arithmetic import FxFormat
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.lti.plant import sampled_plant
 from nrcgen.sim import loops, native
 from nrcgen.sim.native import Implementation
+from nrcgen.sim.noise import NoiseSamples, noise_samples
 from nrcgen.sim.plant import ZohPlant, plant_rows
 
 Array = np.ndarray
@@ -120,7 +123,9 @@ class ClosedLoopResult:
     ``*_codes``: the raw codes (None for ``continuous``). ``events``: overflow/saturation
     counts per node, ``adc`` and ``reference`` for saturated input codes, and for
     ``continuous`` ``command_out_of_range`` (samples where the ideal command leaves the
-    command format's range; it is not clamped).
+    command format's range; it is not clamped). ``noise``: the sensor noise (added to
+    ``position`` before the ADC) and the disturbance (added to ``command`` at the plant
+    input) of the run, :class:`~nrcgen.sim.noise.NoiseSamples` (both None without noise).
     """
 
     engine: Engine
@@ -134,6 +139,7 @@ class ClosedLoopResult:
     measured_codes: Array | None = None
     command_codes: Array | None = None
     events: dict[str, int] = field(default_factory=dict)
+    noise: NoiseSamples = field(default_factory=NoiseSamples)
 
 
 def _check_engine(engine: str) -> None:
@@ -165,13 +171,18 @@ def simulate_closed_loop(
     engine: Engine = "bittrue",
     oversample: int = OVERSAMPLE,
     implementation: Implementation = "auto",
+    noise: Noise | None = None,
 ) -> ClosedLoopResult:
     """The dual loop u = C_t (r - y) - C_d y (Sec. II) on the ZOH plant, from zero state.
 
     ``reference``: physical values at t_k = k T (T = ``design.sample_time_s``).
 
     ``bittrue`` / ``float``: per sample, y(t_k) from the plant, its ADC code, the command
-    from the engine (raw codes in), the DAC value held until t_k+1.
+    from the engine (raw codes in), the DAC value held until t_k+1. ``noise`` (the design
+    file's ``noise:``, ``fixed.design.noise``; None: none): white sensor noise added to
+    y(t_k) before the ADC, a disturbance added to the held command at the plant input,
+    drawn before the run (:func:`nrcgen.sim.noise.noise_samples`: seeded, the same for
+    both implementations).
 
     ``continuous``: the ideal analog loop, linear (no ADC, no DAC saturation, no integrator
     clamp). Each continuous section (:func:`nrcgen.controller.sections.sections`: the
@@ -198,7 +209,13 @@ def simulate_closed_loop(
     design = fixed.design
     ts = design.sample_time_s
     time_s = np.arange(values.size) * ts
+    drawn = noise_samples(noise, values.size, ts)
     if engine == "continuous":
+        if drawn.any:
+            raise NrcgenError(
+                "noise: the continuous engine has no noise model (the bittrue and float "
+                "engines apply it)"
+            )
         position, command = _simulate_continuous(design, values, oversample)
         cmd_fmt = fixed.command_format
         out_of_range = int(
@@ -217,16 +234,22 @@ def simulate_closed_loop(
     ref_codes, ref_saturated = to_codes(values, ref_fmt)
     fast = _use_fast(fixed, engine, values.size, implementation)
     codes: Array | None = None
+    sensor, disturbance = drawn.sensor, drawn.disturbance
     if engine == "bittrue":
         if fast:
-            run = native.kernel_bittrue_loop(fixed, ref_codes)
+            run = native.kernel_bittrue_loop(
+                fixed, ref_codes, sensor=sensor, disturbance=disturbance
+            )
         else:  # the rounding residues are not used here
-            run = loops.reference_bittrue_loop(fixed, ref_codes, observe=False)
+            run = loops.reference_bittrue_loop(
+                fixed, ref_codes, observe=False, sensor=sensor, disturbance=disturbance
+            )
         command_codes = run.command.astype(np.int64)
         command = command_codes * float(cmd_fmt.lsb)
         codes = command_codes
     else:
-        run = (native.kernel_float_loop if fast else loops.reference_float_loop)(fixed, ref_codes)
+        loop = native.kernel_float_loop if fast else loops.reference_float_loop
+        run = loop(fixed, ref_codes, sensor=sensor, disturbance=disturbance)
         command = run.command
     events = {name: count for name, count in run.events.items() if count}
     if run.adc_saturated:
@@ -247,6 +270,7 @@ def simulate_closed_loop(
         measured_codes=measured_codes,
         command_codes=codes,
         events=events,
+        noise=drawn,
     )
 
 
@@ -754,6 +778,7 @@ def tracking_table(
     output: str = "measured",
     skip: int | None = None,
     loops: Mapping[str, AnalyticLoop] | None = None,
+    noise: Noise | None = None,
 ) -> list[dict[str, object]]:
     """Table I of the paper in simulation: e_max, e_rms per frequency and engine.
 
@@ -771,9 +796,18 @@ def tracking_table(
     bittrue, ``continuous``): ``phase_lag_deg_K``, ``delay_samples_K`` (N_d),
     ``e_max_predicted_K``, ``e_rms_predicted_K``; per engine E: ``e_max_E``, ``e_rms_E``,
     ``samples_E`` (compared samples), ``events_E``.
+
+    ``noise`` (the design file's ``noise:``), when it declares a level
+    (:attr:`~nrcgen.design.schema.Noise.declared`): every ``bittrue`` and ``float`` run is
+    made twice, noise-free and with the noise (the same reference, transient and window;
+    each run draws its noise from the seed afresh, :func:`nrcgen.sim.noise.noise_samples`),
+    the second's figures under E = ``<engine>_noise``; and per engine both runs get
+    ``rms_over_max_E`` = e_rms / e_max (1/sqrt 2 for a clean sinusoidal error; None when
+    e_max is 0). The ``continuous`` engine has no noise model: it runs noise-free only.
     """
     if output not in ("measured", "position"):
         raise NrcgenError(f"output must be 'measured' or 'position', not {output!r}")
+    noisy = noise is not None and noise.declared
     for engine in engines:
         _check_engine(engine)
     ts = fixed.design.sample_time_s
@@ -802,20 +836,28 @@ def tracking_table(
             shift = _round_half_away(lag / (360.0 * freq) / ts)
             n = settle + window + max(shift, 0)
             t = np.arange(n) * ts
-            result = simulate_closed_loop(fixed, amp * np.sin(w * t), engine)
-            errors = tracking_errors(
-                result.reference, getattr(result, output), ts, freq, lag, settle
-            )
             t_yr = complex(responses[engine](np.array([w]))[0])
             predicted = amp * abs(1.0 - t_yr * np.exp(1j * w * shift * ts))
             row[f"phase_lag_deg_{kind}"] = lag
             row[f"delay_samples_{kind}"] = shift
-            row[f"e_max_{engine}"] = errors["e_max"]
-            row[f"e_rms_{engine}"] = errors["e_rms"]
             row[f"e_max_predicted_{kind}"] = float(predicted)
             row[f"e_rms_predicted_{kind}"] = float(predicted / math.sqrt(2.0))
-            row[f"samples_{engine}"] = errors["samples"]
-            row[f"events_{engine}"] = dict(result.events)
+            runs: list[tuple[str, Noise | None]] = [(engine, None)]
+            if noisy and engine != "continuous":
+                runs.append((f"{engine}_noise", noise))
+            for name, added in runs:
+                result = simulate_closed_loop(fixed, amp * np.sin(w * t), engine, noise=added)
+                errors = tracking_errors(
+                    result.reference, getattr(result, output), ts, freq, lag, settle
+                )
+                row[f"e_max_{name}"] = errors["e_max"]
+                row[f"e_rms_{name}"] = errors["e_rms"]
+                if noisy:
+                    row[f"rms_over_max_{name}"] = (
+                        errors["e_rms"] / errors["e_max"] if errors["e_max"] > 0 else None
+                    )
+                row[f"samples_{name}"] = errors["samples"]
+                row[f"events_{name}"] = dict(result.events)
         rows.append(row)
     return rows
 

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from nrcgen.controller.program import OUTPUT
 from nrcgen.errors import NrcgenError
@@ -93,6 +94,8 @@ def reference_bittrue_loop(
     plant: PlantRows | None = None,
     *,
     dither: Codes | None = None,
+    sensor: npt.ArrayLike | None = None,
+    disturbance: npt.ArrayLike | None = None,
     inner_only: bool = False,
     trace: bool = False,
     trace_last: int | None = None,
@@ -107,6 +110,7 @@ def reference_bittrue_loop(
         raise ValueError("reference and measured must have the same length")
     if dither is not None and len(dither) != n:
         raise ValueError("dither must have one value per sample")
+    sensor_list, disturbance_list = _noise_lists(sensor, disturbance, n)
     stepper = BitTrueStepper(fixed)
     shifts = rounding_shifts(fixed) if observe else {}
     residue = dict.fromkeys(shifts, 0)
@@ -137,7 +141,8 @@ def reference_bittrue_loop(
         else:
             y = _position(zoh)
             positions.append(y)
-            code = adc.code(y, noise[k] if noise is not None else 0)
+            seen = y if sensor_list is None else y + sensor_list[k]
+            code = adc.code(seen, noise[k] if noise is not None else 0)
         r = as_reference_code(code, meas_fmt, ref_fmt) if inner_only else r_list[k]
         out = step(r, code)
         codes.append(code)
@@ -145,7 +150,8 @@ def reference_bittrue_loop(
         if trace and k >= trace_from:
             rows.append(stepper.values)
         if y_given is None:
-            zoh.advance(out * lsb_u)
+            held = out * lsb_u
+            zoh.advance(held if disturbance_list is None else held + disturbance_list[k])
     width = len(stepper.names)
     return LoopRun(
         position=np.array(positions, dtype=float) if measured is None else None,
@@ -157,6 +163,35 @@ def reference_bittrue_loop(
         adc_saturated=adc.saturated,
         trace=np.array(rows, dtype=np.int64).reshape(len(rows), width) if trace else None,
     )
+
+
+def checked_noise(
+    sensor: npt.ArrayLike | None, disturbance: npt.ArrayLike | None, samples: int
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The per-sample sensor noise and disturbance (:mod:`nrcgen.sim.noise`) as contiguous
+    float64 arrays (None stays None); ValueError unless each has one finite value per
+    sample. Both implementations of the loops check their noise here."""
+    out: list[np.ndarray | None] = []
+    for name, values in (("sensor", sensor), ("disturbance", disturbance)):
+        if values is None:
+            out.append(None)
+            continue
+        array = np.ascontiguousarray(values, dtype=np.float64)
+        if array.shape != (samples,):
+            raise ValueError(f"{name} must have one value per sample")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"{name} must be finite")
+        out.append(array)
+    return out[0], out[1]
+
+
+def _noise_lists(
+    sensor: npt.ArrayLike | None, disturbance: npt.ArrayLike | None, samples: int
+) -> tuple[list[float] | None, list[float] | None]:
+    """:func:`checked_noise` as lists of Python floats (the same doubles)."""
+    arrays = checked_noise(sensor, disturbance, samples)
+    lists = [None if array is None else array.tolist() for array in arrays]
+    return lists[0], lists[1]
 
 
 def float_loop_samples(
@@ -190,12 +225,17 @@ def reference_float_loop(
     inner_only: bool = False,
     saturate: bool = True,
     bias: dict[str, float] | None = None,
+    sensor: npt.ArrayLike | None = None,
+    disturbance: npt.ArrayLike | None = None,
 ) -> LoopRun:
     """The float engine alone on codes, or in the loop with the plant: as
     :func:`nrcgen.sim.native.kernel_float_loop` (``direct``: the controller reads y itself, no
     ADC; ``inner_only``: the reference input is the measured one; ``saturate``: the
-    command saturates; ``bias``: a constant added to a node's accumulator, value units)."""
+    command saturates; ``bias``: a constant added to a node's accumulator, value units;
+    ``sensor``, ``disturbance``: per-sample noise added to y before the ADC and to the
+    plant input, :mod:`nrcgen.sim.noise`)."""
     n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)
+    sensor_list, disturbance_list = _noise_lists(sensor, disturbance, n)
     stepper = FloatStepper(fixed, bias=bias, saturate=saturate)
     meas_fmt, ref_fmt = fixed.input_formats["measured"], fixed.input_formats["reference"]
     zoh = ZohPlant(plant if plant is not None else plant_rows(fixed.design))
@@ -213,10 +253,11 @@ def reference_float_loop(
         for k in range(n):
             y = _position(zoh)
             position[k] = y
+            seen = y if sensor_list is None else y + sensor_list[k]
             if direct:
-                y_value = y
+                y_value = seen
             else:
-                code = adc.code(y)
+                code = adc.code(seen)
                 measured_out[k] = code
                 y_value = code * y_scale
             if inner_only:
@@ -225,7 +266,7 @@ def reference_float_loop(
                 r_value = 0.0 if r_list is None else r_list[k] * r_scale
             out = stepper.step_values(r_value, y_value)
             command[k] = out
-            zoh.advance(out)
+            zoh.advance(out if disturbance_list is None else out + disturbance_list[k])
     return LoopRun(
         position=position if measured is None else None,
         measured=np.asarray(measured, dtype=np.int32) if measured is not None else measured_out,

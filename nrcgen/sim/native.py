@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args
 
 import numpy as np
+import numpy.typing as npt
 
 from nrcgen import __version__, codegen
 from nrcgen import _cache as cache
@@ -378,6 +379,8 @@ _LOOP_ARGTYPES = [
     _I32,  # reference
     _I32,  # measured_in
     _I32,  # dither
+    _F64,  # sensor
+    _F64,  # disturbance
     ctypes.c_int32,  # inner_only
     ctypes.c_int32,  # r_shift
     ctypes.POINTER(_Plant),
@@ -412,6 +415,8 @@ _FLOAT_ARGTYPES = [
     ctypes.c_double,  # y_scale
     ctypes.c_int64,  # y_low
     ctypes.c_int64,  # y_high
+    _F64,  # sensor
+    _F64,  # disturbance
     _F64,  # position
     _I32,  # measured_out
     _F64,  # command_out
@@ -480,6 +485,8 @@ def kernel_bittrue_loop(
     plant: PlantRows | None = None,
     *,
     dither: Sequence[int] | np.ndarray | None = None,
+    sensor: npt.ArrayLike | None = None,
+    disturbance: npt.ArrayLike | None = None,
     inner_only: bool = False,
     trace: bool = False,
     trace_last: int | None = None,
@@ -489,9 +496,11 @@ def kernel_bittrue_loop(
     ``measured`` given: the controller alone on (reference, measured) codes. Else the loop
     with ``plant`` (default: the design's ZOH plant) exactly as
     :func:`nrcgen.sim.closedloop.simulate_closed_loop` steps it: the ADC code nearest
-    y * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the reference code
-    ``reference[k]``, or with ``inner_only`` the ADC code as a reference code of the same
-    value (:func:`nrcgen.sim.loops.as_reference_code`), saturated.
+    (y + ``sensor[k]``) * 2^frac (ties to even) plus ``dither[k]``, saturated (counted); the
+    reference code ``reference[k]``, or with ``inner_only`` the ADC code as a reference code
+    of the same value (:func:`nrcgen.sim.loops.as_reference_code`), saturated; the plant
+    driven by the command plus ``disturbance[k]`` (``sensor``, ``disturbance``: per-sample
+    values, :mod:`nrcgen.sim.noise`; None: none).
     ``trace``: record every node of every sample, or with ``trace_last`` of the last
     ``trace_last`` samples only (memory for what is kept, not for the run).
     """
@@ -512,6 +521,7 @@ def kernel_bittrue_loop(
         noise = np.ascontiguousarray(dither, dtype=np.int32)
         if noise.size != n:
             raise ValueError("dither must have one value per sample")
+    sensor_in, disturbance_in = loops.checked_noise(sensor, disturbance, n)
     nodes = len(fixed.nodes)
     position = np.zeros(n) if meas is None else None
     measured_out = np.empty(n, dtype=np.int32)
@@ -527,6 +537,8 @@ def kernel_bittrue_loop(
         _pointer(ref, _I32),
         _pointer(meas, _I32),
         _pointer(noise, _I32),
+        _pointer(sensor_in, _F64),
+        _pointer(disturbance_in, _F64),
         int(inner_only),
         meas_fmt.frac - ref_fmt.frac,
         ctypes.byref(plant_struct),
@@ -585,6 +597,8 @@ def kernel_float_loop(
     inner_only: bool = False,
     saturate: bool = True,
     bias: dict[str, float] | None = None,
+    sensor: npt.ArrayLike | None = None,
+    disturbance: npt.ArrayLike | None = None,
 ) -> LoopRun:
     """The float engine in C: alone on codes, or in the loop with the plant.
 
@@ -593,13 +607,16 @@ def kernel_float_loop(
     controller reads y itself (no ADC); ``inner_only``: the reference input is the measured
     one (then ``reference`` may be None, with ``samples``); ``saturate``: the command
     saturates (the float engine) or not; ``bias``: a constant added to a node's
-    accumulator before its terms (value units; :func:`nrcgen.sim.limitcycles.predicted_offset`).
+    accumulator before its terms (value units; :func:`nrcgen.sim.limitcycles.predicted_offset`);
+    ``sensor``, ``disturbance``: per-sample noise added to y before the ADC and to the plant
+    input (:mod:`nrcgen.sim.noise`; the loop with the plant only).
     """
     if not fast_possible(fixed):  # a compiler, and ports that fit the int32 arrays
         raise NrcgenError("the float loop kernel does not apply to this design")
     n = float_loop_samples(reference, measured, samples, direct=direct, inner_only=inner_only)
     ref = None if reference is None else _codes(fixed, "reference", reference)
     meas = None if measured is None else _codes(fixed, "measured", measured)
+    sensor_in, disturbance_in = loops.checked_noise(sensor, disturbance, n)
     keep = _Arrays()
     schedule = _float_schedule(fixed, bias, keep)
     rows = plant if plant is not None else plant_rows(fixed.design)
@@ -627,6 +644,8 @@ def kernel_float_loop(
         float(2.0**meas_fmt.frac),
         meas_fmt.raw_min,
         meas_fmt.raw_max,
+        _pointer(sensor_in, _F64),
+        _pointer(disturbance_in, _F64),
         _pointer(position, _F64),
         _pointer(measured_out, _I32),
         _pointer(command, _F64),
@@ -814,6 +833,8 @@ class FloatStream:
                 1.0,
                 meas_fmt.raw_min,
                 meas_fmt.raw_max,
+                None,
+                None,
                 None,
                 None,
                 _pointer(command, _F64),
