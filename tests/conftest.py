@@ -34,7 +34,8 @@ def example_with(name: str = "p621_nrc", **fixed_point: object) -> dict[str, Any
 
 
 def design_from(data: dict[str, Any], source: str = "test.yaml") -> Design:
-    return parse_design(yaml.safe_dump(data, sort_keys=False), source)
+    """The design of ``data``; a measured plant's file is looked for in examples/."""
+    return parse_design(yaml.safe_dump(data, sort_keys=False), source, ROOT / "examples")
 
 
 def one_mode_design(

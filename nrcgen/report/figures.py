@@ -28,7 +28,7 @@ from nrcgen.design.schema import Design
 from nrcgen.fixed.design_analysis import DesignAnalysis
 from nrcgen.fixed.gamma import width_sweep
 from nrcgen.fixed.quantize import fixed_controller
-from nrcgen.lti.plant import sampled_plant
+from nrcgen.lti.plant import plant_response, sampled_plant
 from nrcgen.report.svgplot import SVG_NAMESPACE, Box, Figure, Panel, ScaleKind, grid, span
 
 Array = np.ndarray
@@ -339,6 +339,42 @@ def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | N
         f"{design.name}: plant G, inner loop G_d = G/(1 + G C_d)\n"
         f"gamma = {design.gamma:.7g}, gamma_eff (fixed point) = {gamma.gamma_effective:.10g}"
     )
+    return fig.svg()
+
+
+def measured_plant_plot(analysis: DesignAnalysis) -> str | None:
+    """A measured plant (issue 16): |G| and the phase of the data (every point) and of the
+    model (given or fitted: the time domain's), and the model's relative error against the
+    data; None without data."""
+    design = analysis.fixed.design
+    frf = design.plant.frf
+    if frf is None:
+        return None
+    points = frf.points
+    f = np.asarray(points.freq_hz)
+    data = points.response
+    model = plant_response(design.plant.model_copy(update={"frf": None}), points.omega_rad_s)
+    fig, cells = _figure("measured_plant", 8.0, 7.5, 3, left=0.85, height_ratios=[3, 2, 2])
+    mag, phase, dev = _shared_x(fig, [row[0] for row in cells])
+    dev.set_yscale("log")
+    data_phase = _phase_deg(data)
+    mag.plot(f, _db(data), color="0.35", width=1.6, label="|G| measured (the points)")
+    mag.plot(f, _db(model), **{**FIXED, "label": "|G| model (time domain)"})
+    phase.plot(f, data_phase, color="0.35", width=1.6, label="measured")
+    phase.plot(f, _phase_deg(model, data_phase), **{**FIXED, "label": "model"})
+    dev.plot(f, _deviation(model, data), color=FIXED["color"], label="|G_model / G_measured - 1|")
+    _scale_db(mag, f, [_db(data), _db(model)], f[-1])
+    for ax in (mag, phase, dev):
+        _mark_f1(ax, design)
+        ax.axvline(design.nyquist_hz, color="0.6", width=0.8, dash="--")
+    mag.ylabel = "magnitude (dB)"
+    phase.ylabel = "phase (deg)"
+    dev.ylabel = "relative error"
+    dev.xlabel = "frequency (Hz); dash-dot: first mode f1; dashed: Nyquist"
+    dev.set_xlim(f[0], f[-1])
+    mag.legend_loc = "lower left"
+    dev.legend_loc = "upper left"
+    fig.suptitle = f"{design.name}: measured plant ({len(f)} points) and its model"
     return fig.svg()
 
 
@@ -878,6 +914,9 @@ def all_plots(
         "inner_loop_poles": inner_loop_poles_plot(analysis),
         "gamma_matching": gamma_plot(analysis),
     }
+    measured = measured_plant_plot(analysis)
+    if measured is not None:
+        plots["measured_plant"] = measured
     for name in section_names(analysis):
         plots[f"bode_{name}"] = section_bode_plot(analysis, name)
     if error_trace is not None:
@@ -904,6 +943,12 @@ CAPTIONS = {
         "fixed-point NRC (thin solid lines: |G_d| of each plant variant, sampled, fixed "
         "point); below, the relative deviation fixed vs float (largest at DC, where "
         "gamma_eff sets the gain g/(1 - gamma_eff)).",
+    ),
+    "measured_plant": (
+        "loops",
+        "Measured plant (plant.frf): |G| and phase of the data (grey, every point: the "
+        "frequency-domain analyses run on them) and of the model the time domain runs on "
+        "(given or fitted), and the model's relative error against the data.",
     ),
     "inner_loop_poles": (
         "loops",
