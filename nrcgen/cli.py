@@ -27,7 +27,7 @@ from nrcgen.analysis.sampled import SampledAnalysis, SampledInnerLoop
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
 from nrcgen.controller.sections import discretize
 from nrcgen.design import load_design
-from nrcgen.design.schema import Design
+from nrcgen.design.schema import MAX_MODES, Design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
@@ -400,6 +400,80 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+FIT_MARKER = "# written by nrcgen fit"
+
+
+def _yaml_number(value: float) -> str:
+    """A float as a YAML 1.2 number (7 significant digits; repr keeps a '.' or 'e')."""
+    return repr(float(f"{value:.7g}"))
+
+
+def format_fit(fit: Any, csv: Path, output: Path | None) -> str:
+    """The fitted plant as a design file's ``plant:`` block (frf relative to the output's
+    directory), preceded by the fit's residual per band as comments."""
+    plant = fit.plant
+    base = (output.parent if output is not None else Path.cwd()).resolve()
+    frf = Path(os.path.relpath(csv.resolve(), base)).as_posix()
+    lines = [
+        f"{FIT_MARKER} {__version__} from {csv.name}: {fit.modes_chosen} modes "
+        f"({fit.mode_count_reason})",
+        f"# {fit.points_fitted} points fitted, cost {fit.cost:.4g}, {fit.iterations} iterations",
+        "# residual per band: |G_fit - G|/|G| rms and max (%), max |error| in dB and deg",
+        f"#   {'band':<22} {'from Hz':>9} {'to Hz':>9} {'points':>6} {'rms %':>7} "
+        f"{'max %':>7} {'dB':>6} {'deg':>6}",
+    ]
+    for band in fit.bands:
+        lines.append(
+            f"#   {band.name:<22} {band.low_hz:>9.4g} {band.high_hz:>9.4g} {band.points:>6} "
+            f"{100 * band.rms_relative:>7.3f} {100 * band.max_relative:>7.3f} "
+            f"{band.max_db:>6.3f} {band.max_deg:>6.2f}"
+        )
+    lines += ["plant:", f"  frf: {json.dumps(frf)}", f"  gain: {_yaml_number(plant.gain)}"]
+    lines.append("  modes:")
+    for mode in plant.modes:
+        lines.append(
+            f"    - {{freq_hz: {_yaml_number(mode.freq_hz)}, zeta: {_yaml_number(mode.zeta)}, "
+            f"weight: {_yaml_number(mode.weight)}}}"
+        )
+    if plant.actuator_hz is not None:
+        lines.append(f"  actuator_hz: {_yaml_number(plant.actuator_hz)}")
+    lines.append(f"  delay_s: {_yaml_number(plant.delay_s)}")
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from nrcgen.design.fit import fit_plant
+    from nrcgen.design.frf import read_frf
+
+    csv = Path(args.frf)
+    output = Path(args.output) if args.output else None
+    if output is not None and check_output(output) is not None:
+        with output.open("rb") as handle:
+            first = handle.readline()
+        if not first.startswith(FIT_MARKER.encode("ascii")):
+            raise NrcgenError(
+                f"{output}: exists and was not written by nrcgen fit (its first line is not "
+                f"'{FIT_MARKER} ...'); not replaced"
+            )
+    if args.modes is not None and not 1 <= args.modes <= MAX_MODES:
+        raise NrcgenError(f"fit: --modes must be in 1..{MAX_MODES}, not {args.modes}")
+    points = read_frf(csv)
+    fit = fit_plant(
+        np.asarray(points.freq_hz),
+        points.response,
+        modes=args.modes,
+        delay=not args.no_delay,
+        actuator=not args.no_actuator,
+    )
+    text = format_fit(fit, csv, output)
+    if output is not None:
+        with atomic_output(output) as stream:
+            stream.write(text.encode("utf-8"))
+        print(f"{output}: plant block ({fit.modes_chosen} modes)", file=sys.stderr)
+    _out(text)
+    return 0
+
+
 def _say(message: str) -> None:
     """One step line on stderr (a wait for another command, or a build step)."""
     print(f"nrcgen: {message} ...", file=sys.stderr, flush=True)
@@ -591,6 +665,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check_cmd.add_argument("design", help="design.yaml")
     check_cmd.set_defaults(run=_cmd_check)
+    fit_cmd = commands.add_parser(
+        "fit", help="fit the modal plant to a measured frequency response (CSV)"
+    )
+    fit_cmd.add_argument("frf", help="measured.csv: freq_hz and re,im or magnitude and phase")
+    fit_cmd.add_argument("--modes", type=int, help="number of modes (default: chosen)")
+    fit_cmd.add_argument("--no-delay", action="store_true", help="fit no delay")
+    fit_cmd.add_argument("--no-actuator", action="store_true", help="fit no actuator pole")
+    fit_cmd.add_argument(
+        "-o", "--output", help="write the plant: block here (only over a file nrcgen fit wrote)"
+    )
+    fit_cmd.set_defaults(run=_cmd_fit)
     synth_cmd = commands.add_parser(
         "synth", help="synthesize a build's HDL (yosys; nextpnr-ecp5 for Fmax) into its report"
     )

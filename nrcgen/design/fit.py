@@ -8,9 +8,9 @@ relative error (G_model - G_data)/|G_data| as residual, so an antiresonance or t
 response above the modes counts as much as a resonance peak. The residues r_m enter
 linearly: for given poles, actuator and delay they are the solution of a linear least
 squares problem (variable projection, as in vector fitting), so
-:func:`scipy.optimize.least_squares` (trust-region reflective, bounds) only moves the
-mode frequencies and dampings, the actuator corner (all in log space: they stay
-positive) and the delay. The starting point:
+:func:`scipy.optimize.least_squares` (Levenberg-Marquardt with the analytic
+variable-projection Jacobian) only moves the mode frequencies and the actuator corner (log
+space: positive), the dampings (a logistic map into (0, ZETA_MAX)) and the delay. The starting point:
 
 * the modes at the prominent peaks of the log magnitude (:func:`scipy.signal.find_peaks`,
   the peak frequency interpolated on a parabola), zeta from the peak's -3 dB width;
@@ -61,7 +61,7 @@ NEGLIGIBLE_MODE = 1e-3
 TRIAL_CONVERGENCE = (1e-6, 200)
 #: Damping ratios the fit may reach.
 ZETA_MIN, ZETA_MAX = 1e-4, 0.9
-#: The delay grid and bound, in periods of the highest measured frequency.
+#: The delay grid, in periods of the highest measured frequency.
 DELAY_MAX_PERIODS, DELAY_GRID_STEPS = 16.0, 128
 
 
@@ -161,9 +161,7 @@ def _residues(model: _Model, s: Array, data: Array, gain: float | None) -> tuple
         target = target - gain * last
     if basis.shape[1]:
         stacked = np.vstack([basis.real, basis.imag])
-        solved = np.linalg.lstsq(stacked, np.concatenate([target.real, target.imag]), rcond=None)[
-            0
-        ]
+        solved = np.linalg.lstsq(stacked, np.concatenate([target.real, target.imag]), rcond=None)[0]
     else:
         solved = np.zeros(0)
     residues = solved if gain is None else np.append(solved, gain - solved.sum())
@@ -305,6 +303,7 @@ def _start(problem: _Problem, freq_hz: Array, zeta: Array) -> _Model:
         if problem.actuator
         else [None]
     )
+
     def cost(act: float | None, tau: float) -> float:
         return float(np.sum(np.abs(sub.error(_Model(freq_hz, zeta, act, tau))) ** 2))
 
@@ -412,7 +411,9 @@ def _plant(problem: _Problem, model: _Model) -> Plant:
         )
     except ValueError as exc:  # pydantic's ValidationError: a weight or gain out of range
         first_error = str(exc).splitlines()
-        raise DesignError(f"fit: the fitted plant is not valid: {' '.join(first_error[:3])}") from None
+        raise DesignError(
+            f"fit: the fitted plant is not valid: {' '.join(first_error[:3])}"
+        ) from None
 
 
 def _bands(plant: Plant, freq_hz: Array, data: Array) -> tuple[FitBand, ...]:
@@ -483,7 +484,9 @@ def fit_plant(
     if len(centres) == 0:  # no peak at all: one mode started at the top of the data
         centres, zetas = np.array([float(freq_hz[-1]) / 2.0]), np.array([0.1])
     peak_index = np.searchsorted(freq_hz, centres[:start_count])
-    keep = np.clip(np.concatenate([peak_index - 1, peak_index, peak_index + 1]), 0, len(freq_hz) - 1)
+    keep = np.clip(
+        np.concatenate([peak_index - 1, peak_index, peak_index + 1]), 0, len(freq_hz) - 1
+    )
     index = _decimate(freq_hz, keep)
     problem = _Problem(freq_hz[index], response[index], gain, actuator, delay)
     run = _solve(problem, _start(problem, centres[:start_count], zetas[:start_count]))
