@@ -10,7 +10,7 @@ linearly: for given poles, actuator and delay they are the solution of a linear 
 squares problem (variable projection, as in vector fitting), so
 :func:`scipy.optimize.least_squares` (Levenberg-Marquardt with the analytic
 variable-projection Jacobian) only moves the mode frequencies and the actuator corner (log
-space: positive), the dampings (a logistic map into (0, ZETA_MAX)) and the delay. The starting point:
+space: positive), the dampings (a logistic map into (0, ZETA_MAX)) and the delay. The start:
 
 * the modes at the prominent peaks of the log magnitude (:func:`scipy.signal.find_peaks`,
   the peak frequency interpolated on a parabola), zeta from the peak's -3 dB width;
