@@ -37,6 +37,7 @@ from nrcgen.report.data import (
     analysis_damping_rows,
     loop_state,
     margin_targets,
+    measured_plant_tables,
     requirements_table,
     robustness_table,
 )
@@ -261,10 +262,46 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_fixed(result.fixed)
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
             + format_computation_delay(result)
+            + format_measured(result)
             + format_requirements(result)
             + format_robustness(result)
         )
+    note = gamma_range_note(result.to_dict().get("measured_plant"))
+    if note:
+        _note(note)
     return 0
+
+
+def gamma_range_note(measured: Any) -> str:
+    """A warning when a measured G(0)'s uncertainty allows gamma = k G(0) above 1 (the
+    inner loop unstable on the stage itself): empty otherwise."""
+    if not isinstance(measured, dict) or measured["gamma_range"][1] <= 1.0:
+        return ""
+    low, high = measured["gamma_range"]
+    return (
+        f"plant.frf: the measured G(0) = {measured['measured_gain']:.6g} +- "
+        f"{measured['measured_gain_uncertainty']:.2g} allows gamma = k G(0) up to {high:.6g} "
+        "> 1: the inner loop may be unstable on the stage itself; lower damping.gamma "
+        f"below {1.0 - (high - measured['gamma']):.6g} (or measure G(0) more precisely)"
+    )
+
+
+def format_measured(result: Any) -> str:
+    """A measured plant's lines (the report's measured-plant section): the data and G(0),
+    the Nyquist counts, the figures on the data against those on the model."""
+    table = measured_plant_tables(result.to_dict())
+    if table is None:
+        return ""
+    lines = ["", "measured plant (plant.frf)", "  " + table["summary"]]
+    for name, inner, dual in table["nyquist"]:
+        lines.append(f"  Nyquist on the data, {name}: inner loop {inner}; dual loop {dual}")
+    if table["comparison"]:
+        lines.append(
+            f"  {'figure':<26}{'cont. data':>12}{'model':>12}{'fixed data':>12}{'model':>12}"
+        )
+        for first, *cells in table["comparison"]:
+            lines.append(f"  {first:<26}" + "".join(f"{cell:>12}" for cell in cells))
+    return "\n".join(lines) + "\n"
 
 
 def format_requirements(result: Any) -> str:
@@ -539,7 +576,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
     files = build_files(design, _progress(), synthesis=synthesis)
     target = write_build(files, Path(args.output), design.name, _say, _note)
     print(f"{target}: {len(files)} files", file=sys.stderr)
-    requirements = json.loads(files["report/report.json"]).get("requirements")
+    report = json.loads(files["report/report.json"])
+    note = gamma_range_note(report.get("measured_plant"))
+    if note:
+        _note(note)
+    requirements = report.get("requirements")
     if requirements is not None and not requirements["passed"]:
         failed = [c for c in requirements["checks"] if not c["passed"]]
         first = failed[0]

@@ -245,10 +245,11 @@ def test_the_nyquist_count_on_the_data_is_the_models_unstable_poles(
     count = measured_stability(
         measured,
         lambda w: continuous.loop_responses(measured, w, parts=parts),
-        lambda w: (parts.response("tracker", w), parts.response("damping", w)),
+        lambda w: continuous.loop_responses(model, w, parts=parts),
         omega,
         sampled=False,
     )
+    assert count.dual.resolved and count.inner is not None and count.inner.resolved
     assert count.dual.unstable_poles == int(np.count_nonzero(dual_poles.real > 0))
     assert count.inner is not None
     assert count.inner.unstable_poles == int(np.count_nonzero(inner_poles.real > 0))

@@ -529,10 +529,11 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     if design.plant.frf is not None:  # the data's Nyquist count has a say (issue 16)
         from nrcgen.analysis.measured import measured_stability
 
+        model = design.model_copy(update={"plant": design.plant.model_copy(update={"frf": None})})
         nyquist = measured_stability(
             design,
             lambda w: loop_responses(design, w, parts=parts),
-            lambda w: (parts.response("tracker", w), parts.response("damping", w)),
+            lambda w: loop_responses(model, w, parts=parts),
             omega,
             sampled=False,
         )

@@ -4,76 +4,127 @@ The poles of a measured plant's loops are those of its fitted model; the data ha
 too: the Nyquist criterion on 1 + G C_d (the inner loop, Sec. III) and 1 + G (C_t + C_d)
 (the dual loop, Sec. II) counts the closed-loop poles outside the stable region, assuming
 a stable plant (a piezo stage is) and the controller's own poles stable or integrators
-(:func:`nrcgen.lti.measured.nyquist_unstable_poles`). A loop is stable when its model's
-poles and the data's count both say so.
+(:func:`nrcgen.lti.measured.nyquist_unstable_poles`). Below the end of the data's
+low-frequency band (where G(0) is read) the path is the model's: there 1 + G C_d is about
+1 - gamma, far below a measurement's noise when gamma ~ 1, and noise would decide the
+winding. From there on it is the data's; a count whose path passes -1 closer than
+RESOLVED_NOISE_FACTOR times the data's noise is not resolved (the model's poles decide). A
+loop is stable when its model's poles and a resolved count both say so.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from nrcgen.design.frf import low_frequency_gain
 from nrcgen.design.schema import Design
 from nrcgen.lti.measured import NyquistCount, aliases_covered, nyquist_unstable_poles
 
 Array = np.ndarray
-#: The low-frequency asymptote of 1 + L is read this far below the data's first point.
-ASYMPTOTE_FRACTION = 1e-6
+#: The model's part of the Nyquist path: from this fraction of the low-frequency band's end.
+MODEL_PATH_DECADES = 6
+MODEL_PATH_PER_DECADE = 400
+#: |1 + L|/|L| must stay above this many times the data's noise for the count to hold.
+RESOLVED_NOISE_FACTOR = 3.0
 
 
 @dataclass(frozen=True)
 class MeasuredStability:
     """Unstable closed-loop poles counted on the data: the inner loop's (None at gamma = 1,
-    whose pole at s = 0 or z = 1 the count cannot place) and the dual loop's."""
+    whose pole at s = 0 or z = 1 the count cannot place) and the dual loop's; the band's
+    edge below which the path is the model's."""
 
     inner: NyquistCount | None
     dual: NyquistCount
+    model_below_hz: float
 
     @property
     def inner_stable(self) -> bool:
-        return self.inner is None or self.inner.unstable_poles == 0
+        return self.inner is None or not self.inner.resolved or self.inner.unstable_poles == 0
 
     @property
     def dual_stable(self) -> bool:
-        return self.dual.unstable_poles == 0
+        return not self.dual.resolved or self.dual.unstable_poles == 0
 
     def to_dict(self) -> dict[str, object]:
         return {
             "inner": None if self.inner is None else asdict(self.inner),
             "dual": asdict(self.dual),
+            "model_below_hz": self.model_below_hz,
         }
+
+
+def _count(
+    model: Array,
+    data: Array,
+    model_loop: Array,
+    data_loop: Array,
+    noise: float,
+    data_hz: Array,
+    sampled: bool,
+    integrators: int,
+) -> NyquistCount:
+    model_arg = np.unwrap(np.angle(model))
+    data_arg = np.unwrap(np.angle(data))
+    data_arg += 2.0 * math.pi * round((model_arg[-1] - data_arg[0]) / (2.0 * math.pi))
+    path = np.concatenate([model_arg, data_arg])
+    poles = nyquist_unstable_poles(
+        path, float(model_arg[0]), complex(data[-1]), sampled, integrators
+    )
+    ratio = np.abs(data) / np.abs(data_loop)
+    i = int(np.argmin(ratio))
+    end_gain = float(abs(data_loop[-1]))
+    return NyquistCount(
+        unstable_poles=poles,
+        end_gain=end_gain,
+        end_below_one=end_gain < 1.0,
+        closest_approach=float(ratio[i]),
+        closest_approach_hz=float(data_hz[i]),
+        resolved=bool(ratio[i] > RESOLVED_NOISE_FACTOR * noise),
+    )
 
 
 def measured_stability(
     design: Design,
     responses: Callable[[Array], dict[str, Array]],
-    controller: Callable[[Array], tuple[Array, Array]],
+    model_responses: Callable[[Array], dict[str, Array]],
     omega_rad_s: Array,
     sampled: bool,
 ) -> MeasuredStability:
-    """The Nyquist counts of the inner and dual loop on the grid (``responses``: the loop
-    functions, ``controller``: (C_t, C_d) at any frequency, for the asymptote below the
-    data)."""
-    loops = responses(omega_rad_s)
-    g, c_t, c_d = loops["G"], loops["C_t"], loops["C_d"]
-    tiny = np.array([omega_rad_s[0] * ASYMPTOTE_FRACTION])
-    t_low, d_low = controller(tiny)
-    gain = design.plant.gain
+    """The Nyquist counts of the inner and dual loop: the path is the model's
+    (``model_responses``) up to the end of the data's low-frequency band, where 1 + L is
+    about 1 - gamma and the data's noise would decide the winding, and the data's
+    (``responses``, on the analysis grid) from there on (module docstring)."""
+    frf = design.plant.frf
+    assert frf is not None
+    low = low_frequency_gain(frf.points)
+    edge = 2.0 * math.pi * low.f_max_hz
+    data_w = omega_rad_s[omega_rad_s >= edge]
+    count = MODEL_PATH_DECADES * MODEL_PATH_PER_DECADE
+    model_w = edge * np.logspace(-MODEL_PATH_DECADES, 0.0, count, endpoint=False)
+    model, data = model_responses(model_w), responses(data_w)
     integrators = 1 if design.tracking.wi_hz > 0 else 0
-    dual = nyquist_unstable_poles(
-        1.0 + g * (c_t + c_d),
-        float(np.angle(1.0 + gain * (t_low[0] + d_low[0]))),
-        sampled,
-        integrators,
-    )
+    data_hz = data_w / (2.0 * math.pi)
+
+    def dual_of(loops: dict[str, Array]) -> tuple[Array, Array]:
+        loop = loops["G"] * (loops["C_t"] + loops["C_d"])
+        return 1.0 + loop, loop
+
+    def inner_of(loops: dict[str, Array]) -> tuple[Array, Array]:
+        loop = loops["G"] * loops["C_d"]
+        return 1.0 + loop, loop
+
+    (m, ml), (d, dl) = dual_of(model), dual_of(data)
+    dual = _count(m, d, ml, dl, low.noise, data_hz, sampled, integrators)
     inner = None
     if not design.gamma_is_one:
-        inner = nyquist_unstable_poles(
-            1.0 + g * c_d, float(np.angle(1.0 + gain * d_low[0])), sampled, 0
-        )
-    return MeasuredStability(inner=inner, dual=dual)
+        (m, ml), (d, dl) = inner_of(model), inner_of(data)
+        inner = _count(m, d, ml, dl, low.noise, data_hz, sampled, 0)
+    return MeasuredStability(inner=inner, dual=dual, model_below_hz=low.f_max_hz)
 
 
 #: The fit-error bands of :func:`measured_plant_summary`, as fractions of the first and

@@ -204,16 +204,19 @@ class LowFrequencyGain:
     points: int
     f_min_hz: float
     f_max_hz: float
+    #: rms of the points' relative scatter about the fit: the data's noise level.
+    noise: float = 0.0
 
 
-def _intercept(w2: np.ndarray, magnitude: np.ndarray) -> tuple[float, float]:
+def _intercept(w2: np.ndarray, magnitude: np.ndarray) -> tuple[float, float, float]:
+    """(intercept, its standard error, the residuals' rms) of magnitude ~ a + b w2."""
     design = np.column_stack([np.ones_like(w2), w2])
     coef, *_ = np.linalg.lstsq(design, magnitude, rcond=None)
     residual = magnitude - design @ coef
     dof = max(len(magnitude) - 2, 1)
     sigma2 = float(residual @ residual) / dof
     cov = sigma2 * np.linalg.inv(design.T @ design)
-    return float(coef[0]), math.sqrt(max(float(cov[0, 0]), 0.0))
+    return float(coef[0]), math.sqrt(max(float(cov[0, 0]), 0.0)), math.sqrt(sigma2)
 
 
 def low_frequency_gain(points: MeasuredResponse) -> LowFrequencyGain:
@@ -224,13 +227,14 @@ def low_frequency_gain(points: MeasuredResponse) -> LowFrequencyGain:
     count = max(int(np.searchsorted(freq, LOW_END_FRACTION * f_peak, side="right")), 0)
     count = min(max(count, LOW_END_MIN_POINTS), len(freq))
     w2 = (2.0 * math.pi * freq[:count]) ** 2 / (2.0 * math.pi * freq[count - 1]) ** 2
-    gain, error = _intercept(w2, magnitude[:count])
+    gain, error, scatter = _intercept(w2, magnitude[:count])
     half = max(count // 2, 3)
-    lower, _ = _intercept(w2[:half], magnitude[:half])
+    lower, _, _ = _intercept(w2[:half], magnitude[:half])
     return LowFrequencyGain(
         gain=gain,
         uncertainty=2.0 * error + abs(gain - lower),
         points=count,
         f_min_hz=float(freq[0]),
         f_max_hz=float(freq[count - 1]),
+        noise=scatter / gain,
     )

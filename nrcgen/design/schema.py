@@ -270,7 +270,7 @@ class MeasuredFrf(_Section):
         return self
 
 
-class PlantFit(_Section):
+class FitOptions(_Section):
     """plant.fit: how a measured plant without a model gets one (:mod:`nrcgen.design.fit`):
     the number of modes (None: chosen from the data), a fitted delay and actuator."""
 
@@ -294,7 +294,7 @@ class PlantModel(_Section):
     actuator_hz: Finite | None = None
     delay_s: Finite = 0.0
     frf: MeasuredFrf | None = None
-    fit: PlantFit = Field(default_factory=PlantFit)
+    fit: FitOptions = Field(default_factory=FitOptions)
 
     _gain = field_validator("gain")(_positive)
     _gain_range = field_validator("gain")(_in_range(GAIN_MIN, GAIN_MAX))
@@ -321,7 +321,7 @@ class PlantModel(_Section):
         if "modes" not in data:
             from nrcgen.design.fit import fit_plant  # the fit builds a Plant: imported late
 
-            options = PlantFit.model_validate(data.get("fit", {}))
+            options = FitOptions.model_validate(data.get("fit", {}))
             fitted = fit_plant(
                 np.asarray(frf.points.freq_hz),
                 frf.points.response,

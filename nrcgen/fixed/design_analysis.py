@@ -9,7 +9,7 @@ is the build's refusal of a dual loop without a steady state (``analyze`` report
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from nrcgen.analysis.continuous import Analysis, analyze
@@ -27,7 +27,14 @@ from nrcgen.fixed.quantize import (
     fixed_controller,
     quantize,
 )
-from nrcgen.fixed.variants import PlantAnalysis, Robustness, analyze_variants
+from nrcgen.fixed.variants import (
+    LoopFigures,
+    PlantAnalysis,
+    Robustness,
+    analyze_variants,
+    loop_figures,
+    variant_design,
+)
 
 
 @dataclass(frozen=True)
@@ -47,6 +54,9 @@ class DesignAnalysis:
     coefficient_effects: CoefficientEffects
     computation_delay_s: float = 0.0
     variants: tuple[PlantAnalysis, ...] = ()
+    #: A measured plant's loops on its model (continuous, sampled fixed-point) beside the
+    #: data's: what the time domain's model says of the figures the data gives.
+    model_loops: dict[str, LoopFigures] | None = None
 
     @property
     def nominal(self) -> PlantAnalysis:
@@ -106,7 +116,14 @@ class DesignAnalysis:
             "fixed": self.fixed_dict(),
         }
         if self.fixed.design.plant.frf is not None:
-            out["measured_plant"] = measured_plant_summary(self.fixed.design)
+            summary = measured_plant_summary(self.fixed.design)
+            if self.model_loops is not None:
+                data = self.nominal.loops()
+                summary["data_vs_model"] = {
+                    loop: {"data": asdict(data[loop]), "model": asdict(figures)}
+                    for loop, figures in self.model_loops.items()
+                }
+            out["measured_plant"] = summary
         if self.variants:
             out["robustness"] = self.robustness.to_dict()
         return out
@@ -151,8 +168,31 @@ def analyze_design(
         )
     effects = coefficient_effects(fixed, controller)
     variants = analyze_variants(discretized, fixed, lambda loop: with_loop_delay(loop, delay_s))
+    model_loops = None
+    if design.plant.frf is not None:
+        model = variant_design(design, design.plant.model_copy(update={"frf": None}))
+        on_model = analyze(model, discretized.sections)
+        sampled = analyze_sampled(with_loop_delay(model, delay_s), fixed_controller(fixed))
+        model_loops = {
+            "continuous": loop_figures(
+                on_model.inner_loop, on_model.outer_loop, on_model.dual_loop
+            ),
+            "sampled_fixed": loop_figures(
+                sampled.inner_loop, sampled.outer_loop, sampled.dual_loop
+            ),
+        }
     return DesignAnalysis(
-        discretized, continuous, discrete, sections, gamma, fixed, loops, effects, delay_s, variants
+        discretized,
+        continuous,
+        discrete,
+        sections,
+        gamma,
+        fixed,
+        loops,
+        effects,
+        delay_s,
+        variants,
+        model_loops,
     )
 
 

@@ -108,39 +108,38 @@ def sampled_measured_response(
 
 @dataclass(frozen=True)
 class NyquistCount:
-    """Unstable closed-loop poles of 1 + L counted on the data, and whether |L| at the
-    last frequency is below 1 (the assumption beyond the data, continuous loops)."""
+    """Unstable closed-loop poles of 1 + L counted on the data; |L| at the last frequency
+    and whether it is below 1 (the assumption beyond the data, continuous loops); the
+    smallest |1 + L|/|L| on the data and whether it stays above the data's noise
+    (``resolved``: a pass of L near -1 within the noise could change the count, which
+    then is the model's)."""
 
     unstable_poles: int
     end_gain: float
     end_below_one: bool
+    closest_approach: float
+    closest_approach_hz: float
+    resolved: bool
 
 
 def nyquist_unstable_poles(
-    one_plus_l: Array, low_frequency_arg_rad: float, sampled: bool, integrators: int
-) -> NyquistCount:
-    """Closed-loop poles outside the stable region, from 1 + L on an increasing grid.
+    path_arg_rad: Array,
+    low_frequency_arg_rad: float,
+    end_value: complex,
+    sampled: bool,
+    integrators: int,
+) -> int:
+    """Closed-loop poles outside the stable region from the unwrapped arg(1 + L) along an
+    increasing frequency path starting at w = 0+ (``path_arg_rad[0]`` on the branch of
+    ``low_frequency_arg_rad``, L's asymptote there).
 
     Z = -(2 D - q pi)/(2 pi) with D the change of arg(1 + L) from w = 0+ to the end
     (infinity, or Nyquist when ``sampled``) and q the integrators (each passed on the
-    stable side). ``low_frequency_arg_rad``: arg(1 + L) as w -> 0+ (from L's asymptote);
-    the branch of the first point is the one nearest it, and the end is arg 1 = 0
-    (continuous) or the real 1 + L(-1) (sampled), on the branch nearest the data's last.
+    stable side). The end is arg 1 = 0 (continuous: |L| < 1 beyond the data) or the real
+    1 + L(-1) (sampled), on the branch nearest the path's last value.
     """
-    values = np.asarray(one_plus_l, dtype=complex)
-    phase = np.unwrap(np.angle(values))
-    start = phase[0] + 2.0 * math.pi * round((low_frequency_arg_rad - phase[0]) / (2.0 * math.pi))
-    end = phase[-1] + (start - phase[0])
-    end_gain = float(abs(values[-1] - 1.0))
-    if sampled:
-        target = 0.0 if values[-1].real > 0 else math.pi
-    else:
-        target = 0.0
-    end = target + 2.0 * math.pi * round((end - target) / (2.0 * math.pi))
+    target = math.pi if sampled and end_value.real < 0 else 0.0
+    last = float(path_arg_rad[-1])
+    end = target + 2.0 * math.pi * round((last - target) / (2.0 * math.pi))
     change = end - low_frequency_arg_rad
-    unstable = -(2.0 * change - integrators * math.pi) / (2.0 * math.pi)
-    return NyquistCount(
-        unstable_poles=int(round(unstable)),
-        end_gain=end_gain,
-        end_below_one=end_gain < 1.0,
-    )
+    return int(round(-(2.0 * change - integrators * math.pi) / (2.0 * math.pi)))

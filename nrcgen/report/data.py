@@ -494,6 +494,12 @@ def _nyquist_cell(count: object) -> str:
         return "-"
     poles = count.get("unstable_poles")
     text = "stable" if poles == 0 else f"UNSTABLE ({poles} poles)"
+    if not count.get("resolved", True):
+        text = (
+            f"not resolved (|1 + L|/|L| = {numbers.significant(count.get('closest_approach'), 2)}"
+            f" at {numbers.hz(count.get('closest_approach_hz'))} Hz, within the data's noise;"
+            " the model's poles decide)"
+        )
     if not count.get("end_below_one", True):
         text += f", |L| = {numbers.figure(count.get('end_gain'))} at the data's end"
     return text
@@ -540,7 +546,22 @@ def measured_plant_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         ]
         for row in plant.get("model_error") or []
     ]
-    return {"summary": summary, "nyquist": nyquist, "errors": errors}
+    comparison = []
+    versus = plant.get("data_vs_model") or {}
+    for figure, (label, unit) in ROBUSTNESS_LABELS.items():
+        row = [f"{label} ({unit})" if unit else label]
+        for loop in ("continuous", "sampled_fixed"):
+            pair = _mapping(versus.get(loop))
+            for side in ("data", "model"):
+                value = _mapping(pair.get(side)).get(figure)
+                row.append(numbers.for_key(figure, value) if value is not None else "-")
+        comparison.append(row)
+    return {
+        "summary": summary,
+        "nyquist": nyquist,
+        "errors": errors,
+        "comparison": comparison if versus else [],
+    }
 
 
 #: How the robustness table names each figure of a loop (name, unit), in its row order.
