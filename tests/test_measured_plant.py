@@ -342,3 +342,88 @@ def test_a_build_carries_its_data_and_verify_reloads_it(tmp_path: Path) -> None:
     changed = run_nrcgen("verify", str(build), cwd=tmp_path)
     assert changed.returncode == 2
     assert "its points have changed since this design named them" in changed.stderr
+
+
+# ---------------------------------------------------------------------------------------
+# The shipped example: the model fitted at load, gamma's range, a measured variant, FRD
+
+
+def test_the_example_fits_its_model_at_load_and_its_data_gives_g0() -> None:
+    """examples/p621_frf.yaml gives no model: the fit of its noisy data recovers the
+    p621_nrc plant it was made from (modes within 0.5 % / 15 %), and G(0) is the data's
+    low-frequency reading, whose interval holds the true gain."""
+    from tests.conftest import ROOT
+
+    measured = load_design(ROOT / "examples" / "p621_frf.yaml").plant
+    truth = design_from(example_dict()).plant
+    assert measured.frf is not None and len(measured.modes) == len(truth.modes)
+    for mode, true in zip(measured.modes, truth.modes, strict=True):
+        assert abs(mode.freq_hz / true.freq_hz - 1.0) <= 0.005
+        assert abs(mode.zeta / true.zeta - 1.0) <= 0.15
+    low = low_frequency_gain(measured.frf.points)
+    assert measured.gain == low.gain
+    assert abs(low.gain - truth.gain) <= low.uncertainty
+
+
+def test_a_gamma_the_g0_uncertainty_can_push_above_one_is_warned(tmp_path: Path) -> None:
+    from tests.conftest import ROOT
+
+    raw = yaml.safe_load((ROOT / "examples" / "p621_frf.yaml").read_text())
+    raw["plant"] = {"frf": str(ROOT / "examples" / "p621_frf.csv")}
+    for gamma, warned in ((0.9998, True), (0.999, False)):
+        raw["damping"]["gamma"] = gamma
+        (tmp_path / "d.yaml").write_text(yaml.safe_dump(raw))
+        result = run_nrcgen("analyze", "--json", "d.yaml", cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+        low, high = json.loads(result.stdout)["measured_plant"]["gamma_range"]
+        assert low < gamma < high and (high > 1.0) == warned
+        assert ("allows gamma = k G(0) up to" in result.stderr) == warned
+
+
+def test_a_frequency_response_from_python_control_is_a_measured_plant() -> None:
+    import control
+
+    import nrcgen
+
+    data = example_dict()
+    points = _points(data, n=1500)
+    frd = control.frd(points.response, points.omega_rad_s)
+    plant = nrcgen.plant_from_control(frd, modes=4)
+    assert plant.frf is not None
+    np.testing.assert_allclose(plant.frf.points.freq_hz, points.freq_hz, rtol=1e-15)
+    np.testing.assert_array_equal(plant.frf.points.response, points.response)
+    truth = design_from(data).plant
+    for mode, true in zip(plant.modes, truth.modes, strict=True):
+        assert abs(mode.freq_hz / true.freq_hz - 1.0) <= 1e-6
+    design = nrcgen.design_with_plant(design_from(data), plant)
+    model = continuous.analyze(design_from(data))
+    measured = continuous.analyze(design)
+    assert abs(measured.outer_loop.gain_margin_db - model.outer_loop.gain_margin_db) <= 0.05
+
+
+def test_a_measured_variant_is_analysed_on_its_data_and_carried_by_a_build(tmp_path: Path) -> None:
+    """A variant whose plant is the nominal's data (noise-free) has the nominal figures;
+    the build writes its copy beside the nominal's."""
+    data = example_dict("textbook_nrc")
+    (tmp_path / "v.csv").write_text(_points(data).csv())
+    plant = dict(data["plant"])
+    data["plant"]["variants"] = [{"name": "same", "plant": {**plant, "frf": "v.csv"}}]
+    data["targets"] = ["c"]
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(data))
+    analysis = analyze(load_design(tmp_path / "d.yaml"))
+    (variant,) = analysis.variants
+    nominal = analysis.nominal.loops()["sampled_fixed"]
+    same = variant.loops()["sampled_fixed"]
+    assert variant.design.plant.frf is not None
+    assert abs(same.gain_margin_db - nominal.gain_margin_db) <= 0.05
+    assert abs(same.bandwidth_3db_hz - nominal.bandwidth_3db_hz) <= 0.005 * nominal.bandwidth_3db_hz
+    result = run_nrcgen("build", "d.yaml", "-o", "out", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    build = tmp_path / "out" / data["name"]
+    assert (build / "plant_frf_same.csv").read_text() == (tmp_path / "v.csv").read_text() or (
+        parse_frf((build / "plant_frf_same.csv").read_text(), "b").sha256
+        == parse_frf((tmp_path / "v.csv").read_text(), "v").sha256
+    )
+    again = load_design(build / "design.yaml")
+    assert again.plant.variants[0].plant is not None
+    assert again.plant.variants[0].plant.frf is not None

@@ -271,8 +271,19 @@ def section_bode_plot(analysis: DesignAnalysis, name: str) -> str:
 
 
 def _sampled(design: Design, controller: DiscreteController, omega: Array) -> dict[str, Array]:
-    """The loop functions at z = e^{jwT} (sampled plant), those of analysis.loop_responses."""
-    return sampled_loop_responses(design, controller)(omega)
+    """The loop functions at z = e^{jwT} (sampled plant), those of analysis.loop_responses;
+    a measured plant's are NaN (not drawn) outside its data."""
+    frf = design.plant.frf
+    if frf is None:
+        return sampled_loop_responses(design, controller)(omega)
+    inside = (omega >= frf.points.omega_rad_s[0]) & (omega <= frf.points.omega_rad_s[-1])
+    found = sampled_loop_responses(design, controller)(omega[inside])
+    out = {}
+    for key, values in found.items():
+        full = np.full(omega.shape, np.nan, dtype=complex)
+        full[inside] = values
+        out[key] = full
+    return out
 
 
 def loop_data(analysis: DesignAnalysis, freq_hz: Array | None = None) -> dict[str, Any]:
