@@ -308,13 +308,17 @@ def _bandwidth_errors(bandwidths: dict[str, Any]) -> dict[str, float]:
 @pytest.mark.parametrize("name", [path.stem for path in EXAMPLES])
 def test_the_examples_measured_bandwidths_match_the_analytic_ones(name: str) -> None:
     """report.json: both engines, both bands within 0.5 % of the analytic loop's exits,
-    which are the sampled analysis of the quantized loop (``fixed.dual_loop``)."""
+    which are the sampled analysis of the quantized loop (``fixed.dual_loop``; a measured
+    plant's time domain runs on its model: the model's figures)."""
     report = json.loads(example_build(name)["report/report.json"])
     bandwidths = report["closed_loop"]["bandwidths"]
     assert set(bandwidths) == {"float", "bittrue"}
+    analytic = report["fixed"]["dual_loop"]
+    if "measured_plant" in report:
+        analytic = report["measured_plant"]["data_vs_model"]["sampled_fixed"]["model"]
     for row in bandwidths.values():
-        assert row["analytic_1db_hz"] == report["fixed"]["dual_loop"]["bandwidth_1db_hz"]
-        assert row["analytic_3db_hz"] == report["fixed"]["dual_loop"]["bandwidth_3db_hz"]
+        assert row["analytic_1db_hz"] == analytic["bandwidth_1db_hz"]
+        assert row["analytic_3db_hz"] == analytic["bandwidth_3db_hz"]
     errors = _bandwidth_errors(bandwidths)
     assert max(abs(e) for e in errors.values()) < BANDWIDTH_TOLERANCE, errors
 
