@@ -44,9 +44,20 @@ hardware:
   architecture: shared-mac
   clock_hz: null
 name: p621_nrc
+noise:
+  disturbance_density_per_sqrt_hz: null
+  disturbance_rms: null
+  seed: 0
+  sensor_density_per_sqrt_hz: null
+  sensor_rms: null
 plant:
   actuator_hz: 1155.0
   delay_s: 0.000142
+  fit:
+    actuator: true
+    delay: true
+    modes: null
+  frf: null
   gain: 0.5236
   modes:
   - freq_hz: 739.0
@@ -61,6 +72,7 @@ plant:
   - freq_hz: 2600.0
     weight: 0.02
     zeta: 0.02
+  variants: []
 requirements:
   bandwidth_1db_hz: null
   bandwidth_3db_hz: null

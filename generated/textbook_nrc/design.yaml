@@ -44,14 +44,26 @@ hardware:
   architecture: null
   clock_hz: null
 name: textbook_nrc
+noise:
+  disturbance_density_per_sqrt_hz: null
+  disturbance_rms: null
+  seed: 0
+  sensor_density_per_sqrt_hz: null
+  sensor_rms: null
 plant:
   actuator_hz: null
   delay_s: 0.0
+  fit:
+    actuator: true
+    delay: true
+    modes: null
+  frf: null
   gain: 1.0
   modes:
   - freq_hz: 739.0
     weight: 1.0
     zeta: 0.01
+  variants: []
 requirements:
   bandwidth_1db_hz: null
   bandwidth_3db_hz: null
