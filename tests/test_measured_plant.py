@@ -427,3 +427,22 @@ def test_a_measured_variant_is_analysed_on_its_data_and_carried_by_a_build(tmp_p
     again = load_design(build / "design.yaml")
     assert again.plant.variants[0].plant is not None
     assert again.plant.variants[0].plant.frf is not None
+
+
+@pytest.mark.parametrize("gamma", [0.05, 0.2, 0.4])
+def test_the_damping_read_from_gd_is_the_poles_on_a_one_mode_plant(gamma: float) -> None:
+    """The half-power reading of |G_d| against the model's resonant pole pair (the
+    textbook example's one mode): within 10 %."""
+    from nrcgen.analysis.measured import damping_from_gd
+
+    data = example_dict("textbook_nrc")
+    data["damping"] = {"n": data["damping"]["n"], "gamma": gamma}
+    design = design_from(data)
+    f = np.logspace(0.0, 4.3, 3000)
+    gd = np.abs(continuous.loop_responses(design, 2.0 * math.pi * f)["G_d"])
+    read = damping_from_gd(f, gd, design.plant.modes[0].freq_hz)
+    poles = continuous.analyze(design).inner_loop.resonant_damping_ratio
+    assert read["damping_ratio"] is not None
+    assert abs(read["damping_ratio"] / poles - 1.0) <= 0.10
+    flat = damping_from_gd(f, np.exp(-f / 1e4), design.plant.modes[0].freq_hz)
+    assert flat["damping_ratio"] is None  # no peak: nothing read

@@ -175,6 +175,9 @@ def measured_plant_summary(design: Design) -> dict[str, object]:
     edges = [BAND_EDGES[0] * modes[0], BAND_EDGES[1] * max(modes)]
     edges = [edge for edge in edges if freq[0] < edge < freq[-1]]
     k = design.k
+    from nrcgen.analysis.continuous import loop_responses
+
+    gd = np.abs(loop_responses(design, points.omega_rad_s)["G_d"])
     return {
         "file": frf.file,
         "sha256": frf.sha256,
@@ -190,4 +193,45 @@ def measured_plant_summary(design: Design) -> dict[str, object]:
         "gamma_range": [k * (low.gain - low.uncertainty), k * (low.gain + low.uncertainty)],
         "aliases": aliases_covered(points, design.sample_time_s),
         "model_error": _band_errors(freq, points.response, model, edges),
+        "inner_loop_from_gd": damping_from_gd(freq, gd, design.plant.modes[0].freq_hz),
     }
+
+
+#: The resonant peak of |G_d| is looked for within this factor of the first mode.
+PEAK_SEARCH_FACTOR = 2.0
+
+
+def damping_from_gd(freq_hz: Array, gd_magnitude: Array, f1_hz: float) -> dict[str, object]:
+    """The inner loop's resonant damping read from |G_d| on the data (Sec. III): the
+    largest local peak within a factor PEAK_SEARCH_FACTOR of f_1 and its half-power width,
+    zeta ~ (f_hi - f_lo) / (2 f_peak) (exact as zeta -> 0, within a few % below 0.3). None
+    when |G_d| has no such peak, or it does not fall to 1/sqrt2 of it on both sides within
+    the window: the resonance is damped beyond what |G_d| resolves."""
+    window = (freq_hz >= f1_hz / PEAK_SEARCH_FACTOR) & (freq_hz <= f1_hz * PEAK_SEARCH_FACTOR)
+    f, m = freq_hz[window], gd_magnitude[window]
+    out: dict[str, object] = {"damping_ratio": None, "peak_hz": None, "half_power_hz": None}
+    if f.size < 3:
+        return out
+    interior = np.nonzero((m[1:-1] > m[:-2]) & (m[1:-1] >= m[2:]))[0] + 1
+    if interior.size == 0:
+        return out
+    i = int(interior[np.argmax(m[interior])])
+    level = m[i] / math.sqrt(2.0)
+    below = np.nonzero(m[:i] < level)[0]
+    above = np.nonzero(m[i:] < level)[0]
+    if below.size == 0 or above.size == 0:
+        return out
+    lo, hi = int(below[-1]), i + int(above[0])
+
+    def cross(a: int, b: int) -> float:  # log-frequency interpolation of the crossing
+        x = np.log([f[a], f[b]])
+        y = [m[a] - level, m[b] - level]
+        return float(np.exp(x[0] - y[0] * (x[1] - x[0]) / (y[1] - y[0])))
+
+    f_lo, f_hi = cross(lo, lo + 1), cross(hi - 1, hi)
+    out.update(
+        damping_ratio=(f_hi - f_lo) / (2.0 * float(f[i])),
+        peak_hz=float(f[i]),
+        half_power_hz=[f_lo, f_hi],
+    )
+    return out

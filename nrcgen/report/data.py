@@ -522,6 +522,19 @@ def measured_plant_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         f"{numbers.significant(plant['gain'], 6)}), so gamma = k G(0) lies in "
         f"{numbers.gamma(low)} .. {numbers.gamma(high)} (design: {numbers.gamma(plant['gamma'])})"
     )
+    read = _mapping(plant.get("inner_loop_from_gd"))
+    if read.get("damping_ratio") is None:
+        summary += (
+            "; |G_d| on the data has no resonant peak near f_1 (the resonance is damped "
+            "beyond what its magnitude shows; the poles' zeta_d is the model's)"
+        )
+    else:
+        low_hz, high_hz = read["half_power_hz"]
+        summary += (
+            f"; |G_d| on the data peaks at {numbers.hz(read['peak_hz'])} Hz, half-power "
+            f"{numbers.hz(low_hz)} .. {numbers.hz(high_hz)} Hz: zeta_d ~ "
+            f"{numbers.damping(read['damping_ratio'])} (an isolated mode's reading)"
+        )
     loops = (
         ("continuous", data.get("nyquist")),
         ("sampled, float controller", _mapping(data.get("discrete")).get("nyquist")),
