@@ -446,3 +446,34 @@ def test_the_damping_read_from_gd_is_the_poles_on_a_one_mode_plant(gamma: float)
     assert abs(read["damping_ratio"] / poles - 1.0) <= 0.10
     flat = damping_from_gd(f, np.exp(-f / 1e4), design.plant.modes[0].freq_hz)
     assert flat["damping_ratio"] is None  # no peak: nothing read
+
+
+def test_the_sampled_route_takes_the_datas_aliases_and_the_models_beyond(tmp_path: Path) -> None:
+    """Data of plant A to three times the sampling frequency, the design's model a
+    different plant B (a second-mode weight changed): the sampled response is A's exact
+    ZOH response where A's aliases lie within the data, not B's; with data only to
+    Nyquist, B's aliases fill in (the difference to A's exact ZOH: the aliases beyond)."""
+    from nrcgen.lti.plant import sampled_plant, sampled_plant_response
+
+    data = example_dict()
+    true = design_from(data)
+    fs = 1.0 / true.sample_time_s
+    for f_max, tight in ((3.0 * fs, True), (0.51 * fs, False)):
+        (tmp_path / "a.csv").write_text(_points(data, n=4000, f_max_hz=f_max).csv())
+        other = {**data["plant"], "frf": "a.csv"}
+        other["modes"] = [dict(m) for m in data["plant"]["modes"]]
+        other["modes"][1]["weight"] = 0.2
+        measured = parse_design(yaml.safe_dump({**data, "plant": other}), "m.yaml", tmp_path)
+        w = 2.0 * math.pi * np.linspace(0.05, 0.499, 300) * fs
+        ours = sampled_plant_response(measured)(w)
+        exact_a = sampled_plant(true).system().response_fn()(w)
+        model_b = measured.model_copy(
+            update={"plant": measured.plant.model_copy(update={"frf": None})}
+        )
+        exact_b = sampled_plant(model_b).system().response_fn()(w)
+        error_a = np.max(np.abs(ours / exact_a - 1.0))
+        assert np.max(np.abs(exact_b / exact_a - 1.0)) > 0.01  # B is another plant
+        if tight:
+            assert error_a < 2e-3, error_a
+        else:  # k = 0 from the data, every alias from B: still far closer to A than B is
+            assert error_a < 0.5 * np.max(np.abs(exact_b / exact_a - 1.0))

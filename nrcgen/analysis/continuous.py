@@ -544,9 +544,12 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     t_db = _db(_response_fn(design, "T_yr", parts))
     peak, peak_f = peak_db(t_db, omega)
     s_peak, _ = peak_db(_db(_response_fn(design, "S_yn", parts)), omega)
+    from nrcgen.analysis.measured import beyond_noise_db
+
+    band = beyond_noise_db(design, t_db, _response_fn(design, "S_yn", parts))
     dual = DualLoop(
-        bandwidth_1db_hz=band_exit_hz(t_db, omega, 1.0),
-        bandwidth_3db_hz=band_exit_hz(t_db, omega, 3.0),
+        bandwidth_1db_hz=band_exit_hz(band, omega, 1.0),
+        bandwidth_3db_hz=band_exit_hz(band, omega, 3.0),
         peak_db=peak,
         peak_hz=peak_f,
         sensitivity_peak_db=s_peak,

@@ -193,7 +193,9 @@ def measured_plant_summary(design: Design) -> dict[str, object]:
         "gamma_range": [k * (low.gain - low.uncertainty), k * (low.gain + low.uncertainty)],
         "aliases": aliases_covered(points, design.sample_time_s),
         "model_error": _band_errors(freq, points.response, model, edges),
-        "inner_loop_from_gd": damping_from_gd(freq, gd, design.plant.modes[0].freq_hz),
+        "inner_loop_from_gd": damping_from_gd(
+            freq, gd, design.plant.modes[0].freq_hz, tuple(modes)
+        ),
     }
 
 
@@ -201,12 +203,20 @@ def measured_plant_summary(design: Design) -> dict[str, object]:
 PEAK_SEARCH_FACTOR = 2.0
 
 
-def damping_from_gd(freq_hz: Array, gd_magnitude: Array, f1_hz: float) -> dict[str, object]:
+#: A |G_d| peak is read only when no other mode of the model lies within this factor.
+ISOLATION_FACTOR = 1.5
+
+
+def damping_from_gd(
+    freq_hz: Array, gd_magnitude: Array, f1_hz: float, modes_hz: tuple[float, ...] = ()
+) -> dict[str, object]:
     """The inner loop's resonant damping read from |G_d| on the data (Sec. III): the
     largest local peak within a factor PEAK_SEARCH_FACTOR of f_1 and its half-power width,
     zeta ~ (f_hi - f_lo) / (2 f_peak) (exact as zeta -> 0, within a few % below 0.3). None
     when |G_d| has no such peak, or it does not fall to 1/sqrt2 of it on both sides within
-    the window: the resonance is damped beyond what |G_d| resolves."""
+    the window (the resonance is damped beyond what |G_d| resolves), or another of the
+    model's modes (``modes_hz`` besides the first) lies within ISOLATION_FACTOR of the peak:
+    a neighbouring mode's peak or dip would be read instead."""
     window = (freq_hz >= f1_hz / PEAK_SEARCH_FACTOR) & (freq_hz <= f1_hz * PEAK_SEARCH_FACTOR)
     f, m = freq_hz[window], gd_magnitude[window]
     out: dict[str, object] = {"damping_ratio": None, "peak_hz": None, "half_power_hz": None}
@@ -216,6 +226,11 @@ def damping_from_gd(freq_hz: Array, gd_magnitude: Array, f1_hz: float) -> dict[s
     if interior.size == 0:
         return out
     i = int(interior[np.argmax(m[interior])])
+    neighbours = [
+        f_m for f_m in modes_hz[1:] if abs(math.log(f_m / float(f[i]))) < math.log(ISOLATION_FACTOR)
+    ]
+    if neighbours:
+        return out
     level = m[i] / math.sqrt(2.0)
     below = np.nonzero(m[:i] < level)[0]
     above = np.nonzero(m[i:] < level)[0]
@@ -235,3 +250,29 @@ def damping_from_gd(freq_hz: Array, gd_magnitude: Array, f1_hz: float) -> dict[s
         half_power_hz=[f_lo, f_hi],
     )
     return out
+
+
+#: A band exit on measured data counts where |T_yr| leaves the band by more than this many
+#: times the data's noise as it appears in T_yr.
+BAND_NOISE_FACTOR = 3.0
+_DB_PER_NEPER = 20.0 / math.log(10.0)
+
+
+def beyond_noise_db(
+    design: Design, t_db: Callable[[Array], Array], s_yn: Callable[[Array], Array]
+) -> Callable[[Array], Array]:
+    """|T_yr| in dB, moved toward 0 dB by BAND_NOISE_FACTOR times the data's noise in it
+    (dT/T = S_yn dG/G: 8.69 |S_yn| sigma dB, sigma the data's relative scatter): the band
+    exits of a measured plant are where |T_yr| leaves the band beyond its noise, not where
+    one noisy point touches it. A model plant's is ``t_db`` itself."""
+    frf = design.plant.frf
+    if frf is None:
+        return t_db
+    sigma = low_frequency_gain(frf.points).noise
+
+    def robust(w: Array) -> Array:
+        value = t_db(w)
+        noise = BAND_NOISE_FACTOR * _DB_PER_NEPER * np.abs(s_yn(w)) * sigma
+        return np.sign(value) * np.maximum(np.abs(value) - noise, 0.0)
+
+    return robust

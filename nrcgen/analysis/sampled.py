@@ -33,7 +33,7 @@ import numpy as np
 from nrcgen.analysis import continuous as analysis
 from nrcgen.analysis.continuous import OuterLoop
 from nrcgen.analysis.loops import loop_functions
-from nrcgen.analysis.measured import MeasuredStability, measured_stability
+from nrcgen.analysis.measured import MeasuredStability, beyond_noise_db, measured_stability
 from nrcgen.controller.sections import DiscreteController, DiscreteDesign
 from nrcgen.design.schema import Design
 from nrcgen.lti.discretize import (
@@ -298,9 +298,10 @@ def analyze_sampled(design: Design, controller: DiscreteController) -> SampledAn
     t_db = _db(pick("T_yr"))
     peak, peak_f = analysis.peak_db(t_db, omega)
     s_peak, _ = analysis.peak_db(_db(pick("S_yn")), omega)
+    band = beyond_noise_db(design, t_db, pick("S_yn"))
     dual = SampledDualLoop(
-        bandwidth_1db_hz=analysis.band_exit_hz(t_db, omega, 1.0),
-        bandwidth_3db_hz=analysis.band_exit_hz(t_db, omega, 3.0),
+        bandwidth_1db_hz=analysis.band_exit_hz(band, omega, 1.0),
+        bandwidth_3db_hz=analysis.band_exit_hz(band, omega, 3.0),
         peak_db=peak,
         peak_hz=peak_f,
         sensitivity_peak_db=s_peak,

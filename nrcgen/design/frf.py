@@ -15,8 +15,10 @@ them would be a guess.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +37,21 @@ MAX_PHASE_STEP_DEG = 120.0
 FORMS = (("re", "im"), ("magnitude_db", "phase_deg"), ("magnitude", "phase_deg"))
 
 
+#: Line ends: \r\n, \r, \n only (not the other breaks str.splitlines knows), so that
+#: the line numbers in messages are an editor's.
+_LINES = re.compile(r"\r\n|\r|\n")
+#: A decimal number as a CSV export writes it (no "1_0", no "infinity", ASCII digits).
+_NUMBER = re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$", re.ASCII)
+_NONFINITE = ("nan", "-nan", "+nan", "inf", "-inf", "+inf")
+
+
+def _unquote(field: str) -> str:
+    """A field as RFC 4180 quotes it ("freq_hz"), without its quotes."""
+    if len(field) >= 2 and field[0] == field[-1] == '"':
+        return field[1:-1].replace('""', '"').strip()
+    return field
+
+
 @dataclass(frozen=True)
 class MeasuredResponse:
     """G(j 2 pi f) at the measured frequencies (Hz, strictly increasing, > 0)."""
@@ -43,15 +60,19 @@ class MeasuredResponse:
     re: tuple[float, ...]
     im: tuple[float, ...]
 
-    @property
+    @functools.cached_property
     def response(self) -> np.ndarray:
-        return np.asarray(self.re) + 1j * np.asarray(self.im)
+        out = np.asarray(self.re) + 1j * np.asarray(self.im)
+        out.flags.writeable = False
+        return out
 
-    @property
+    @functools.cached_property
     def omega_rad_s(self) -> np.ndarray:
-        return 2.0 * math.pi * np.asarray(self.freq_hz)
+        out = 2.0 * math.pi * np.asarray(self.freq_hz)
+        out.flags.writeable = False
+        return out
 
-    @property
+    @functools.cached_property
     def sha256(self) -> str:
         """sha256 of the points as float64 (frequency, re, im): names the data, not the
         file's spelling of it."""
@@ -73,7 +94,10 @@ def _columns(header: list[str], where: str) -> tuple[int, tuple[str, str], tuple
     if duplicate is not None:
         raise DesignError(f"{where}: the header names column {duplicate!r} twice")
     if "freq_hz" not in names:
-        raise DesignError(f"{where}: the header must name a freq_hz column, not {names!r}")
+        hint = (
+            " (fields are separated by commas)" if any(";" in n or "\t" in n for n in names) else ""
+        )
+        raise DesignError(f"{where}: the header must name a freq_hz column{hint}, not {names!r}")
     found = [form for form in FORMS if all(name in names for name in form)]
     if not found:
         expected = " or ".join(",".join(form) for form in FORMS)
@@ -100,11 +124,12 @@ def parse_frf(text: str, source: str) -> MeasuredResponse:
     form: tuple[str, str] = FORMS[0]
     cols = (0, 0)
     width = 0
-    for number, line in enumerate(text.splitlines(), start=1):
+    text = text.removeprefix("\ufeff")  # a spreadsheet's UTF-8 byte-order mark
+    for number, line in enumerate(_LINES.split(text), start=1):
         body = line.split("#", 1)[0].strip()
         if not body:
             continue
-        fields = [field.strip() for field in body.split(",")]
+        fields = [_unquote(field.strip()) for field in body.split(",")]
         where = f"{source}: line {number}"
         if header is None:
             header = fields
@@ -115,12 +140,10 @@ def parse_frf(text: str, source: str) -> MeasuredResponse:
             raise DesignError(f"{where}: expected {width} fields as the header, not {len(fields)}")
         values = []
         for column, name in ((f_col, "freq_hz"), (cols[0], form[0]), (cols[1], form[1])):
-            try:
-                value = float(fields[column])
-            except ValueError:
-                raise DesignError(
-                    f"{where}: {name} must be a number, not {fields[column]!r}"
-                ) from None
+            text_value = fields[column]
+            if not _NUMBER.match(text_value) and text_value.lower() not in _NONFINITE:
+                raise DesignError(f"{where}: {name} must be a number, not {text_value!r}")
+            value = float(text_value)
             if not math.isfinite(value):
                 raise DesignError(f"{where}: {name} must be finite, not {fields[column]!r}")
             values.append(value)
@@ -206,6 +229,8 @@ class LowFrequencyGain:
     f_max_hz: float
     #: rms of the points' relative scatter about the fit: the data's noise level.
     noise: float = 0.0
+    #: The phase of the band's mean response (deg): about 0 for a plant with G(0) > 0.
+    phase_deg: float = 0.0
 
 
 def _intercept(w2: np.ndarray, magnitude: np.ndarray) -> tuple[float, float, float]:
@@ -237,4 +262,5 @@ def low_frequency_gain(points: MeasuredResponse) -> LowFrequencyGain:
         f_min_hz=float(freq[0]),
         f_max_hz=float(freq[count - 1]),
         noise=scatter / gain,
+        phase_deg=math.degrees(float(np.angle(np.mean(points.response[:count])))),
     )

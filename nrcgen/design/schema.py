@@ -279,6 +279,8 @@ class FitOptions(_Section):
     actuator: bool = True
 
 
+#: The phase of a measured plant's low-frequency end must be within this of 0 (deg).
+LOW_END_PHASE_MAX_DEG = 45.0
 #: A measured plant's given gain may differ from the data's G(0) by this many times the
 #: reading's uncertainty, or by this fraction of it, whichever is larger.
 GAIN_AGREEMENT_SIGMAS, GAIN_AGREEMENT_FRACTION = 3.0, 1e-3
@@ -316,6 +318,12 @@ class PlantModel(_Section):
             raise ValueError(f"{where}: {error['msg'].removeprefix('Value error, ')}") from None
         data = {**data, "frf": frf}
         low = low_frequency_gain(frf.points)
+        if abs(low.phase_deg) > LOW_END_PHASE_MAX_DEG:
+            raise ValueError(
+                f"frf: the phase at the data's low-frequency end is {low.phase_deg:.1f} deg "
+                f"(up to {low.f_max_hz:.4g} Hz), not about 0: G(0) < 0 (inverted polarity?) "
+                "or a phase in other units; nrcgen's plant has G(0) > 0"
+            )
         if "gain" not in data:
             data["gain"] = low.gain
         if "modes" not in data:

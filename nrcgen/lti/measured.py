@@ -5,10 +5,11 @@ response, and the Nyquist count of unstable closed-loop poles on the data (issue
   log|G| and the unwrapped phase against log w (it passes through every point; the
   analysis's crossings and band exits fall between points). Outside the data it is a
   one-line :class:`~nrcgen.errors.DesignError`: the analysis never extrapolates data.
-* :func:`sampled_measured_response`: the response of the ZOH-driven, sampled plant at
-  z = e^{jwT},  G(z) = (1 - e^{-jwT}) sum_k G(j w_k) / (j w_k T),  w_k = w + k 2 pi/T, the
-  sum over the aliases the data covers (|w_k| at most its last frequency); the aliases
-  beyond it are neglected (for a plant that rolls off as 1/w^2 they fall with |k|^-3).
+* :func:`sampled_measured_correction`: the ZOH-driven, sampled plant's response at
+  z = e^{jwT} is  G(z) = (1 - e^{-jwT}) sum_k G(j w_k) / (j w_k T),  w_k = w + k 2 pi/T.
+  The analysis takes the model's (exact: its sampled state space) and adds what the data
+  changes in it, (1 - e^{-jwT}) sum_k [G - G_model](j w_k)/(j w_k T), over every alias the
+  data covers at that frequency: where the data ends, the aliases are the model's.
 * :func:`nyquist_unstable_poles`: closed-loop poles in the right half plane (or outside
   the unit circle) of 1 + L from the winding of 1 + L along the data, for an open loop
   with no unstable poles (a stable plant and controller; integrators of L at s = 0 or
@@ -21,6 +22,7 @@ response, and the Nyquist count of unstable closed-loop poles on the data (issue
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,30 +81,50 @@ def measured_response(
     return np.exp(log_mag(x) + 1j * (phase(x) - w * added_delay_s))
 
 
-def aliases_covered(points: MeasuredResponse, sample_time_s: float) -> int:
-    """How many aliases on each side the data covers at every frequency below Nyquist."""
+def _alias_orders(points: MeasuredResponse, sample_time_s: float) -> int:
+    """The highest alias order k whose frequencies k w_s +- w can fall within the data."""
     ws = 2.0 * math.pi / sample_time_s
-    return max(int(math.floor((points.omega_rad_s[-1] - ws / 2.0) / ws)), 0)
+    return int(math.ceil(points.omega_rad_s[-1] / ws)) + 1
 
 
-def sampled_measured_response(
-    points: MeasuredResponse, sample_time_s: float, omega_rad_s: Array, added_delay_s: float = 0.0
+def aliases_covered(points: MeasuredResponse, sample_time_s: float) -> int:
+    """How many alias terms (k != 0) the data gives at the Nyquist frequency."""
+    ws = 2.0 * math.pi / sample_time_s
+    w = np.array([ws / 2.0])
+    count = 0
+    for k in range(1, _alias_orders(points, sample_time_s) + 1):
+        count += int(covers(points, w + k * ws)) + int(covers(points, k * ws - w))
+    return count
+
+
+def sampled_measured_correction(
+    points: MeasuredResponse,
+    model: Callable[[Array], Array],
+    sample_time_s: float,
+    omega_rad_s: Array,
+    added_delay_s: float = 0.0,
 ) -> Array:
-    """The ZOH plant's response at z = e^{jwT} from the measured points (the module
-    docstring), with the aliases the data covers."""
+    """What the data changes in the model's exact ZOH response at z = e^{jwT}:
+    (1 - e^{-jwT}) sum_k [G(j w_k) - G_model(j w_k)]/(j w_k T) over every alias w_k the
+    data covers at that frequency (k = 0 always: the analysis stays within the data).
+    ``model``: G_model(jw) with the same added delay."""
     w = np.asarray(omega_rad_s, dtype=float)
     t = sample_time_s
     ws = 2.0 * math.pi / t
+    low, high = points.omega_rad_s[0], points.omega_rad_s[-1]
 
-    def g(x: Array) -> Array:
-        return measured_response(points, x, added_delay_s)
+    def term(x: Array, conjugate: bool) -> Array:
+        inside = (x >= low * (1.0 - EDGE_TOLERANCE)) & (x <= high * (1.0 + EDGE_TOLERANCE))
+        out = np.zeros(x.shape, dtype=complex)
+        if np.any(inside):
+            xs = x[inside]
+            diff = measured_response(points, xs, added_delay_s) - model(xs)
+            out[inside] = (np.conj(diff) / (-1j * xs * t)) if conjugate else diff / (1j * xs * t)
+        return out
 
-    total = g(w) / (1j * w * t)
-    for k in range(1, aliases_covered(points, t) + 1):
-        up = w + k * ws
-        down = k * ws - w  # G(-j x) = conj G(j x)
-        total += g(up) / (1j * up * t)
-        total += np.conj(g(down)) / (-1j * down * t)
+    total = term(w, False)
+    for k in range(1, _alias_orders(points, t) + 1):
+        total += term(w + k * ws, False) + term(k * ws - w, True)  # G(-jx) = conj G(jx)
     return (1.0 - np.exp(-1j * w * t)) * total
 
 

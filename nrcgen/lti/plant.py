@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg
 
 from nrcgen.design.schema import Design, Plant
-from nrcgen.lti.measured import measured_response, sampled_measured_response
+from nrcgen.lti.measured import measured_response, sampled_measured_correction
 from nrcgen.lti.system import LTI
 
 Array = np.ndarray
@@ -131,13 +131,23 @@ class SampledPlant:
 
 
 def sampled_plant_response(design: Design) -> Callable[[Array], Array]:
-    """The ZOH plant's response at z = e^{jwT}: the sampled model's, or a measured plant's
-    from its data (:func:`nrcgen.lti.measured.sampled_measured_response`)."""
+    """The ZOH plant's response at z = e^{jwT}: the sampled model's, and for a measured
+    plant the model's with the data's correction on every alias the data covers
+    (:func:`nrcgen.lti.measured.sampled_measured_correction`)."""
     frf = design.plant.frf
     if frf is None:
         return sampled_plant(design).system().response_fn()
+    model = design.plant.model_copy(update={"frf": None})  # its delay: with the added one
+    exact = sampled_plant(design.model_copy(update={"plant": model})).system().response_fn()
     t = design.sample_time_s
-    return lambda w: sampled_measured_response(frf.points, t, w, frf.added_delay_s)
+
+    def response(w: Array) -> Array:
+        correction = sampled_measured_correction(
+            frf.points, lambda x: plant_response(model, x), t, w, frf.added_delay_s
+        )
+        return exact(w) + correction
+
+    return response
 
 
 def _zoh_integrals(a: np.ndarray, b: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

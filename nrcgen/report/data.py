@@ -525,8 +525,8 @@ def measured_plant_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
     read = _mapping(plant.get("inner_loop_from_gd"))
     if read.get("damping_ratio") is None:
         summary += (
-            "; |G_d| on the data has no resonant peak near f_1 (the resonance is damped "
-            "beyond what its magnitude shows; the poles' zeta_d is the model's)"
+            "; |G_d| on the data shows no isolated resonant peak near f_1 (damped beyond "
+            "what its magnitude shows, or beside another mode; zeta_d is the model's poles')"
         )
     else:
         low_hz, high_hz = read["half_power_hz"]
@@ -562,6 +562,8 @@ def measured_plant_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
     comparison = []
     versus = plant.get("data_vs_model") or {}
     for figure, (label, unit) in ROBUSTNESS_LABELS.items():
+        if figure == "resonant_damping_ratio":
+            label = f"{label} (the model's poles)"
         row = [f"{label} ({unit})" if unit else label]
         for loop in ("continuous", "sampled_fixed"):
             pair = _mapping(versus.get(loop))
