@@ -33,7 +33,7 @@ from nrcgen.codegen import (
     timing,
 )
 from nrcgen.design.schema import Design
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import DesignError, NrcgenError
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.fixed.requirements import check_requirements
@@ -202,11 +202,22 @@ def hardware_section(
     }
 
 
+def refuse_banks(design: Design) -> None:
+    """Coefficient banks are analysed and proven (:mod:`nrcgen.fixed.banks`) but not yet
+    generated: a build of a design with banks is refused, nothing written."""
+    if design.banks:
+        raise DesignError(
+            "banks: run-time coefficient banks are analysed (nrcgen analyze) but not yet "
+            "generated (issue 17)"
+        )
+
+
 def build_files(
     design: Design, progress: Progress | None = None, synthesis: dict[str, Any] | None = None
 ) -> dict[str, str]:
     """Sources, vectors, expected codes, reports and the canonical design of one build
     (``synthesis``: :func:`nrcgen.verify.synth.synthesize`'s figures, for the report)."""
+    refuse_banks(design)
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
     analysis = analyze(design)

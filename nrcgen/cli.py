@@ -248,11 +248,64 @@ def _out(text: str) -> None:
         raise NrcgenError(f"stdout: cannot write: {exc.strerror or exc}") from None
 
 
+def format_banks(banks: Any) -> str:
+    """The per-bank table of a design with coefficient banks (nothing without banks)."""
+    if banks is None:
+        return ""
+    lines = [
+        "",
+        f"coefficient banks ({len(banks.banks)}, one datapath: the widest formats; sampled "
+        "loop, quantized controller in the common formats)",
+        f"  {'bank':<12} {'gamma_eff':>11} {'inner':>8} {'dual':>8} {'GM dB':>7} {'PM deg':>7} "
+        f"{'+-3dB Hz':>9} {'err LSB':>8}  worst switch term",
+    ]
+    for bank in banks.banks:
+        row = bank.to_dict()
+
+        def state(stable: bool) -> str:
+            return "stable" if stable else "UNSTABLE"
+
+        node, ratio = bank.worst_switch
+        lines.append(
+            f"  {bank.name:<12} {row['gamma_effective']:>11.9g} "
+            f"{state(row['inner_loop_stable']):>8} {state(row['dual_loop_stable']):>8} "
+            f"{numbers.figure(row['gain_margin_db']):>7} "
+            f"{numbers.figure(row['phase_margin_deg']):>7} "
+            f"{numbers.figure(row['bandwidth_3db_hz']):>9} "
+            f"{numbers.lsb(row['error_bound_command_lsb']):>8}  {node} x{ratio:.3g} of its range"
+        )
+    widths = ", ".join(
+        f"{name} {fmt.word}/{fmt.integer}"
+        + (
+            f" (nominal {banks.banks[0].own.node(name).fmt.word})"
+            if fmt.word != banks.banks[0].own.node(name).fmt.word
+            else ""
+        )
+        for name, fmt in banks.formats.items()
+    )
+    lines.append(f"  common node formats (word/integer): {widths}")
+    return "\n".join(lines) + "\n"
+
+
+def _banks(design: Design) -> Any:
+    """The coefficient banks analysed on one datapath (None: the design has none)."""
+    if not design.banks:
+        return None
+    from nrcgen.codegen import computation_delay_s
+    from nrcgen.fixed.banks import analyze_banks
+
+    return analyze_banks(design, computation_delay_s)
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
     result = _analyze(design)
+    banks = _banks(design)
     if args.json:
-        _out(to_json(result.to_dict()))
+        out = result.to_dict()
+        if banks is not None:
+            out["banks"] = banks.to_dict()
+        _out(to_json(out))
     else:
         method = design.discretization.method
         _out(
@@ -265,6 +318,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_measured(result)
             + format_requirements(result)
             + format_robustness(result)
+            + format_banks(banks)
         )
     note = gamma_range_note(result.to_dict().get("measured_plant"))
     if note:
@@ -359,7 +413,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
         _out(f"{args.design}: no requirements in the design file (requirements: ...)\n")
         return 0
     _out(format_requirements(result).lstrip("\n"))
-    return 0 if checked.passed else 1
+    banks = _banks(design)
+    passed = checked.passed
+    for bank in () if banks is None else banks.banks:
+        _out(f"bank {bank.name}: {bank.requirements.summary()}\n")
+        passed = passed and bank.requirements.passed
+    return 0 if passed else 1
 
 
 def format_computation_delay(result: Any) -> str:
@@ -565,9 +624,10 @@ def _progress() -> Any:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from nrcgen.build import build_files, write_build
+    from nrcgen.build import build_files, refuse_banks, write_build
 
     design = _load(args)
+    refuse_banks(design)  # before a synthesis or anything is written
     synthesis = None
     if args.synth:
         synthesis, problem = _synthesize(design, None, args.no_pnr)

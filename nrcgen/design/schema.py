@@ -133,6 +133,8 @@ WEIGHT_SUM_MIN_FRACTION = 1e-6
 MAX_PLANT_STATES = 256
 #: Modes of the plant, notches of the tracker, loaded-plant cases, plant variants.
 MAX_MODES, MAX_NOTCHES, MAX_LOAD_ETA, MAX_VARIANTS = 32, 16, 16, 16
+#: Coefficient banks besides the nominal one (``banks:``, issue 17).
+MAX_BANKS = 8
 #: A plant variant's gain and frequency scales: 0.1 .. 10 (a first mode at 0.1 f_1 is a
 #: load of 99 times the moving mass, as LOAD_ETA_MIN).
 VARIANT_SCALE_MIN, VARIANT_SCALE_MAX = 0.1, 10.0
@@ -534,6 +536,102 @@ class Tracking(_Section):
         return None if self.lowpass_hz is None else 2.0 * math.pi * self.lowpass_hz
 
 
+def _given(section: BaseModel, required: tuple[str, ...]) -> dict[str, Any]:
+    """The keys a bank's override gives (its set fields); ``required`` must not be null."""
+    given = {key: getattr(section, key) for key in section.model_fields_set}
+    for key in required:
+        if key in given and given[key] is None:
+            raise ValueError(f"{key}: must be given a value, not null")
+    return given
+
+
+class BankDamping(_Section):
+    """A bank's partial ``damping:``: the keys given replace the nominal's (k replaces
+    gamma and gamma k: a bank gives its gain either way)."""
+
+    n: Finite | None = None
+    k: Finite | None = None
+    gamma: Finite | None = None
+    taming_l: Finite | None = None
+
+    _positive = field_validator("n", "k", "gamma", "taming_l")(_positive)
+    _ratios = field_validator("n", "taming_l")(_in_range(RATIO_MIN, RATIO_MAX))
+
+    @model_validator(mode="after")
+    def _values(self) -> BankDamping:
+        _given(self, ("n",))
+        return self
+
+
+class BankTracking(_Section):
+    """A bank's partial ``tracking:``: the keys given replace the nominal's (``notches``
+    as a whole list)."""
+
+    kp: Finite | None = None
+    wi_hz: Finite | None = None
+    notches: Annotated[tuple[Notch, ...], ListOf, _at_most(MAX_NOTCHES, "notches")] | None = None
+    lowpass_hz: Finite | None = None
+    integrator_limit: Finite | None = None
+
+    _kp = field_validator("kp")(_positive)
+    _kp_range = field_validator("kp")(_in_range(GAIN_MIN, GAIN_MAX))
+    _lowpass = field_validator("lowpass_hz")(_positive)
+    _limit = field_validator("integrator_limit")(_positive)
+
+    @field_validator("wi_hz")
+    @classmethod
+    def _wi(cls, value: float | None) -> float | None:
+        if value is not None and value < 0.0:
+            raise ValueError(f"must be >= 0 (0: no integrator), not {value!r}")
+        return value
+
+    @model_validator(mode="after")
+    def _values(self) -> BankTracking:
+        _given(self, ("kp", "wi_hz", "notches"))
+        return self
+
+
+class Bank(_Section):
+    """A run-time coefficient bank (extension, issue 17): a named partial ``damping:``
+    and/or ``tracking:`` over the nominal design's. :meth:`resolve` makes it a design."""
+
+    name: str
+    damping: BankDamping = Field(default_factory=BankDamping)
+    tracking: BankTracking = Field(default_factory=BankTracking)
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value: str) -> str:
+        problem = identifier_problem(value)
+        if problem is not None:
+            raise ValueError(problem)
+        if value == NOMINAL:
+            raise ValueError(f"must not be {NOMINAL!r} (bank 0, the nominal design's name)")
+        return value
+
+    @model_validator(mode="after")
+    def _overrides(self) -> Bank:
+        if not self.damping.model_fields_set and not self.tracking.model_fields_set:
+            raise ValueError("give a damping: or tracking: override (e.g. damping: {n: 6.0})")
+        return self
+
+    def resolve(self, design: Design) -> Design:
+        """The nominal design with this bank's overrides, without banks. The ranges of the
+        result are :func:`check_design`'s."""
+        damping = _given(self.damping, ())
+        if "k" in damping and "gamma" not in damping:
+            damping["gamma"] = None
+        if "gamma" in damping and "k" not in damping:
+            damping["k"] = None
+        tracking = _given(self.tracking, ())
+        update = {
+            "damping": design.damping.model_copy(update=damping),
+            "tracking": design.tracking.model_copy(update=tracking),
+            "banks": (),
+        }
+        return design.model_copy(update=update)
+
+
 class SectionDiscretization(_Section):
     """A per-section override of the discretization (extension)."""
 
@@ -793,6 +891,7 @@ class Design(_Section):
     noise: Noise = Field(default_factory=Noise)
     accept: Accept = Field(default_factory=Accept)
     analysis: AnalysisOptions = Field(default_factory=AnalysisOptions)
+    banks: Annotated[tuple[Bank, ...], ListOf, _at_most(MAX_BANKS, "banks")] = ()
 
     @model_validator(mode="before")
     @classmethod
@@ -1049,6 +1148,52 @@ def _variants_problem(design: Design) -> str | None:
     return None
 
 
+def _structure(design: Design) -> dict[str, object]:
+    """What a bank must keep: the sections of the one datapath every bank shares."""
+    return {
+        "tracking.notches": len(design.tracking.notches),
+        "tracking.lowpass_hz": design.tracking.lowpass_hz is not None,
+        "tracking.wi_hz": design.tracking.wi_hz > 0,
+        "damping.taming_l": design.damping.taming_l is not None,
+    }
+
+
+def _banks_problem(design: Design) -> str | None:
+    """Unique bank names; each bank keeps the nominal's sections (one datapath) and its
+    resolved design passes :func:`check_design`."""
+    seen: set[str] = set()
+    nominal = _structure(design)
+    what = {
+        "tracking.notches": "the number of notches",
+        "tracking.lowpass_hz": "the low-pass",
+        "tracking.wi_hz": "the integrator (wi_hz > 0)",
+        "damping.taming_l": "the taming low-pass",
+    }
+
+    def shown(value: object) -> str:
+        return str(value) if not isinstance(value, bool) else ("present" if value else "absent")
+
+    for index, bank in enumerate(design.banks):
+        at = f"banks[{index}]"
+        if bank.name in seen:
+            return f"{at}.name: must be unique among the banks, not {bank.name!r} again"
+        seen.add(bank.name)
+        resolved = bank.resolve(design)
+        for key, value in _structure(resolved).items():
+            if value != nominal[key]:
+                return (
+                    f"{at}.{key}: bank {bank.name!r} changes {what[key]} ({shown(value)}, "
+                    f"the nominal's {shown(nominal[key])}): every bank shares the nominal's "
+                    "sections (one datapath)"
+                )
+        problem = check_design(resolved)
+        if problem is not None:
+            if problem.startswith(("damping", "tracking")):
+                return f"{at}.{problem} (bank {bank.name!r})"
+            return f"{at} ({bank.name!r}): {problem}"
+    return None
+
+
 def check_design(design: Design) -> str | None:
     """Cross-field rules; returns ``yaml.path: reason`` for the first one broken."""
     clock = design.hardware.clock_hz
@@ -1166,4 +1311,4 @@ def check_design(design: Design) -> str | None:
                     f"fixed_point.input_bounds.{key}: must be at least one LSB of the {key} "
                     f"format ({lsb:g}), not {bound!r}"
                 )
-    return None
+    return _banks_problem(design)

@@ -23,6 +23,7 @@ from nrcgen.fixed.gamma import GammaMatching, analyze_gamma
 from nrcgen.fixed.quantize import (
     CoefficientEffects,
     FixedDesign,
+    SharedFormats,
     coefficient_effects,
     fixed_controller,
     quantize,
@@ -142,9 +143,13 @@ def with_loop_delay(design: Design, delay_s: float) -> Design:
 
 
 def analyze_design(
-    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
+    design: Design,
+    computation_delay_s: Callable[[FixedDesign], float] | None = None,
+    shared: SharedFormats | None = None,
 ) -> DesignAnalysis:
     """Every analysis of a design; raises QuantizationError for a refused fixed design.
+    ``shared``: the formats of a datapath the design shares (a coefficient bank's,
+    :mod:`nrcgen.fixed.banks`).
 
     ``computation_delay_s(fixed)``: the delay the emitted code adds to the loop (the HDL's
     latency, :func:`nrcgen.codegen.computation_delay_s`); the sampled analyses, with the
@@ -155,7 +160,7 @@ def analyze_design(
     controller = discretized.controller
     sections = section_errors(discretized)
     gamma = analyze_gamma(discretized)
-    fixed = quantize(discretized)
+    fixed = quantize(discretized, shared)
     delay_s = 0.0 if computation_delay_s is None else computation_delay_s(fixed)
     loop_design = with_loop_delay(design, delay_s)
     discrete = analyze_sampled(loop_design, controller)

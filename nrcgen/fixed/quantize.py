@@ -134,6 +134,17 @@ class FixedDesign:
         }
 
 
+@dataclass(frozen=True)
+class SharedFormats:
+    """Formats one datapath imposes on a design (coefficient banks, issue 17): every
+    coefficient's format, every rounded node's fraction bits and at least ``integers``
+    integer bits per node (:mod:`nrcgen.fixed.banks`)."""
+
+    coefficients: dict[str, FxFormat]
+    fracs: dict[str, int]
+    integers: dict[str, int]
+
+
 def _fx(spec: FormatSpec) -> FxFormat:
     return FxFormat(signed=spec.signed, word=spec.word, integer=spec.integer)
 
@@ -243,8 +254,11 @@ def _rho(rounding: Rounding) -> float:
     return 1.0 if rounding is Rounding.TRUNCATE else 0.5
 
 
-def quantize_coefficients(design: Design, program: Program) -> dict[str, QCoefficient]:
-    """Each coefficient in a `coefficients.word`-bit format with the fewest integer bits.
+def quantize_coefficients(
+    design: Design, program: Program, formats: dict[str, FxFormat] | None = None
+) -> dict[str, QCoefficient]:
+    """Each coefficient in a `coefficients.word`-bit format with the fewest integer bits
+    (or in ``formats``, a shared datapath's, when given).
 
     Round-to-nearest (ties to even), except the NRC gain k: rounded toward zero so that
     gamma_eff = |G(0)| k_q <= gamma requested (< 1 when 1 is requested).
@@ -259,6 +273,10 @@ def quantize_coefficients(design: Design, program: Program) -> dict[str, QCoeffi
                 f"{integer} integer bits, more than the {word}-bit word"
             )
         fmt = FxFormat(signed=True, word=word, integer=integer)
+        if formats is not None:
+            if formats[name].integer < integer:
+                raise ValueError(f"coefficient {name!r} needs {integer} integer bits")
+            fmt = formats[name]
         if name == "nrc_k":
             raw, _ = directed_gain(design, fmt)
         else:
@@ -281,15 +299,17 @@ def _max_abs(fmt: FxFormat) -> float:
     return float(max(abs(fmt.min_value), abs(fmt.max_value)))
 
 
-def quantize(discrete: DiscreteDesign) -> FixedDesign:
+def quantize(discrete: DiscreteDesign, shared: SharedFormats | None = None) -> FixedDesign:
     """Formats for every coefficient and node, proven ranges and the command error bound,
-    for the integer program of the discretized controller."""
+    for the integer program of the discretized controller; ``shared``: the formats of a
+    datapath the design shares with others (coefficient banks): those coefficient formats
+    and rounded nodes' fraction bits, at least those integer bits."""
     design = discrete.design
     program = build_program(discrete)
     fp = design.fixed_point
     rounding = fp.rounding
     rho = _rho(rounding)
-    coeffs = quantize_coefficients(design, program)
+    coeffs = quantize_coefficients(design, program, None if shared is None else shared.coefficients)
     gamma_eff = gamma_effective(design, program, coeffs)
     if gamma_eff >= 1.0 and not design.accept.unstable_inner_loop:
         raise QuantizationError(
@@ -327,7 +347,9 @@ def quantize(discrete: DiscreteDesign) -> FixedDesign:
     share = available / max(len(active), 1)
     for node in internal:
         gain_u = to_command[node.name]
-        if gain_u > 0:
+        if shared is not None:
+            fracs[node.name] = shared.fracs[node.name]
+        elif gain_u > 0:
             # a budget of many LSBs would allow an LSB above 1: the formats have none
             fracs[node.name] = max(math.ceil(math.log2(rho * gain_u / share)), 0)
         else:
@@ -372,6 +394,8 @@ def quantize(discrete: DiscreteDesign) -> FixedDesign:
             continue
         frac = fracs[node.name]
         integer = max(integer_bits_for(ranges[node.name] * (1 + BOUND_MARGIN)), 2 - frac)
+        if shared is not None:
+            integer = max(integer, shared.integers.get(node.name, integer))
         if node.rounded and integer + frac > max_word:
             raise QuantizationError(
                 f"fixed_point.signals.max_word: node {node.name!r} needs {integer + frac} bits "

@@ -1,0 +1,347 @@
+"""Coefficient banks: several proven controllers on one datapath (issue 17, items 1-3).
+
+Bank 0 is the nominal design (named ``nominal``), ``banks[i]`` is bank i + 1: the nominal
+design with that entry's ``damping:`` / ``tracking:`` overrides (:meth:`Bank.resolve`).
+Each bank is discretized and quantized as a design of its own first (its own formats,
+gamma_eff <= gamma). One datapath then needs one format per coefficient and per node:
+
+* a coefficient's format: the most integer bits any bank's value needs (the word is
+  ``fixed_point.coefficients.word``), every bank's code in it;
+* a rounded node's fraction bits: the most any bank chose for its error budget (a finer
+  LSB only lowers a bank's rounding errors); an exact node's follow from its terms;
+* a node's integer bits: the most any bank needs for its proven range *after a switch*.
+
+The proof is redone per bank under those formats with the bank's own codes: its WCPG
+bound of every node (the sources' bounds: inputs, the rounding errors of the common
+fraction bits, the clamps), its command error bound, and the switch term. A switch keeps
+the states (a switch is a new controller started from the current state); before it, each
+state is inside the box of the banks' proven bounds (the most any bank's range proof gives
+the delayed node), so after a switch to bank B a node n obeys
+
+    |n[k]| <= sum_s WCPG_B(s -> n) bound_s + sup_k |C_B A_B^k| x_box
+
+(superposition: the state's free response plus the input-driven one from a zero state).
+The switch term :func:`switch_term` is computed with a rigorous tail bound. The box is the
+banks' steady-state one: a switch from a state inside it is covered (a switch well after
+the previous one, once that one's transient has decayed into the box); a switch during
+another switch's transient is not (yet) part of the proof. Code generation of banks is
+not implemented yet (the build refuses a design with banks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from nrcgen.controller.program import INPUTS, OUTPUT, Program
+from nrcgen.controller.sections import discretize
+from nrcgen.design.schema import NOMINAL, Design
+from nrcgen.errors import QuantizationError
+from nrcgen.fixed.arithmetic import FxFormat, integer_bits_for
+from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design
+from nrcgen.fixed.quantize import (
+    BOUND_MARGIN,
+    EXACT_MAX_WORD,
+    WCPG_MAX_TERMS,
+    FixedDesign,
+    LinearModel,
+    SharedFormats,
+    linear_model,
+    quantize,
+)
+from nrcgen.fixed.requirements import RequirementsResult, check_requirements
+
+
+def bank_designs(design: Design) -> tuple[tuple[str, Design], ...]:
+    """(name, design) of every bank: the nominal first, then ``banks[]`` resolved; none of
+    them has banks."""
+    nominal = design.model_copy(update={"banks": ()})
+    return ((NOMINAL, nominal), *((bank.name, bank.resolve(design)) for bank in design.banks))
+
+
+def _at(index: int, name: str) -> str:
+    return "bank 'nominal' (bank 0)" if index == 0 else f"banks[{index - 1}] ({name!r})"
+
+
+def _signature(program: Program) -> tuple[object, ...]:
+    """The datapath of a program: its nodes, their terms and the coefficient names."""
+    nodes = tuple(
+        (
+            n.name,
+            n.rounded,
+            n.integrator_limit is not None,
+            tuple((t.operand, t.coefficient, t.delay, t.gain) for t in n.terms),
+        )
+        for n in program.nodes
+    )
+    return (program.nrc_structure, nodes, tuple(name for name, _ in program.coefficients))
+
+
+def switch_term(model: LinearModel, box: np.ndarray, rel_tail: float = 1e-10) -> np.ndarray:
+    """sup over k >= 0 of |C A^k| box per node: the peak of a node's free response from
+    any state with |x_i| <= box_i (the maximum over the box of |c A^k x| is |c A^k| box).
+
+    The terms are summed exactly in blocks of L (doubling); with ||A^L||_2 < 1 and nu the
+    largest ||A^k||_2 of the last block, every later term is at most ||c|| ||A^L|| nu
+    ||box||; the result is the larger of the computed peak and that tail.
+    """
+    a, c = model.a, model.c
+    if a.shape[0] == 0:
+        return np.zeros(c.shape[0])
+    radius = float(np.max(np.abs(np.linalg.eigvals(a))))
+    if radius >= 1.0:
+        raise QuantizationError(
+            f"the controller has a pole on or outside the unit circle (|z| = {radius:.6g}): "
+            "no switch term can be proven"
+        )
+    c_norm = np.linalg.norm(c, axis=1)
+    box_norm = float(np.linalg.norm(box))
+    peak = np.abs(c) @ box  # k = 0
+    power = a.copy()
+    block, terms = 64, 0
+    while True:
+        nu = 0.0
+        for _ in range(block):
+            peak = np.maximum(peak, np.abs(c @ power) @ box)
+            nu = max(nu, float(np.linalg.norm(power, 2)))
+            power = a @ power
+        terms += block
+        norm_al = float(np.linalg.norm(np.linalg.matrix_power(a, block), 2))
+        if norm_al < 1.0:
+            tail = c_norm * norm_al * nu * box_norm
+            if np.all(tail <= peak * (1.0 + rel_tail)) or terms > WCPG_MAX_TERMS:
+                return np.maximum(peak, tail) * (1.0 + BOUND_MARGIN)
+        elif terms > WCPG_MAX_TERMS:
+            raise QuantizationError("the switch term's tail bound did not converge")
+        block *= 2
+
+
+def codes_model(fixed: FixedDesign) -> LinearModel:
+    """The linear model of a quantized design with its coefficient codes."""
+    return linear_model(fixed.program, {n: c.quantized for n, c in fixed.coefficients.items()})
+
+
+@dataclass(frozen=True)
+class BankAnalysis:
+    """One bank: ``own`` quantized as a design of its own, ``analysis`` every analysis
+    under the common formats (its ``fixed`` node ranges are the bank's input-driven WCPG
+    bounds), ``switch_terms`` per node (a switch into this bank from the state box)."""
+
+    index: int
+    name: str
+    design: Design
+    own: FixedDesign
+    analysis: DesignAnalysis
+    switch_terms: dict[str, float]
+    requirements: RequirementsResult
+
+    @property
+    def fixed(self) -> FixedDesign:
+        return self.analysis.fixed
+
+    def node_bound(self, node: str) -> float:
+        """The node's proven bound in this bank after a switch: WCPG bound + switch term."""
+        return self.fixed.node(node).range_bound + self.switch_terms[node]
+
+    @property
+    def worst_switch(self) -> tuple[str, float]:
+        """The node whose switch term is largest against its input-driven bound, and that
+        ratio (0 without states)."""
+        ratios = {
+            n.name: self.switch_terms[n.name] / n.range_bound
+            for n in self.fixed.nodes
+            if n.range_bound > 0 and n.name != OUTPUT
+        }
+        if not ratios:
+            return "", 0.0
+        node = max(ratios, key=lambda name: ratios[name])
+        return node, ratios[node]
+
+    def to_dict(self) -> dict[str, object]:
+        """One bank of ``banks.banks``."""
+        fixed, loops = self.fixed, self.analysis.fixed_loops
+        outer, dual = loops.outer_loop, loops.dual_loop
+        worst_node, worst_ratio = self.worst_switch
+        return {
+            "index": self.index,
+            "name": self.name,
+            "damping": self.design.damping.model_dump(mode="json"),
+            "tracking": self.design.tracking.model_dump(mode="json"),
+            "gamma": self.design.gamma,
+            "gamma_effective": fixed.gamma_effective,
+            "inner_loop_stable": bool(loops.inner_loop.stable),
+            "dual_loop_stable": bool(dual.stable),
+            "gain_margin_db": outer.gain_margin_db,
+            "phase_margin_deg": outer.phase_margin_deg,
+            "bandwidth_3db_hz": dual.bandwidth_3db_hz,
+            "error_bound_command_lsb": fixed.error_bound_command_lsb,
+            "own_error_bound_command_lsb": self.own.error_bound_command_lsb,
+            "worst_switch": {"node": worst_node, "ratio": worst_ratio},
+            "coefficients": {c.name: c.raw for c in fixed.coefficients.values()},
+            "nodes": [
+                {
+                    "name": n.name,
+                    "range_bound": n.range_bound,
+                    "switch_term": self.switch_terms[n.name],
+                    "bound_after_switch": self.node_bound(n.name),
+                    "own_format": self.own.node(n.name).fmt.to_dict(),
+                }
+                for n in fixed.nodes
+            ],
+            "requirements": self.requirements.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class BankSet:
+    """Every bank and the one datapath they share: ``formats`` per node (the command's is
+    the design's), ``coefficient_formats``, ``accumulator_bits`` per node (the widest any
+    bank's codes need), ``state_box`` per (node, delay) state."""
+
+    banks: tuple[BankAnalysis, ...]
+    formats: dict[str, FxFormat]
+    coefficient_formats: dict[str, FxFormat]
+    accumulator_bits: dict[str, int]
+    state_box: dict[str, float]
+
+    def to_dict(self) -> dict[str, object]:
+        """``nrcgen analyze --json``'s ``banks`` (docs/report.md)."""
+        nominal = self.banks[0].own
+        return {
+            "count": len(self.banks),
+            "formats": {
+                name: fmt.to_dict()
+                | {
+                    "accumulator_bits": self.accumulator_bits[name],
+                    "nominal_word": nominal.node(name).fmt.word,
+                    "nominal_integer": nominal.node(name).fmt.integer,
+                }
+                for name, fmt in self.formats.items()
+            },
+            "coefficient_formats": {n: f.to_dict() for n, f in self.coefficient_formats.items()},
+            "state_box": self.state_box,
+            "banks": [bank.to_dict() for bank in self.banks],
+        }
+
+
+def _bound(fixed: FixedDesign, name: str) -> float:
+    return fixed.input_bounds[name] if name in INPUTS else fixed.node(name).range_bound
+
+
+def analyze_banks(
+    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
+) -> BankSet:
+    """Every bank analysed, quantized and proven on the common datapath; QuantizationError
+    naming the bank for one that is refused, or for a bank set that needs a node wider than
+    fixed_point.signals.max_word after a switch."""
+    designs = bank_designs(design)
+    fp = design.fixed_point
+
+    def each(index: int, shared: SharedFormats | None) -> FixedDesign:
+        try:
+            return quantize(discretize(designs[index][1]), shared)
+        except QuantizationError as exc:
+            raise QuantizationError(f"{_at(index, designs[index][0])}: {exc}") from None
+
+    own = [each(i, None) for i in range(len(designs))]
+    signature = _signature(own[0].program)
+    for index, fixed in enumerate(own[1:], start=1):
+        if _signature(fixed.program) != signature:
+            raise QuantizationError(
+                f"{_at(index, designs[index][0])}: its integer program differs from the "
+                f"nominal's (nrc_structure {fixed.program.nrc_structure!r}, the nominal's "
+                f"{own[0].program.nrc_structure!r}): every bank shares one datapath; set "
+                "fixed_point.nrc_structure"
+            )
+    program = own[0].program
+    word = fp.coefficients.word
+    coefficient_formats = {
+        name: FxFormat(
+            signed=True, word=word, integer=max(f.coefficients[name].fmt.integer for f in own)
+        )
+        for name, _ in program.coefficients
+    }
+    fracs = {
+        n.name: max(f.node(n.name).fmt.frac for f in own)
+        for n in program.nodes
+        if n.rounded and n.name != OUTPUT
+    }
+    first_shared = SharedFormats(coefficient_formats, fracs, {})
+    first = [each(i, first_shared) for i in range(len(designs))]
+    states = [name for name, _ in _state_keys(program)]
+    box = np.array([max(_bound(f, name) for f in first) for name in states])
+    terms = [switch_term(codes_model(f), box) for f in first]
+    integers: dict[str, int] = {}
+    for row, node in enumerate(program.nodes):
+        if node.name == OUTPUT:
+            continue
+        frac = first[0].node(node.name).fmt.frac
+        need = max(first[0].node(node.name).fmt.integer, 2 - frac)
+        for index, (fixed, term) in enumerate(zip(first, terms, strict=True)):
+            bound = fixed.node(node.name).range_bound + float(term[row])
+            integer = integer_bits_for(bound * (1 + BOUND_MARGIN))
+            limit = fp.signals.max_word if node.rounded else EXACT_MAX_WORD
+            if integer + frac > limit:
+                key = "fixed_point.signals.max_word" if node.rounded else "fixed_point"
+                raise QuantizationError(
+                    f"{key}: after a switch to {_at(index, designs[index][0])}, node "
+                    f"{node.name!r} needs {integer + frac} bits (range "
+                    f"{fixed.node(node.name).range_bound:.6g} + switch term {term[row]:.6g}: "
+                    f"{integer} integer bits, {frac} fraction bits), more than {limit}: the "
+                    "banks cannot share one datapath"
+                )
+            need = max(need, integer)
+        integers[node.name] = need
+    shared = SharedFormats(coefficient_formats, fracs, integers)
+    banks = []
+    for index, (name, bank_design) in enumerate(designs):
+        try:
+            analysis = analyze_design(bank_design, computation_delay_s, shared)
+        except QuantizationError as exc:
+            raise QuantizationError(f"{_at(index, name)}: {exc}") from None
+        fixed = analysis.fixed
+        if fixed.gamma_effective > bank_design.gamma:
+            raise QuantizationError(
+                f"{_at(index, name)}: gamma_eff = {fixed.gamma_effective:.9g} exceeds gamma "
+                f"= {bank_design.gamma:.9g} in the common coefficient formats"
+            )
+        if fixed.error_bound_command_lsb > fp.error_budget_lsb:
+            raise QuantizationError(
+                f"fixed_point.error_budget_lsb: {_at(index, name)} has an error bound of "
+                f"{fixed.error_bound_command_lsb:.6g} LSB in the common formats, more than "
+                f"{fp.error_budget_lsb:g}"
+            )
+        model = codes_model(fixed)
+        banks.append(
+            BankAnalysis(
+                index=index,
+                name=name,
+                design=bank_design,
+                own=own[index],
+                analysis=analysis,
+                switch_terms={
+                    n: float(v) for n, v in zip(model.nodes, switch_term(model, box), strict=True)
+                },
+                requirements=check_requirements(analysis),
+            )
+        )
+    formats = {n.name: n.fmt for n in banks[0].fixed.nodes}
+    for bank in banks[1:]:
+        if {n.name: n.fmt for n in bank.fixed.nodes} != formats:
+            raise AssertionError(f"bank {bank.name!r}: node formats differ from the common ones")
+    accumulators = {
+        n.name: max(b.fixed.node(n.name).accumulator_bits for b in banks) for n in program.nodes
+    }
+    state_box = {
+        f"{name}[-{d}]": float(value)
+        for (name, d), value in zip(_state_keys(program), box, strict=True)
+    }
+    return BankSet(tuple(banks), formats, coefficient_formats, accumulators, state_box)
+
+
+def _state_keys(program: Program) -> list[tuple[str, int]]:
+    """(node, delay) of each state of :func:`linear_model`, in its order."""
+    delays = program.max_delays
+    return [(name, d) for name, depth in sorted(delays.items()) for d in range(1, depth + 1)]
