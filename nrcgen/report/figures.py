@@ -353,6 +353,10 @@ def inner_loop_magnitude_plot(analysis: DesignAnalysis, data: dict[str, Any] | N
     return fig.svg()
 
 
+#: A measured response is drawn with at most this many of its points (evenly by index).
+MEASURED_PLOT_POINTS = 2500
+
+
 def measured_plant_plot(analysis: DesignAnalysis) -> str | None:
     """A measured plant (issue 16): |G| and the phase of the data (every point) and of the
     model (given or fitted: the time domain's), and the model's relative error against the
@@ -362,9 +366,10 @@ def measured_plant_plot(analysis: DesignAnalysis) -> str | None:
     if frf is None:
         return None
     points = frf.points
-    f = np.asarray(points.freq_hz)
-    data = points.response
-    model = plant_response(design.plant.model_copy(update={"frf": None}), points.omega_rad_s)
+    keep = np.unique(np.linspace(0, len(points.freq_hz) - 1, MEASURED_PLOT_POINTS).astype(int))
+    f = np.asarray(points.freq_hz)[keep]
+    data = points.response[keep]
+    model = plant_response(design.plant.model_copy(update={"frf": None}), 2.0 * math.pi * f)
     fig, cells = _figure("measured_plant", 8.0, 7.5, 3, left=0.85, height_ratios=[3, 2, 2])
     mag, phase, dev = _shared_x(fig, [row[0] for row in cells])
     dev.set_yscale("log")
@@ -385,7 +390,8 @@ def measured_plant_plot(analysis: DesignAnalysis) -> str | None:
     dev.set_xlim(f[0], f[-1])
     mag.legend_loc = "lower left"
     dev.legend_loc = "upper left"
-    fig.suptitle = f"{design.name}: measured plant ({len(f)} points) and its model"
+    shown = "" if len(f) == len(points.freq_hz) else f", {len(f)} drawn"
+    fig.suptitle = f"{design.name}: measured plant ({len(points.freq_hz)} points{shown}), its model"
     return fig.svg()
 
 
