@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
 import sys
@@ -480,6 +481,46 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 FIT_MARKER = "# written by nrcgen fit"
+#: The marker line's digest: the first hex digits of the sha256 of the lines below it.
+FIT_DIGEST_HEX = 16
+#: ``-o`` reads at most this much of an existing file below its marker (a block nrcgen
+#: fit writes is a few kB): a longer file is the user's.
+FIT_MAX_BYTES = 65536
+
+
+def _fit_marker(body: str) -> str:
+    """The first line of a block nrcgen fit writes: the marker and the digest of ``body``
+    (the lines below it), so that -o replaces only a file still as it wrote it."""
+    digest = hashlib.sha256(body.encode("utf-8")).hexdigest()[:FIT_DIGEST_HEX]
+    return f"{FIT_MARKER} (sha256 {digest} of the lines below)\n"
+
+
+def _replaceable(output: Path) -> str | None:
+    """Why ``-o`` must not replace the existing ``output`` (None: nrcgen fit wrote it and
+    nothing was changed below its marker). Bounded reads."""
+    try:
+        with output.open("rb") as handle:
+            first = handle.readline(256)
+            body = handle.read(FIT_MAX_BYTES + 1)
+    except OSError as exc:
+        return f"{output}: cannot read: {exc.strerror or exc}; not replaced"
+    if not first.startswith(FIT_MARKER.encode("ascii")):
+        return (
+            f"{output}: exists and was not written by nrcgen fit (its first line is not "
+            f"'{FIT_MARKER} ...'); not replaced"
+        )
+    try:
+        unchanged = len(body) <= FIT_MAX_BYTES and first.decode("utf-8") == _fit_marker(
+            body.decode("utf-8")
+        )
+    except UnicodeDecodeError:
+        unchanged = False
+    if not unchanged:
+        return (
+            f"{output}: was changed since nrcgen fit wrote it (the lines below its first "
+            "line no longer have the sha256 it names); not replaced"
+        )
+    return None
 
 
 def _yaml_number(value: float) -> str:
@@ -494,7 +535,7 @@ def format_fit(fit: Any, csv: Path, output: Path | None) -> str:
     base = (output.parent if output is not None else Path.cwd()).resolve()
     frf = Path(os.path.relpath(csv.resolve(), base)).as_posix()
     lines = [
-        f"{FIT_MARKER} {__version__} from {csv.name}: {fit.modes_chosen} modes "
+        f"# nrcgen {__version__} from {csv.name}: {fit.modes_chosen} modes "
         f"({fit.mode_count_reason})",
         f"# {fit.points_fitted} points fitted, cost {fit.cost:.4g}, {fit.iterations} iterations",
         "# residual per band: |G_fit - G|/|G| rms and max (%), max |error| in dB and deg",
@@ -517,7 +558,8 @@ def format_fit(fit: Any, csv: Path, output: Path | None) -> str:
     if plant.actuator_hz is not None:
         lines.append(f"  actuator_hz: {_yaml_number(plant.actuator_hz)}")
     lines.append(f"  delay_s: {_yaml_number(plant.delay_s)}")
-    return "\n".join(lines) + "\n"
+    body = "\n".join(lines) + "\n"
+    return _fit_marker(body) + body
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
@@ -527,13 +569,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     csv = Path(args.frf)
     output = Path(args.output) if args.output else None
     if output is not None and check_output(output) is not None:
-        with output.open("rb") as handle:
-            first = handle.readline()
-        if not first.startswith(FIT_MARKER.encode("ascii")):
-            raise NrcgenError(
-                f"{output}: exists and was not written by nrcgen fit (its first line is not "
-                f"'{FIT_MARKER} ...'); not replaced"
-            )
+        refused = _replaceable(output)
+        if refused is not None:
+            raise NrcgenError(refused)
     if args.modes is not None and not 1 <= args.modes <= MAX_MODES:
         raise NrcgenError(f"fit: --modes must be in 1..{MAX_MODES}, not {args.modes}")
     points = read_frf(csv)
@@ -545,6 +583,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         actuator=not args.no_actuator,
     )
     text = format_fit(fit, csv, output)
+    poor = fit.poor_fit_reason()
+    if poor is not None:
+        print(f"nrcgen: warning: fit: {poor}", file=sys.stderr, flush=True)
     if output is not None:
         with atomic_output(output) as stream:
             stream.write(text.encode("utf-8"))

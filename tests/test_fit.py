@@ -4,6 +4,7 @@ formula), and the shipped example FRF."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 import runpy
 from pathlib import Path
@@ -13,7 +14,7 @@ import pytest
 import yaml
 
 from nrcgen.design import load_design, parse_design
-from nrcgen.design.fit import fit_plant
+from nrcgen.design.fit import data_scatter, fit_plant
 from nrcgen.design.frf import read_frf
 from nrcgen.design.schema import Mode, Plant
 from nrcgen.errors import DesignError
@@ -211,3 +212,94 @@ def test_parse_design_unaffected() -> None:
     """The fit module is the design layer's: a model-only design still parses alone."""
     text = (ROOT / "examples" / "p621_nrc.yaml").read_text()
     assert parse_design(text).plant.frf is None
+
+
+def test_a_delay_free_plant_fits_no_delay() -> None:
+    """An exact mode without delay or actuator: the delay is held at >= 0 (0 here, not a
+    tiny negative one the schema refuses) and no actuator beyond the data is fitted."""
+    true = Plant(gain=1.5, modes=(Mode(freq_hz=800.0, zeta=0.02),))
+    fit = fit_plant(FREQ_HZ, plant_response(true, 2.0 * np.pi * FREQ_HZ))
+    assert fit.plant.delay_s == 0.0 and fit.plant.actuator_hz is None
+    _assert_modes(fit.plant, true, 1e-6, 1e-6)
+
+
+def test_no_actuator_beyond_the_data() -> None:
+    """A delayed mode without actuator: the corner the fit would put far beyond the last
+    frequency (the design refuses it above Nyquist) is dropped, the delay kept."""
+    true = Plant(gain=1.0, modes=(Mode(freq_hz=800.0, zeta=0.02),), delay_s=50e-6)
+    response = plant_response(true, 2.0 * np.pi * FREQ_HZ)
+    fit = fit_plant(FREQ_HZ, response)
+    assert fit.plant.actuator_hz is None
+    assert fit.plant.delay_s == pytest.approx(50e-6, rel=1e-6)
+    assert fit.rms_relative < 1e-6 and fit.poor_fit_reason() is None
+
+
+def test_a_fitted_plant_out_of_range_is_one_line() -> None:
+    """+400 dB data: the fitted gain is refused in one line (no pydantic noise), through
+    fit_plant and through the Python API (plant_from_control of an FRD)."""
+    import control
+
+    import nrcgen
+
+    true = Plant(gain=1.0, modes=(Mode(freq_hz=800.0, zeta=0.02),), delay_s=50e-6)
+    response = plant_response(true, 2.0 * np.pi * FREQ_HZ) * 1e20
+    with pytest.raises(DesignError, match=r"^fit: the fitted gain 1e\+20 must be in \[1e-06, "):
+        fit_plant(FREQ_HZ, response)
+    with pytest.raises(DesignError) as caught:
+        nrcgen.plant_from_control(control.frd(response, 2.0 * np.pi * FREQ_HZ))
+    text = str(caught.value)
+    assert "\n" not in text and "type=" not in text and "gain must be in" in text
+
+
+def _radians(plant: Plant) -> np.ndarray:
+    """The plant's response with its phase in radians read as degrees (a CSV mistake)."""
+    response = plant_response(plant, 2.0 * np.pi * FREQ_HZ)
+    return np.abs(response) * np.exp(1j * np.radians(np.unwrap(np.angle(response))))
+
+
+def test_a_poor_fit_is_flagged() -> None:
+    """The data's scatter is the noise put in (0.5 % and 0.3 deg rms: |e| rms
+    sqrt(0.005^2 + 0.3 deg^2)); a good fit is not flagged, the fit of a phase in
+    radians (its error computed here from the fitted plant) is."""
+    rng = np.random.default_rng(0)
+    true = _random_plant(rng)
+    noisy = _noisy(true, rng)
+    good = fit_plant(FREQ_HZ, noisy)
+    assert data_scatter(noisy) == pytest.approx(math.hypot(0.005, math.radians(0.3)), rel=0.1)
+    assert good.scatter == data_scatter(noisy) and good.poor_fit_reason() is None
+    wrong = _radians(P621)
+    poor = fit_plant(FREQ_HZ, wrong)
+    rms = float(
+        np.sqrt(np.mean(np.abs(plant_response(poor.plant, 2.0 * np.pi * FREQ_HZ) / wrong - 1) ** 2))
+    )
+    assert poor.rms_relative == pytest.approx(rms, rel=1e-6) and rms > 0.05
+    reason = poor.poor_fit_reason()
+    assert reason is not None and f"misses the data by {100 * rms:.3g} % rms" in reason
+
+
+def test_cli_warns_of_a_poor_fit_and_keeps_an_extended_file(tmp_path: Path) -> None:
+    """A phase in radians: a warning, exit 0, the block written. -o replaces its own
+    unchanged file only: a design appended to it, or a line edited, is refused."""
+    wrong = _radians(P621)
+    rows = "".join(
+        f"{float(f)!r},{20 * math.log10(abs(g))!r},{math.degrees(float(np.angle(g)))!r}\n"
+        for f, g in zip(FREQ_HZ, wrong, strict=True)
+    )
+    (tmp_path / "rad.csv").write_text("freq_hz,magnitude_db,phase_deg\n" + rows)
+    out = tmp_path / "plant.yaml"
+    result = run_nrcgen("fit", "rad.csv", "-o", str(out), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "misses the data by" in warnings[0]
+    text = out.read_text()
+    first, body = text.split("\n", 1)
+    digest = hashlib.sha256(body.encode()).hexdigest()[:16]
+    assert first == f"# written by nrcgen fit (sha256 {digest} of the lines below)"
+    again = run_nrcgen("fit", "rad.csv", "--modes", "1", "-o", str(out), cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert len(yaml.safe_load(out.read_text())["plant"]["modes"]) == 1
+    for changed in (out.read_text() + "tracking: {}\n", out.read_text().replace("gain", "gain ")):
+        out.write_text(changed)
+        refused = run_nrcgen("fit", "rad.csv", "-o", str(out), cwd=tmp_path)
+        assert refused.returncode == 2 and out.read_text() == changed
+        assert refused.stderr.count("\n") == 1 and "was changed since" in refused.stderr

@@ -297,3 +297,29 @@ def test_a_bad_variant_exits_2(tmp_path: Path) -> None:
     assert ran.stderr.strip() == (
         f"nrcgen: error: {path}: plant.variants[0].first_mode_scale: must be in [0.1, 10], not 20.0"
     )
+
+
+def test_a_gamma_one_variant_is_marginal_not_unstable() -> None:
+    """A variant whose G(0) makes gamma = k G(0) exactly 1: its continuous and sampled
+    float inner loops have the integrator (a pole at s = 0, z = 1: checked on the poles);
+    report.json says inner_marginal, the table "marginal", not "UNSTABLE"."""
+    data = example_dict()
+    scale = 1.0 / (data["damping"]["k"] * data["plant"]["gain"])
+    data["plant"]["variants"] = [{"name": "one", "gain_scale": scale}]
+    result = analyze_design(design_from(data))
+    one = result.variants[0]
+    w1 = one.design.plant.omega_1_rad_s
+    poles = np.array([complex(*p) for p in one.continuous.inner_loop.poles_rad_s])
+    assert np.min(np.abs(poles)) < 1e-6 * w1
+    assert np.all(np.delete(poles, np.argmin(np.abs(poles))).real < 0)
+    robustness = result.robustness.to_dict()
+    nominal, variant = robustness["plants"]
+    for loop in ("continuous", "sampled_float"):
+        assert variant[loop]["inner_marginal"] and not variant[loop]["inner_stable"]
+        assert nominal[loop]["inner_stable"] and not nominal[loop]["inner_marginal"]
+    table = robustness_table({"robustness": robustness})
+    assert table is not None
+    inner = [row for row in table["rows"] if row[1] == "inner loop"]
+    assert [row[3] for row in inner[:2]] == ["marginal", "marginal"]
+    assert all(row[2] == "stable" for row in inner)
+    assert "UNSTABLE" not in format_robustness(result)

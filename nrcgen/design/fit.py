@@ -23,6 +23,14 @@ The mode count (``modes=None``): the peaks of at least :data:`PEAK_PROMINENCE_DB
 one more mode at a time, started where the relative error of the fit is largest, kept
 while it lowers the cost below :data:`ADD_MODE_COST_RATIO` times the cost before. A given
 count starts from the most prominent peaks and adds modes likewise until it is reached.
+
+The constraints, by refitting without the parameter: a negative delay is none (delay 0),
+an actuator corner beyond the data's last frequency is no actuator (the data do not
+identify it; it would be a corner the design refuses above Nyquist).
+
+A fit far worse than the data's scatter (:meth:`PlantFit.poor_fit_reason`): the rms
+relative error above max(:data:`POOR_FIT_SCATTER_RATIO` x the scatter,
+:data:`POOR_FIT_RMS`), the scatter estimated from the data alone (:func:`data_scatter`).
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 import scipy.signal
+from pydantic import ValidationError
 
 from nrcgen.design.schema import GAIN_MAX, GAIN_MIN, MAX_MODES, Mode, Plant
 from nrcgen.errors import DesignError
@@ -63,6 +72,11 @@ TRIAL_CONVERGENCE = (1e-6, 200)
 ZETA_MIN, ZETA_MAX = 1e-4, 0.9
 #: The delay grid, in periods of the highest measured frequency.
 DELAY_MAX_PERIODS, DELAY_GRID_STEPS = 16.0, 128
+#: A fit is poor when its rms relative error exceeds this many times the data's scatter
+#: (:func:`data_scatter`) ...
+POOR_FIT_SCATTER_RATIO = 10.0
+#: ... and this (a fraction): a phase in radians, a wrong mode count.
+POOR_FIT_RMS = 0.05
 
 
 @dataclass(frozen=True)
@@ -97,6 +111,25 @@ class PlantFit:
     points_fitted: int
     modes_chosen: int
     mode_count_reason: str
+    scatter: float = 0.0
+    """The data's scatter: the rms relative error of a perfect fit (:func:`data_scatter`)."""
+
+    @property
+    def rms_relative(self) -> float:
+        """The fit's rms relative error |G_fit - G|/|G| over all points (a fraction)."""
+        return self.bands[-1].rms_relative
+
+    def poor_fit_reason(self) -> str | None:
+        """None, or why the fit is far worse than the data's scatter (one line): its rms
+        error above max(POOR_FIT_SCATTER_RATIO x the scatter, POOR_FIT_RMS)."""
+        limit = max(POOR_FIT_SCATTER_RATIO * self.scatter, POOR_FIT_RMS)
+        if self.rms_relative <= limit:
+            return None
+        return (
+            f"the fit misses the data by {100.0 * self.rms_relative:.3g} % rms (the data "
+            f"scatter by ~{100.0 * self.scatter:.2g} %): a phase in radians, a wrong --modes, "
+            "or data nrcgen's modal form cannot follow?"
+        )
 
 
 @dataclass(frozen=True)
@@ -241,6 +274,45 @@ class _Problem:
             a = np.vstack([span.real, span.imag])
             stacked = stacked - a @ np.linalg.lstsq(a.T @ a, a.T @ stacked, rcond=None)[0]
         return stacked
+
+
+def data_scatter(response: Array) -> float:
+    """The data's scatter: the rms relative error e of points G (1 + e_k), e_k independent,
+    estimated from the second differences of log G, d_k = log(G_k+1 G_k-1 / G_k^2), which
+    cancel a response smooth over three points. E|d|^2 = 6 E|e|^2; for circular Gaussian
+    e, |d| is Rayleigh, its median sqrt(6 ln 2) rms(e): the median keeps resonances and a
+    coarse grid (large d at a few points) out."""
+    g = np.asarray(response, dtype=complex)
+    if len(g) < 3:
+        return 0.0
+    d = np.log(g[2:] * g[:-2] / g[1:-1] ** 2)
+    return float(np.median(np.abs(d)) / math.sqrt(6.0 * math.log(2.0)))
+
+
+def _constrained(problem: _Problem, run: _Run) -> tuple[_Problem, _Run]:
+    """The fit refitted without a negative delay (delay 0) or an actuator corner beyond
+    the data's last frequency (none), until neither is left."""
+    while True:
+        model = run.model
+        far = problem.actuator and (model.actuator_hz or 0.0) > problem.f_high
+        early = problem.delay and model.delay_s < 0.0
+        if not (far or early):
+            return problem, run
+        refit = _Problem(
+            problem.freq_hz,
+            problem.data,
+            problem.gain,
+            problem.actuator and not far,
+            problem.delay and not early,
+        )
+        refit.evaluations = problem.evaluations
+        start = _Model(
+            model.freq_hz,
+            model.zeta,
+            None if far else model.actuator_hz,
+            0.0 if early else model.delay_s,
+        )
+        problem, run = refit, _solve(refit, start)
 
 
 def _decimate(freq_hz: Array, keep: Array) -> Array:
@@ -395,6 +467,10 @@ def _plant(problem: _Problem, model: _Model) -> Plant:
     gain = float(residues.sum())
     if not gain > 0:
         raise DesignError(f"fit: the fitted G(0) = {gain:.6g} is not positive")
+    if not GAIN_MIN <= gain <= GAIN_MAX:
+        raise DesignError(
+            f"fit: the fitted gain {gain:.6g} must be in [{GAIN_MIN:g}, {GAIN_MAX:g}]"
+        )
     try:
         return Plant(
             gain=gain,
@@ -409,11 +485,21 @@ def _plant(problem: _Problem, model: _Model) -> Plant:
             actuator_hz=model.actuator_hz,
             delay_s=model.delay_s,
         )
-    except ValueError as exc:  # pydantic's ValidationError: a weight or gain out of range
-        first_error = str(exc).splitlines()
-        raise DesignError(
-            f"fit: the fitted plant is not valid: {' '.join(first_error[:3])}"
-        ) from None
+    except ValidationError as exc:  # a weight or gain out of range: one line
+        raise DesignError(_invalid(exc)) from None
+
+
+def _invalid(exc: ValidationError) -> str:
+    """The fitted plant's first validation error as one line: the field, its value and
+    the rule (pydantic's ", not <value>" and type noise left out)."""
+    error = exc.errors(include_url=False)[0]
+    where = ".".join(map(str, error["loc"])) or "plant"
+    message = str(error["msg"]).removeprefix("Value error, ")
+    value = error.get("input")
+    if isinstance(value, float):
+        message = message.split(", not ")[0]
+        return f"fit: the fitted {where} {value:.6g} {message}"
+    return f"fit: the fitted {where} {message}"
 
 
 def _bands(plant: Plant, freq_hz: Array, data: Array) -> tuple[FitBand, ...]:
@@ -524,6 +610,7 @@ def fit_plant(
         if modes is None:
             run, pruned = _prune(problem, run)
             reason += pruned
+    problem, run = _constrained(problem, run)
     plant = _plant(problem, run.model)
     return PlantFit(
         plant=plant,
@@ -534,4 +621,5 @@ def fit_plant(
         points_fitted=len(index),
         modes_chosen=len(plant.modes),
         mode_count_reason=reason,
+        scatter=data_scatter(response),
     )

@@ -50,11 +50,14 @@ FIGURES: dict[str, Literal["min", "max"] | None] = {
 @dataclass(frozen=True)
 class LoopFigures:
     """The figures of one loop on one plant: ``stable`` is the dual loop's, ``inner_stable``
-    the inner loop's. A margin is None without a crossing, a bandwidth None when |T_yr|
-    stays in the band below the analysed band's end."""
+    the inner loop's, ``inner_marginal`` its gamma = 1 integrator (the pole at s = 0 or
+    z = 1 and every other pole stable: not stable, and not unstable either). A margin is
+    None without a crossing, a bandwidth None when |T_yr| stays in the band below the
+    analysed band's end."""
 
     stable: bool
     inner_stable: bool
+    inner_marginal: bool
     gain_margin_db: float | None
     phase_margin_deg: float | None
     crossover_hz: float | None
@@ -72,6 +75,7 @@ def loop_figures(
     return LoopFigures(
         stable=bool(dual.stable),
         inner_stable=bool(inner.stable),
+        inner_marginal=bool(inner.marginal),
         gain_margin_db=outer.gain_margin_db,
         phase_margin_deg=outer.phase_margin_deg,
         crossover_hz=outer.crossover_hz,
@@ -116,7 +120,8 @@ class PlantAnalysis:
 def worst_plant(values: list[tuple[str, bool, float | None]], sense: Literal["min", "max"]) -> str:
     """The worst of (plant, stable, value): an unstable loop first, then the smallest
     ("min") or largest ("max") value; None (no crossing, beyond the band) is the best.
-    The first plant wins a tie."""
+    The first plant wins a tie. ``stable`` is the dual loop's (a marginal inner loop,
+    gamma = 1, is not an unstable one)."""
 
     def badness(item: tuple[str, bool, float | None]) -> tuple[bool, float]:
         _, stable, value = item

@@ -18,6 +18,7 @@ import math
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from nrcgen.design.frf import MeasuredResponse
 from nrcgen.design.schema import Design, Plant, check_design
@@ -109,7 +110,8 @@ def plant_from_control(system: Any, delay_s: float = 0.0, **fit: Any) -> Plant:
     """A :class:`Plant` from a python-control system (imported here): a ``StateSpace`` or
     ``TransferFunction`` in the modal form (:func:`modal_plant`; ``delay_s`` its delay),
     or a ``FrequencyResponseData``: a measured plant (``plant.frf``, its delay in the data),
-    its model fitted as the design file's ``plant.fit`` says (``fit``: its keys)."""
+    its model fitted as the design file's ``plant.fit`` says (``fit``: its keys). Data or
+    a fit the schema refuses: one-line :class:`DesignError`."""
     import control
 
     if isinstance(system, control.FrequencyResponseData):
@@ -125,7 +127,13 @@ def plant_from_control(system: Any, delay_s: float = 0.0, **fit: Any) -> Plant:
             tuple(map(float, response.real)),
             tuple(map(float, response.imag)),
         )
-        return Plant.model_validate({"frf": {"points": points}, "fit": fit})
+        try:
+            return Plant.model_validate({"frf": {"points": points}, "fit": fit})
+        except ValidationError as exc:  # the data or their fit refused: one line
+            error = exc.errors(include_url=False)[0]
+            where = ".".join(["plant", *map(str, error["loc"])])
+            message = str(error["msg"]).removeprefix("Value error, ")
+            raise DesignError(f"{where}: {message}") from None
     return modal_plant(LTI.from_control(system), delay_s)
 
 

@@ -603,7 +603,8 @@ def _plant_change(plant: Mapping[str, Any]) -> str:
 def robustness_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
     """report.json's ``robustness`` as a table (None without): a column per plant (the
     nominal first), a row per loop and figure; the worst plant's value of each figure
-    marked (:data:`WORST_MARK`), an unstable loop "UNSTABLE"; "-": no crossing (a margin)
+    marked (:data:`WORST_MARK`), an unstable loop "UNSTABLE", a marginal inner loop (gamma =
+    1) "marginal"; "-": no crossing (a margin)
     or beyond the analysed band (a bandwidth)."""
     robustness = data.get("robustness")
     if not isinstance(robustness, Mapping):
@@ -614,7 +615,12 @@ def robustness_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
     for loop in LOOPS:
         title = REQUIREMENT_LOOP_TITLES[loop]
         for key, what in (("stable", "dual loop"), ("inner_stable", "inner loop")):
-            states = ("stable" if plant[loop][key] else "UNSTABLE" for plant in plants)
+            states = (
+                loop_state(
+                    plant[loop][key], key == "inner_stable" and plant[loop].get("inner_marginal")
+                )
+                for plant in plants
+            )
             rows.append([title, what, *states])
         for figure, (label, unit) in ROBUSTNESS_LABELS.items():
             cells = []
