@@ -477,3 +477,19 @@ def test_the_sampled_route_takes_the_datas_aliases_and_the_models_beyond(tmp_pat
             assert error_a < 2e-3, error_a
         else:  # k = 0 from the data, every alias from B: still far closer to A than B is
             assert error_a < 0.5 * np.max(np.abs(exact_b / exact_a - 1.0))
+
+
+def test_a_phase_in_radians_is_refused_at_load(tmp_path: Path) -> None:
+    """The fit at load cannot follow data whose phase column is in radians: one line."""
+    data = example_dict()
+    points = _points(data)
+    g = points.response
+    rows = [
+        f"{f!r},{20 * math.log10(abs(v))!r},{float(np.unwrap(np.angle(g))[i])!r}"
+        for i, (f, v) in enumerate(zip(points.freq_hz, g, strict=True))
+    ]
+    (tmp_path / "rad.csv").write_text("freq_hz,magnitude_db,phase_deg\n" + "\n".join(rows) + "\n")
+    raw = {**data, "plant": {"frf": "rad.csv"}}
+    message = _cli_error(tmp_path, yaml.safe_dump(raw))
+    assert "plant: frf: the fit misses the data by" in message
+    assert "a phase in radians" in message

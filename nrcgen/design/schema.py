@@ -332,14 +332,21 @@ class PlantModel(_Section):
             from nrcgen.design.fit import fit_plant  # the fit builds a Plant: imported late
 
             options = FitOptions.model_validate(data.get("fit", {}))
-            fitted = fit_plant(
+            result = fit_plant(
                 np.asarray(frf.points.freq_hz),
                 frf.points.response,
                 modes=options.modes,
                 delay=options.delay,
                 actuator=options.actuator,
                 gain=data["gain"],
-            ).plant
+            )
+            poor = result.poor_fit_reason()
+            if poor is not None:  # a model the time domain cannot trust: refused
+                raise ValueError(
+                    f"frf: {poor.replace('--modes', 'plant.fit.modes')} (give plant.modes, "
+                    "or check the data)"
+                )
+            fitted = result.plant
             data = {
                 **data,
                 "modes": fitted.modes,
