@@ -14,9 +14,14 @@ plant:
   frf: p621_frf.csv         # freq_hz, magnitude_db, phase_deg; 1 Hz .. 20 kHz, 2000 points
                             # gain (G(0)) is read from the data's low-frequency end; modes,
                             # actuator and delay are fitted (plant.fit: modes chosen from the data)
-  variants:                 # the same controller on loaded stages (the paper's eta, Sec. III-B)
-    - {name: load_090, first_mode_scale: 0.90}
-    - {name: load_075, first_mode_scale: 0.75}
+  variants:                 # the same controller on loaded stages (the paper's eta, Sec. III-B; a
+    - {name: load_090, first_mode_scale: 0.90}       # change to a measured plant is a change to
+    - {name: load_075, first_mode_scale: 0.75}       # its fitted model)
+                            # `nrcgen analyze`, sampled loop with the fixed-point controller and the
+                            # shared-mac HDL's latency: on the data GM 5.63 dB, PM 56.74 deg,
+                            # +-1 dB 824.6 Hz, +-3 dB 859.9 Hz (on the fitted model: 5.63, 57.32,
+                            # 822.1, 857.5); load_090: 5.47 dB, 54.29 deg, 410.6 / 774.3 Hz;
+                            # load_075: 5.20 dB, 47.42 deg, 93.64 / 395.4 Hz (the worst case).
 
 requirements:               # the paper's targets (Sec. IV-A-1) and the command error budget
   gain_margin_db: 6.0
@@ -62,4 +67,9 @@ fixed_point:                # LabVIEW FPGA FXP semantics: <signed, word length, 
   overflow: saturate        # saturate | wrap
   error_budget_lsb: 1.0     # guaranteed max |u_fixed - u_float| at the command, in command LSBs
 
-targets: [c]
+targets: [c, vhdl, verilog]
+vhdl:
+  clock_hz: 40.0e6          # FPGA clock: latency and the per-sample cycle budget are checked against it
+hardware:                   # (extension) the HDL architecture; clock_hz may be given here instead
+  architecture: shared-mac  # shared-mac (one multiply-accumulate unit) | node-per-cycle | null (default:
+                            # the shared-mac when it fits the sample period)

@@ -8,6 +8,7 @@ analysis:
   - 0.5
   pade_order: null
   target_bandwidth_hz: null
+banks: []
 damping:
   gamma: 0.999
   k: null
@@ -42,7 +43,7 @@ fixed_point:
   signals:
     max_word: 48
 hardware:
-  architecture: null
+  architecture: shared-mac
   clock_hz: null
 name: p621_frf
 noise:
@@ -103,6 +104,8 @@ requirements:
 sample_time_s: 3.0e-05
 targets:
 - c
+- vhdl
+- verilog
 tracking:
   integrator_limit: null
   kp: 1.1257

@@ -8,6 +8,7 @@ analysis:
   - 0.5
   pade_order: null
   target_bandwidth_hz: null
+banks: []
 damping:
   gamma: 1.0
   k: null
