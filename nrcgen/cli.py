@@ -302,8 +302,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
     result = _analyze(design)
     banks = _banks(design)
+    report = result.to_dict()
     if args.json:
-        out = result.to_dict()
+        out = report
         if banks is not None:
             out["banks"] = banks.to_dict()
         _out(to_json(out))
@@ -316,12 +317,12 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             + format_fixed(result.fixed)
             + format_sampled("sampled loop (quantized controller)", result.fixed_loops)
             + format_computation_delay(result)
-            + format_measured(result)
+            + format_measured(report)
             + format_requirements(result)
             + format_robustness(result)
             + format_banks(banks)
         )
-    note = gamma_range_note(result.to_dict().get("measured_plant"))
+    note = gamma_range_note(report.get("measured_plant"))
     if note:
         _note(note)
     return 0
@@ -341,10 +342,11 @@ def gamma_range_note(measured: Any) -> str:
     )
 
 
-def format_measured(result: Any) -> str:
+def format_measured(report: dict[str, Any]) -> str:
     """A measured plant's lines (the report's measured-plant section): the data and G(0),
-    the Nyquist counts, the figures on the data against those on the model."""
-    table = measured_plant_tables(result.to_dict())
+    the Nyquist counts, the figures on the data against those on the model (``report``:
+    the analysis's report.json part)."""
+    table = measured_plant_tables(report)
     if table is None:
         return ""
     lines = ["", "measured plant (plant.frf)", "  " + table["summary"]]

@@ -17,22 +17,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from nrcgen.analysis import _roots as roots
 from nrcgen.analysis import tuning
 from nrcgen.analysis.loops import loop_functions
+from nrcgen.analysis.measured import MeasuredStability, beyond_noise_db, measured_stability
 from nrcgen.analysis.tuning import Tuning
 from nrcgen.controller.sections import Sections
 from nrcgen.controller.sections import sections as controller_sections
 from nrcgen.design.schema import Design, Plant
 from nrcgen.lti.plant import pade_phase_error_deg, plant_response, plant_ss
 from nrcgen.lti.system import LTI, hz
-
-if TYPE_CHECKING:
-    from nrcgen.analysis.measured import MeasuredStability
 
 Array = np.ndarray
 Response = Callable[[Array], Array]
@@ -527,9 +524,7 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     closed_stable = bool(np.all(poles.real < 0.0))
     nyquist = None
     if design.plant.frf is not None:  # the data's Nyquist count has a say (issue 16)
-        from nrcgen.analysis.measured import measured_stability
-
-        model = design.model_copy(update={"plant": design.plant.model_copy(update={"frf": None})})
+        model = design.on_model
         nyquist = measured_stability(
             design,
             lambda w: loop_responses(design, w, parts=parts),
@@ -544,8 +539,6 @@ def analyze(design: Design, parts: Sections | None = None) -> Analysis:
     t_db = _db(_response_fn(design, "T_yr", parts))
     peak, peak_f = peak_db(t_db, omega)
     s_peak, _ = peak_db(_db(_response_fn(design, "S_yn", parts)), omega)
-    from nrcgen.analysis.measured import beyond_noise_db
-
     band = beyond_noise_db(design, t_db, _response_fn(design, "S_yn", parts))
     dual = DualLoop(
         bandwidth_1db_hz=band_exit_hz(band, omega, 1.0),

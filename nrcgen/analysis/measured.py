@@ -20,7 +20,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from nrcgen.design.frf import low_frequency_gain
 from nrcgen.design.schema import Design
 from nrcgen.lti.measured import NyquistCount, aliases_covered, nyquist_unstable_poles
 
@@ -101,7 +100,7 @@ def measured_stability(
     (``responses``, on the analysis grid) from there on (module docstring)."""
     frf = design.plant.frf
     assert frf is not None
-    low = low_frequency_gain(frf.points)
+    low = frf.points.low_end
     edge = 2.0 * math.pi * low.f_max_hz
     data_w = omega_rad_s[omega_rad_s >= edge]
     count = MODEL_PATH_DECADES * MODEL_PATH_PER_DECADE
@@ -161,14 +160,13 @@ def measured_plant_summary(design: Design) -> dict[str, object]:
     """report.json's ``measured_plant``: the data (points, band, digest), G(0) read from
     its low-frequency end with its uncertainty and the gamma range that follows
     (gamma = k G(0)), and the model (fitted or given) against the data per band."""
-    from nrcgen.design.frf import low_frequency_gain
     from nrcgen.lti.plant import plant_response
 
     frf = design.plant.frf
     assert frf is not None
     points = frf.points
-    low = low_frequency_gain(points)
-    model_plant = design.plant.model_copy(update={"frf": None})
+    low = points.low_end
+    model_plant = design.plant.model
     freq = np.asarray(points.freq_hz)
     model = plant_response(model_plant, points.omega_rad_s)
     modes = [mode.freq_hz for mode in design.plant.modes]
@@ -268,7 +266,7 @@ def beyond_noise_db(
     frf = design.plant.frf
     if frf is None:
         return t_db
-    sigma = low_frequency_gain(frf.points).noise
+    sigma = frf.points.low_end.noise
 
     def robust(w: Array) -> Array:
         value = t_db(w)

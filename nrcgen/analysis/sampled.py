@@ -279,7 +279,7 @@ def analyze_sampled(design: Design, controller: DiscreteController) -> SampledAn
     loops = sampled_loop_responses(design, controller)
     nyquist = None
     if design.plant.frf is not None:  # the data's Nyquist count has a say (issue 16)
-        model = design.model_copy(update={"plant": design.plant.model_copy(update={"frf": None})})
+        model = design.on_model
         nyquist = measured_stability(
             design,
             loops,

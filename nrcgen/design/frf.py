@@ -79,6 +79,11 @@ class MeasuredResponse:
         data = np.array([self.freq_hz, self.re, self.im], dtype="<f8")
         return hashlib.sha256(data.tobytes()).hexdigest()
 
+    @functools.cached_property
+    def low_end(self) -> LowFrequencyGain:
+        """G(0) read from the points' low-frequency end (:func:`low_frequency_gain`)."""
+        return low_frequency_gain(self)
+
     def csv(self) -> str:
         """The points as this module reads them, every float exact (repr)."""
         rows = [

@@ -14,7 +14,7 @@ from __future__ import annotations
 import enum
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -30,7 +30,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from nrcgen.design.frf import MeasuredResponse, low_frequency_gain, read_frf
+from nrcgen.design.frf import MeasuredResponse, read_frf
 from nrcgen.design.identifiers import identifier_problem
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -288,6 +288,9 @@ LOW_END_PHASE_MAX_DEG = 45.0
 GAIN_AGREEMENT_SIGMAS, GAIN_AGREEMENT_FRACTION = 3.0, 1e-3
 
 
+_PlantT = TypeVar("_PlantT", bound="PlantModel")
+
+
 class PlantModel(_Section):
     """G(s) = g [sum w_m modes] / sum w_m * wact/(s + wact) * exp(-s tau): a plant's model,
     the nominal one's or a plant variant's (``plant.variants[].plant``); or a measured
@@ -319,7 +322,7 @@ class PlantModel(_Section):
             where = ".".join(["frf", *map(str, error["loc"])])
             raise ValueError(f"{where}: {error['msg'].removeprefix('Value error, ')}") from None
         data = {**data, "frf": frf}
-        low = low_frequency_gain(frf.points)
+        low = frf.points.low_end
         if abs(low.phase_deg) > LOW_END_PHASE_MAX_DEG:
             raise ValueError(
                 f"frf: the phase at the data's low-frequency end is {low.phase_deg:.1f} deg "
@@ -359,7 +362,7 @@ class PlantModel(_Section):
     def _gain_agrees(self) -> PlantModel:
         if self.frf is None:
             return self
-        low = low_frequency_gain(self.frf.points)
+        low = self.frf.points.low_end
         allowed = max(GAIN_AGREEMENT_SIGMAS * low.uncertainty, GAIN_AGREEMENT_FRACTION * low.gain)
         if abs(self.gain - low.gain) > allowed:
             raise ValueError(
@@ -385,6 +388,12 @@ class PlantModel(_Section):
     def actuator_rad_s(self) -> float | None:
         return None if self.actuator_hz is None else 2.0 * math.pi * self.actuator_hz
 
+    @property
+    def model(self: _PlantT) -> _PlantT:
+        """This plant without its measured data: the modal model the time domain runs on
+        (a model plant is its own)."""
+        return self if self.frf is None else self.model_copy(update={"frf": None})
+
     def residues(self) -> list[float]:
         """The modes' residues g w_m / sum w (so that G(0) = gain)."""
         total = sum(mode.weight for mode in self.modes)
@@ -402,6 +411,21 @@ class PlantModel(_Section):
         if self.actuator_rad_s is not None:
             total *= self.actuator_rad_s / (s + self.actuator_rad_s)
         return total
+
+
+def _entry_name(nominal_is: str) -> Any:
+    """A validator: a plant variant's or bank's name, an identifier other than
+    :data:`NOMINAL` (which is ``nominal_is``)."""
+
+    def check(value: str) -> str:
+        problem = identifier_problem(value)
+        if problem is not None:
+            raise ValueError(problem)
+        if value == NOMINAL:
+            raise ValueError(f"must not be {NOMINAL!r} ({nominal_is})")
+        return value
+
+    return check
 
 
 #: The changes a plant variant can make to the nominal plant (``plant.variants[]``).
@@ -427,15 +451,7 @@ class PlantVariant(_Section):
     )
     _zeta = field_validator("zeta_scale")(_in_range(RATIO_MIN, RATIO_MAX))
 
-    @field_validator("name")
-    @classmethod
-    def _name(cls, value: str) -> str:
-        problem = identifier_problem(value)
-        if problem is not None:
-            raise ValueError(problem)
-        if value == NOMINAL:
-            raise ValueError(f"must not be {NOMINAL!r} (the nominal plant's name)")
-        return value
+    _name = field_validator("name")(_entry_name("the nominal plant's name"))
 
     @model_validator(mode="after")
     def _one_form(self) -> PlantVariant:
@@ -614,15 +630,7 @@ class Bank(_Section):
     damping: BankDamping = Field(default_factory=BankDamping)
     tracking: BankTracking = Field(default_factory=BankTracking)
 
-    @field_validator("name")
-    @classmethod
-    def _name(cls, value: str) -> str:
-        problem = identifier_problem(value)
-        if problem is not None:
-            raise ValueError(problem)
-        if value == NOMINAL:
-            raise ValueError(f"must not be {NOMINAL!r} (bank 0, the nominal design's name)")
-        return value
+    _name = field_validator("name")(_entry_name("bank 0, the nominal design's name"))
 
     @model_validator(mode="after")
     def _overrides(self) -> Bank:
@@ -960,6 +968,13 @@ class Design(_Section):
     @property
     def nyquist_hz(self) -> float:
         return 0.5 / self.sample_time_s
+
+    @property
+    def on_model(self) -> Design:
+        """The design with its plant's model only (:attr:`PlantModel.model`)."""
+        if self.plant.frf is None:
+            return self
+        return self.model_copy(update={"plant": self.plant.model})
 
     @property
     def omega_a_rad_s(self) -> float:

@@ -86,11 +86,9 @@ class DesignAnalysis:
         """:attr:`loop_fixed` with the plant's model only: a measured plant's time domain
         (closed loop, Table I, limit cycles) runs on its fitted or given model."""
         fixed = self.loop_fixed
-        plant = fixed.design.plant
-        if plant.frf is None:
+        if fixed.design.plant.frf is None:
             return fixed
-        model = fixed.design.model_copy(update={"plant": plant.model_copy(update={"frf": None})})
-        return replace(fixed, design=model)
+        return replace(fixed, design=fixed.design.on_model)
 
     def discrete_dict(self) -> dict[str, object]:
         """report.json's ``discrete``: the sampled loops with the float controller and the
@@ -175,7 +173,7 @@ def analyze_design(
     variants = analyze_variants(discretized, fixed, lambda loop: with_loop_delay(loop, delay_s))
     model_loops = None
     if design.plant.frf is not None:
-        model = variant_design(design, design.plant.model_copy(update={"frf": None}))
+        model = variant_design(design, design.plant.model)
         on_model = analyze(model, discretized.sections)
         sampled = analyze_sampled(with_loop_delay(model, delay_s), fixed_controller(fixed))
         model_loops = {

@@ -137,8 +137,8 @@ def sampled_plant_response(design: Design) -> Callable[[Array], Array]:
     frf = design.plant.frf
     if frf is None:
         return sampled_plant(design).system().response_fn()
-    model = design.plant.model_copy(update={"frf": None})  # its delay: with the added one
-    exact = sampled_plant(design.model_copy(update={"plant": model})).system().response_fn()
+    model = design.plant.model  # its delay: with the added one
+    exact = sampled_plant(design.on_model).system().response_fn()
     t = design.sample_time_s
 
     def response(w: Array) -> Array:

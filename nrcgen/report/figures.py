@@ -369,7 +369,7 @@ def measured_plant_plot(analysis: DesignAnalysis) -> str | None:
     keep = np.unique(np.linspace(0, len(points.freq_hz) - 1, MEASURED_PLOT_POINTS).astype(int))
     f = np.asarray(points.freq_hz)[keep]
     data = points.response[keep]
-    model = plant_response(design.plant.model_copy(update={"frf": None}), 2.0 * math.pi * f)
+    model = plant_response(design.plant.model, 2.0 * math.pi * f)
     fig, cells = _figure("measured_plant", 8.0, 7.5, 3, left=0.85, height_ratios=[3, 2, 2])
     mag, phase, dev = _shared_x(fig, [row[0] for row in cells])
     dev.set_yscale("log")
