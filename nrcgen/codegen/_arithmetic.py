@@ -28,11 +28,24 @@ class Term:
     code: int
     align: int
     coefficient: str  # the coefficient's name, or "exact gain G"
+    #: The code in every coefficient bank (bank 0's is ``code``; one entry without banks).
+    codes: tuple[int, ...] = ()
 
     @property
     def constant(self) -> int:
         """The product's factor in accumulator units: code x 2^align."""
         return self.code << self.align
+
+    @property
+    def banked(self) -> bool:
+        """The code differs between banks (the generated code selects it at run time;
+        a code every bank shares is printed once, as without banks)."""
+        return len(set(self.codes)) > 1
+
+    @property
+    def constants(self) -> tuple[int, ...]:
+        """The product's factor in every bank."""
+        return tuple(code << self.align for code in self.codes)
 
 
 @dataclass(frozen=True)
@@ -53,6 +66,15 @@ class Node:
     clamp: int | None
     clamp_code: int | None
     clamp_shift: int
+    #: The clamp (raw, and its code at ``clamp_shift``) in every bank (bank 0's first;
+    #: empty without a clamp).
+    clamps: tuple[int, ...] = ()
+    clamp_codes: tuple[int, ...] = ()
+
+    @property
+    def clamp_banked(self) -> bool:
+        """The clamp differs between banks."""
+        return len(set(self.clamps)) > 1
 
 
 @dataclass(frozen=True)
@@ -70,6 +92,12 @@ class Arithmetic:
 
     nodes: tuple[Node, ...]
     history: tuple[Delayed, ...]
+    #: The coefficient banks' names (bank 0 first; one entry without banks).
+    bank_names: tuple[str, ...] = ("nominal",)
+
+    @property
+    def bank_count(self) -> int:
+        return len(self.bank_names)
 
 
 def accumulator(qnode: QNode) -> tuple[int, int]:
@@ -91,31 +119,41 @@ def _trailing_zeros(value: int) -> int:
 def arithmetic(fixed: FixedDesign) -> Arithmetic:
     """The arithmetic of ``fixed`` as the generated code performs it (no limits checked:
     :func:`nrcgen.codegen.limits.problems` says whether the generated code supports it)."""
+    banks = [fixed.bank(i) for i in range(fixed.bank_count)]
     nodes = []
-    for node, qnode in zip(fixed.program.nodes, fixed.nodes, strict=True):
+    for position, (node, qnode) in enumerate(zip(fixed.program.nodes, fixed.nodes, strict=True)):
         acc_frac, acc_bits = accumulator(qnode)
         terms = []
         for term in node.terms:
             coef = fixed.coefficients[term.coefficient] if term.coefficient else None
             frac = fixed.fmt(term.operand).frac + (coef.fmt.frac if coef else 0)
+            name = term.coefficient
+            codes = tuple(
+                term.gain * (bank.coefficients[name].raw if name else 1) for bank in banks
+            )
             terms.append(
                 Term(
                     operand=term.operand,
                     delay=term.delay,
-                    code=term.gain * (coef.raw if coef else 1),
+                    code=codes[0],
                     align=acc_frac - frac,
                     coefficient=term.coefficient or f"exact gain {term.gain}",
+                    codes=codes,
                 )
             )
         clamp = qnode.clamp_raw
-        clamp_shift = 0 if clamp is None else _trailing_zeros(clamp)
+        clamps: tuple[int, ...] = ()
+        clamp_shift = 0
+        if clamp is not None:
+            clamps = tuple(bank.nodes[position].clamp_raw or 0 for bank in banks)
+            clamp_shift = min(_trailing_zeros(c) for c in clamps)
         nodes.append(
             Node(
                 name=node.name,
                 section=node.section,
                 fmt=qnode.fmt,
                 rounded=node.rounded,
-                range_bound=qnode.range_bound,
+                range_bound=max(bank.nodes[position].range_bound for bank in banks),
                 terms=tuple(terms),
                 shift=acc_frac - qnode.fmt.frac,
                 acc_bits=acc_bits,
@@ -123,6 +161,8 @@ def arithmetic(fixed: FixedDesign) -> Arithmetic:
                 clamp=clamp,
                 clamp_code=None if clamp is None else clamp >> clamp_shift,
                 clamp_shift=clamp_shift,
+                clamps=clamps,
+                clamp_codes=tuple(c >> clamp_shift for c in clamps),
             )
         )
     history = [
@@ -131,4 +171,5 @@ def arithmetic(fixed: FixedDesign) -> Arithmetic:
         for d in range(1, depth + 1)
     ]
     history.sort(key=lambda h: -h.delay)  # stable: by name within one depth
-    return Arithmetic(tuple(nodes), tuple(history))
+    names = fixed.bank_names or ("nominal",)
+    return Arithmetic(tuple(nodes), tuple(history), names)

@@ -31,7 +31,7 @@ not implemented yet (the build refuses a design with banks).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -79,43 +79,85 @@ def _signature(program: Program) -> tuple[object, ...]:
     return (program.nrc_structure, nodes, tuple(name for name, _ in program.coefficients))
 
 
-def switch_term(model: LinearModel, box: np.ndarray, rel_tail: float = 1e-10) -> np.ndarray:
-    """sup over k >= 0 of |C A^k| box per node: the peak of a node's free response from
-    any state with |x_i| <= box_i (the maximum over the box of |c A^k x| is |c A^k| box).
+#: Powers of A one :class:`_FreePeaks` keeps (beyond them its tail bound takes over).
+POWERS_MAX = 4096
 
-    The terms are summed exactly in blocks of L (doubling); with ||A^L||_2 < 1 and nu the
-    largest ||A^k||_2 of the last block, every later term is at most ||c|| ||A^L|| nu
-    ||box||; the result is the larger of the computed peak and that tail.
+
+class _FreePeaks:
+    """sup over k >= ``start`` of |C A^k| x per row of C, for any box x >= 0, rigorously.
+
+    The powers A^k, k = start .. start + L - 1, are kept as |C A^k| (L doubling until
+    ||A^L||_F < 1 and the tail is below ``rel_tail`` of the peak of ``probe``, or
+    :data:`POWERS_MAX`); with nu the largest ||A^k||_F of those, every later term is at
+    most ||c|| ||A^L||_F nu ||x|| (||A^(k+L)|| <= ||A^L|| ||A^k||, and the sup over k >=
+    start is then the block's), which bounds the rest. A slower decay than that: the rest
+    is bounded by ||c|| sup ||A^k||_F ||x|| over the later k (:func:`_sup_norm`).
     """
-    a, c = model.a, model.c
-    if a.shape[0] == 0:
-        return np.zeros(c.shape[0])
+
+    def __init__(
+        self, a: np.ndarray, c: np.ndarray, start: int, probe: np.ndarray, rel_tail: float
+    ) -> None:
+        first = np.linalg.matrix_power(a, start)
+        length = 64
+        while True:
+            powers = np.empty((length, *a.shape))
+            power = first
+            for k in range(length):
+                powers[k] = power
+                power = a @ power
+            nu = float(np.max(np.sqrt(np.sum(powers**2, axis=(1, 2)))))
+            norm_al = float(np.sqrt(np.sum(np.linalg.matrix_power(a, length) ** 2)))
+            self._rows = np.abs(np.einsum("ij,kjl->kil", c, powers))
+            self._tail = np.linalg.norm(c, axis=1) * norm_al * nu if norm_al < 1 else None
+            if self._tail is not None:
+                if np.all(self._tail * np.linalg.norm(probe) <= self.peak(probe) * rel_tail):
+                    return
+            if length >= POWERS_MAX:
+                if self._tail is None:
+                    self._tail = np.linalg.norm(c, axis=1) * _sup_norm(a, power)
+                return
+            length *= 2
+
+    def peak(self, box: np.ndarray) -> np.ndarray:
+        """The block's peak per row (no tail)."""
+        return np.max(self._rows @ box, axis=0)
+
+    def __call__(self, box: np.ndarray) -> np.ndarray:
+        assert self._tail is not None
+        bound = np.maximum(self.peak(box), self._tail * float(np.linalg.norm(box)))
+        return bound * (1.0 + BOUND_MARGIN)
+
+
+def _sup_norm(a: np.ndarray, first: np.ndarray) -> float:
+    """sup over m >= 0 of ||A^m first||_F: the largest of m < M, for the first M with
+    ||A^M||_F < 1 (every later one is at most ||A^M|| times an earlier one)."""
+    power, shift, nu = first, np.eye(a.shape[0]), 0.0
+    for _ in range(WCPG_MAX_TERMS):
+        nu = max(nu, float(np.sqrt(np.sum(power**2))))
+        power, shift = a @ power, a @ shift
+        if float(np.sqrt(np.sum(shift**2))) < 1.0:
+            return nu
+    raise QuantizationError("the switch term's tail bound did not converge")
+
+
+def _stable(a: np.ndarray) -> None:
     radius = float(np.max(np.abs(np.linalg.eigvals(a))))
     if radius >= 1.0:
         raise QuantizationError(
             f"the controller has a pole on or outside the unit circle (|z| = {radius:.6g}): "
             "no switch term can be proven"
         )
-    c_norm = np.linalg.norm(c, axis=1)
-    box_norm = float(np.linalg.norm(box))
-    peak = np.abs(c) @ box  # k = 0
-    power = a.copy()
-    block, terms = 64, 0
-    while True:
-        nu = 0.0
-        for _ in range(block):
-            peak = np.maximum(peak, np.abs(c @ power) @ box)
-            nu = max(nu, float(np.linalg.norm(power, 2)))
-            power = a @ power
-        terms += block
-        norm_al = float(np.linalg.norm(np.linalg.matrix_power(a, block), 2))
-        if norm_al < 1.0:
-            tail = c_norm * norm_al * nu * box_norm
-            if np.all(tail <= peak * (1.0 + rel_tail)) or terms > WCPG_MAX_TERMS:
-                return np.maximum(peak, tail) * (1.0 + BOUND_MARGIN)
-        elif terms > WCPG_MAX_TERMS:
-            raise QuantizationError("the switch term's tail bound did not converge")
-        block *= 2
+
+
+def switch_term(model: LinearModel, box: np.ndarray, rel_tail: float = 1e-10) -> np.ndarray:
+    """sup over k >= 0 of |C A^k| box per node: the peak of a node's free response from
+    any state with |x_i| <= box_i (the maximum over the box of |c A^k x| is |c A^k| box),
+    with the rigorous tail bound of :class:`_FreePeaks`."""
+    a, c = model.a, model.c
+    if a.shape[0] == 0:
+        return np.zeros(c.shape[0])
+    _stable(a)
+    return _FreePeaks(a, c, 0, box, rel_tail)(box)
 
 
 def codes_model(fixed: FixedDesign) -> LinearModel:
@@ -205,12 +247,21 @@ class BankSet:
     coefficient_formats: dict[str, FxFormat]
     accumulator_bits: dict[str, int]
     state_box: dict[str, float]
+    #: The banked FixedDesign the build generates (bank 0 carrying the others).
+    fixed: FixedDesign
+
+    @property
+    def dwell_samples(self) -> int:
+        """The fewest samples between two switches the range proof covers."""
+        return self.fixed.bank_dwell_samples
 
     def to_dict(self) -> dict[str, object]:
         """``nrcgen analyze --json``'s ``banks`` (docs/report.md)."""
         nominal = self.banks[0].own
         return {
             "count": len(self.banks),
+            "dwell_samples": self.dwell_samples,
+            "dwell_s": self.dwell_samples * self.fixed.design.sample_time_s,
             "formats": {
                 name: fmt.to_dict()
                 | {
@@ -230,12 +281,19 @@ def _bound(fixed: FixedDesign, name: str) -> float:
     return fixed.input_bounds[name] if name in INPUTS else fixed.node(name).range_bound
 
 
-def analyze_banks(
-    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
-) -> BankSet:
-    """Every bank analysed, quantized and proven on the common datapath; QuantizationError
-    naming the bank for one that is refused, or for a bank set that needs a node wider than
-    fixed_point.signals.max_word after a switch."""
+@dataclass(frozen=True)
+class _Datapath:
+    """The common formats of a bank set and the steady-state box the first pass proves."""
+
+    designs: tuple[tuple[str, Design], ...]
+    own: tuple[FixedDesign, ...]
+    shared: SharedFormats
+    box: np.ndarray
+
+
+def _datapath(design: Design) -> _Datapath:
+    """Every bank quantized on its own, then the one datapath: coefficient formats, rounded
+    nodes' fraction bits and integer bits (after a switch from the steady-state box)."""
     designs = bank_designs(design)
     fp = design.fixed_point
 
@@ -270,8 +328,7 @@ def analyze_banks(
     }
     first_shared = SharedFormats(coefficient_formats, fracs, {})
     first = [each(i, first_shared) for i in range(len(designs))]
-    states = [name for name, _ in _state_keys(program)]
-    box = np.array([max(_bound(f, name) for f in first) for name in states])
+    box = _steady_box(first)
     terms = [switch_term(codes_model(f), box) for f in first]
     integers: dict[str, int] = {}
     for row, node in enumerate(program.nodes):
@@ -295,34 +352,185 @@ def analyze_banks(
             need = max(need, integer)
         integers[node.name] = need
     shared = SharedFormats(coefficient_formats, fracs, integers)
+    return _Datapath(designs, tuple(own), shared, box)
+
+
+def _steady_box(banks: list[FixedDesign]) -> np.ndarray:
+    """Per state (:func:`_state_keys`), the most any bank's range proof gives its node."""
+    states = [name for name, _ in _state_keys(banks[0].program)]
+    return np.array([max(_bound(f, name) for f in banks) for name in states])
+
+
+def _checked(index: int, name: str, design: Design, fixed: FixedDesign) -> None:
+    """A bank's gamma_eff and error bound in the common formats, or QuantizationError."""
+    fp = design.fixed_point
+    if fixed.gamma_effective > design.gamma:
+        raise QuantizationError(
+            f"{_at(index, name)}: gamma_eff = {fixed.gamma_effective:.9g} exceeds gamma "
+            f"= {design.gamma:.9g} in the common coefficient formats"
+        )
+    if fixed.error_bound_command_lsb > fp.error_budget_lsb:
+        raise QuantizationError(
+            f"fixed_point.error_budget_lsb: {_at(index, name)} has an error bound of "
+            f"{fixed.error_bound_command_lsb:.6g} LSB in the common formats, more than "
+            f"{fp.error_budget_lsb:g}"
+        )
+
+
+#: The longest dwell :func:`dwell_samples` looks for (samples between two switches).
+DWELL_MAX = 1 << 20
+
+
+def _invariant_box(
+    models: list[LinearModel], forced: list[np.ndarray], start: np.ndarray, dwell: int
+) -> np.ndarray | None:
+    """A state box X with forced_B + sup_{k >= dwell} |A_B^k| X <= X for every bank B, from
+    ``start`` up (None: the iteration does not settle). A switch at least ``dwell`` samples
+    after the previous one then starts inside X (induction from the zero state)."""
+    eye = np.eye(len(start))
+    peaks = [_FreePeaks(m.a, eye, dwell, start, 1e-6) for m in models]
+    box = start.copy()
+    for _ in range(1000):
+        grown = np.max([f + p(box) for p, f in zip(peaks, forced, strict=True)], axis=0)
+        grown = np.maximum(grown, box)
+        if not np.all(np.isfinite(grown)) or np.max(grown) > 1e12 * max(np.max(start), 1e-300):
+            return None
+        if np.all(grown <= box * (1 + 1e-12)):
+            candidate = box * (1 + 1e-6)
+            for p, f in zip(peaks, forced, strict=True):
+                if np.any(f + p(candidate) > candidate):
+                    return None
+            return candidate
+        box = grown
+    return None
+
+
+def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray]]:
+    """The fewest samples D between two switches for which every bank's every node stays
+    in its format (the range proof of back-to-back switches), and per bank its switch term
+    per node from that D's invariant box X (:func:`_invariant_box`): |node| <= WCPG bound +
+    sup_k |C_B A_B^k| X inside the node's integer bits in every bank. QuantizationError
+    when no D up to :data:`DWELL_MAX` does (the formats leave no room for a second switch).
+    """
+    models = [codes_model(f) for f in banks]
+    for model in models:
+        _stable(model.a)
+    keys = _state_keys(banks[0].program)
+    forced = [np.array([_bound(f, name) for name, _ in keys]) for f in banks]
+    if not keys:
+        return 1, [np.zeros(len(m.nodes)) for m in models]
+
+    def terms(dwell: int) -> list[np.ndarray] | None:
+        box = _invariant_box(models, forced, np.max(forced, axis=0), dwell)
+        if box is None:
+            return None
+        out = []
+        for fixed, model in zip(banks, models, strict=True):
+            term = switch_term(model, box)
+            for row, name in enumerate(model.nodes):
+                node = fixed.node(name)
+                bound = (node.range_bound + float(term[row])) * (1 + BOUND_MARGIN)
+                if name != OUTPUT and integer_bits_for(bound) > node.fmt.integer:
+                    return None
+            out.append(term)
+        return out
+
+    high = 1
+    found = terms(high)
+    while found is None:
+        if high >= DWELL_MAX:
+            raise QuantizationError(
+                f"banks: no dwell up to {DWELL_MAX} samples between two switches keeps every "
+                "node in its format: the banks' formats leave no room for back-to-back switches"
+            )
+        high *= 2
+        found = terms(high)
+    low = high // 2
+    while high - low > 1:  # terms(low) is None (or low = 0), terms(high) found
+        middle = (low + high) // 2
+        more = terms(middle)
+        if more is not None:
+            high, found = middle, more
+        else:
+            low = middle
+    return high, found
+
+
+def _banked(design: Design, names: tuple[str, ...], banks: list[FixedDesign]) -> FixedDesign:
+    """The banked FixedDesign: bank 0 carrying banks 1.., every bank's node ranges the bound
+    after a switch at least the dwell after the previous one (WCPG bound + switch term from
+    the invariant box), its accumulators the widest any bank needs."""
+    accumulators = {
+        n.name: max(b.node(n.name).accumulator_bits for b in banks) for n in banks[0].nodes
+    }
+    dwell, switch = dwell_samples(banks)
+    common = []
+    for fixed, term in zip(banks, switch, strict=True):
+        nodes = tuple(
+            replace(
+                n,
+                range_bound=n.range_bound + float(term[row]),
+                accumulator_bits=accumulators[n.name],
+            )
+            for row, n in enumerate(fixed.nodes)
+        )
+        common.append(replace(fixed, nodes=nodes))
+    return replace(
+        common[0],
+        design=design,
+        banks=tuple(common[1:]),
+        bank_names=names,
+        bank_dwell_samples=dwell,
+    )
+
+
+def quantize_banks(design: Design) -> FixedDesign:
+    """The banked FixedDesign of a design with ``banks:`` (without the loop analyses of
+    :func:`analyze_banks`: what ``verify`` and the engines need)."""
+    path = _datapath(design)
     banks = []
-    for index, (name, bank_design) in enumerate(designs):
+    for index, (name, bank_design) in enumerate(path.designs):
         try:
-            analysis = analyze_design(bank_design, computation_delay_s, shared)
+            fixed = quantize(discretize(bank_design), path.shared)
         except QuantizationError as exc:
             raise QuantizationError(f"{_at(index, name)}: {exc}") from None
-        fixed = analysis.fixed
-        if fixed.gamma_effective > bank_design.gamma:
-            raise QuantizationError(
-                f"{_at(index, name)}: gamma_eff = {fixed.gamma_effective:.9g} exceeds gamma "
-                f"= {bank_design.gamma:.9g} in the common coefficient formats"
-            )
-        if fixed.error_bound_command_lsb > fp.error_budget_lsb:
-            raise QuantizationError(
-                f"fixed_point.error_budget_lsb: {_at(index, name)} has an error bound of "
-                f"{fixed.error_bound_command_lsb:.6g} LSB in the common formats, more than "
-                f"{fp.error_budget_lsb:g}"
-            )
-        model = codes_model(fixed)
+        _checked(index, name, bank_design, fixed)
+        banks.append(fixed)
+    return _banked(design, tuple(n for n, _ in path.designs), banks)
+
+
+def fixed_design(design: Design) -> FixedDesign:
+    """The quantized design: :func:`quantize` of it, or with banks :func:`quantize_banks`."""
+    if design.banks:
+        return quantize_banks(design)
+    return quantize(discretize(design))
+
+
+def analyze_banks(
+    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
+) -> BankSet:
+    """Every bank analysed, quantized and proven on the common datapath; QuantizationError
+    naming the bank for one that is refused, or for a bank set that needs a node wider than
+    fixed_point.signals.max_word after a switch."""
+    path = _datapath(design)
+    banks = []
+    for index, (name, bank_design) in enumerate(path.designs):
+        try:
+            analysis = analyze_design(bank_design, computation_delay_s, path.shared)
+        except QuantizationError as exc:
+            raise QuantizationError(f"{_at(index, name)}: {exc}") from None
+        _checked(index, name, bank_design, analysis.fixed)
+        model = codes_model(analysis.fixed)
         banks.append(
             BankAnalysis(
                 index=index,
                 name=name,
                 design=bank_design,
-                own=own[index],
+                own=path.own[index],
                 analysis=analysis,
                 switch_terms={
-                    n: float(v) for n, v in zip(model.nodes, switch_term(model, box), strict=True)
+                    n: float(v)
+                    for n, v in zip(model.nodes, switch_term(model, path.box), strict=True)
                 },
                 requirements=check_requirements(analysis),
             )
@@ -331,14 +539,16 @@ def analyze_banks(
     for bank in banks[1:]:
         if {n.name: n.fmt for n in bank.fixed.nodes} != formats:
             raise AssertionError(f"bank {bank.name!r}: node formats differ from the common ones")
+    program = banks[0].fixed.program
     accumulators = {
         n.name: max(b.fixed.node(n.name).accumulator_bits for b in banks) for n in program.nodes
     }
     state_box = {
         f"{name}[-{d}]": float(value)
-        for (name, d), value in zip(_state_keys(program), box, strict=True)
+        for (name, d), value in zip(_state_keys(program), path.box, strict=True)
     }
-    return BankSet(tuple(banks), formats, coefficient_formats, accumulators, state_box)
+    banked = _banked(design, tuple(b.name for b in banks), [b.fixed for b in banks])
+    return BankSet(tuple(banks), formats, path.shared.coefficients, accumulators, state_box, banked)
 
 
 def _state_keys(program: Program) -> list[tuple[str, int]]:

@@ -82,6 +82,22 @@ class FixedDesign:
     overflow: Overflow
     error_bound_command: float
     gamma_effective: float
+    #: Coefficient banks (issue 17, :mod:`nrcgen.fixed.banks`): banks 1, 2, ... on this
+    #: design's datapath (the same formats, their own codes); bank 0 is this design. Their
+    #: names (bank 0's first) and the fewest samples between two switches the range proof
+    #: covers.
+    banks: tuple[FixedDesign, ...] = ()
+    bank_names: tuple[str, ...] = ()
+    bank_dwell_samples: int = 0
+
+    @property
+    def bank_count(self) -> int:
+        """The coefficient banks of the datapath (1: a design without banks)."""
+        return 1 + len(self.banks)
+
+    def bank(self, index: int) -> FixedDesign:
+        """Bank ``index``'s quantized design (0: this one)."""
+        return self if index == 0 else self.banks[index - 1]
 
     @property
     def command_format(self) -> FxFormat:

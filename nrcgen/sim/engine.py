@@ -155,11 +155,24 @@ class BitTrueStepper(_InputCheck):
         names, steps = _compile(fixed)
         self.names = names
         self._steps = steps
-        size = len(names)
-        self._size = size
+        self._size = len(names)
+        #: one plan per coefficient bank (:meth:`select`); bank 0's runs after a reset
+        self._plans = [self._planned(fixed, fixed.bank(b)) for b in range(fixed.bank_count)]
+        self._plan = self._plans[0]
+        self._out_index = names.index(OUTPUT)
+        self._limits = _input_limits(fixed)
+        #: called as (node, exact accumulator, rounded value, shift) at every rounding, so
+        #: an analysis can watch the rounding errors without a second copy of this loop
+        self.observe_rounding: Callable[[str, int, int, int], None] | None = None
+        self.reset()
+
+    def _planned(self, fixed: FixedDesign, bank: FixedDesign) -> list[_BitTrueNode]:
+        """The precompiled schedule of one bank's codes (the datapath is ``fixed``'s)."""
+        names, size = self.names, self._size
+        _, steps = _compile(bank)
         rounding = fixed.rounding
         wrap = fixed.overflow is Overflow.WRAP
-        self._plan: list[_BitTrueNode] = []
+        plan: list[_BitTrueNode] = []
         for step in steps:
             fmt = fixed.fmt(names[step.index])
             half, odd = _rounding_constants(step.shift, rounding)
@@ -168,7 +181,7 @@ class BitTrueStepper(_InputCheck):
                 for signal, delay, gain, shift in step.terms
             )
             clamp = step.clamp
-            self._plan.append(
+            plan.append(
                 (
                     step.index,
                     names[step.index],
@@ -185,19 +198,28 @@ class BitTrueStepper(_InputCheck):
                     (1 << fmt.word) - 1,
                 )
             )
-        self._out_index = names.index(OUTPUT)
-        self._limits = _input_limits(fixed)
-        #: called as (node, exact accumulator, rounded value, shift) at every rounding, so
-        #: an analysis can watch the rounding errors without a second copy of this loop
-        self.observe_rounding: Callable[[str, int, int, int], None] | None = None
-        self.reset()
+        return plan
+
+    @property
+    def bank(self) -> int:
+        """The coefficient bank the next sample runs with."""
+        return self._bank
+
+    def select(self, bank: int) -> None:
+        """Run the next samples with coefficient bank ``bank`` (the state is kept: a switch
+        is a new controller started from the current state, docs/banks.md)."""
+        if not 0 <= bank < len(self._plans):
+            raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
+        self._bank = bank
+        self._plan = self._plans[bank]
 
     def reset(self) -> None:
-        """Zero state (every x[n-1], x[n-2] = 0) and zero event counts."""
+        """Zero state (every x[n-1], x[n-2] = 0), bank 0 and zero event counts."""
         size = len(self.names)
         self._state = [0] * (3 * size)  # [x[n] | x[n-1] | x[n-2]], one slot per signal
         self.events = dict.fromkeys(self.names[len(INPUTS) :], 0)
         self.values: list[int] = [0] * size
+        self.select(0)
 
     def step(self, reference: int, measured: int, check: bool = True) -> int:
         """The raw command code for one sample's raw input codes (``check``: their range)."""
@@ -299,13 +321,16 @@ class FloatStepper(_InputCheck):
         size = len(names)
         self._size = size
         start = bias or {}
-        plan: list[tuple[int, tuple[tuple[int, float], ...], float, bool, float, float]] = []
-        for signal, terms, clamp_value in float_plan(fixed):
-            flat = tuple((_flat_index(s, delay, size), gain) for s, delay, gain in terms)
-            clamp = 0.0 if clamp_value is None else clamp_value
-            acc_start = float(start.get(names[signal], 0.0))
-            plan.append((signal, flat, acc_start, clamp_value is not None, clamp, -clamp))
-        self._plan = plan
+        self._plans = []
+        for b in range(fixed.bank_count):
+            plan: list[tuple[int, tuple[tuple[int, float], ...], float, bool, float, float]] = []
+            for signal, terms, clamp_value in float_plan(fixed.bank(b)):
+                flat = tuple((_flat_index(s, delay, size), gain) for s, delay, gain in terms)
+                clamp = 0.0 if clamp_value is None else clamp_value
+                acc_start = float(start.get(names[signal], 0.0))
+                plan.append((signal, flat, acc_start, clamp_value is not None, clamp, -clamp))
+            self._plans.append(plan)
+        self._plan = self._plans[0]
         self._saturate = saturate
         cmd = fixed.command_format
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
@@ -315,11 +340,19 @@ class FloatStepper(_InputCheck):
         self.reset()
 
     def reset(self) -> None:
-        """Zero state and zero saturation count."""
+        """Zero state, bank 0 and zero saturation count."""
         size = len(self.names)
         self._state = [0.0] * (3 * size)  # [x[n] | x[n-1] | x[n-2]], one slot per signal
         self.events: dict[str, int] = {OUTPUT: 0}
         self.values: list[float] = [0.0] * size
+        self.select(0)
+
+    def select(self, bank: int) -> None:
+        """Run the next samples with coefficient bank ``bank`` (the state is kept)."""
+        if not 0 <= bank < len(self._plans):
+            raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
+        self._bank = bank
+        self._plan = self._plans[bank]
 
     def step(self, reference: int, measured: int, check: bool = True) -> float:
         """The command value (saturated to the command format) for one sample's raw codes."""
@@ -360,17 +393,45 @@ def _columns(names: list[str], rows: list[list[T]]) -> dict[str, list[T]]:
     return {name: list(column) for name, column in zip(names, zip(*rows, strict=True), strict=True)}
 
 
+def bank_switches(banks: Sequence[int] | None) -> list[tuple[int, int]]:
+    """(sample, bank) where a per-sample bank sequence changes (and its first sample)."""
+    if banks is None or len(banks) == 0:
+        return []
+    values = np.asarray(banks, dtype=np.int64)
+    at = np.flatnonzero(np.diff(values)) + 1
+    return [(0, int(values[0]))] + [(int(n), int(values[n])) for n in at]
+
+
+def check_banks(fixed: FixedDesign, banks: Sequence[int] | None, samples: int) -> None:
+    """A per-sample bank sequence: one index per sample, each one of the design's banks."""
+    if banks is None:
+        return
+    if len(banks) != samples:
+        raise ValueError("the bank indices must have one entry per sample")
+    for sample, bank in bank_switches(banks):
+        if not 0 <= bank < fixed.bank_count:
+            raise ValueError(
+                f"sample {sample}: bank {bank} is not one of the design's "
+                f"{fixed.bank_count} banks (0..{fixed.bank_count - 1})"
+            )
+
+
 def _run(
     stepper: BitTrueStepper | FloatStepper,
     reference: Sequence[int],
     measured: Sequence[int],
     trace: bool,
+    banks: Sequence[int] | None = None,
 ) -> tuple[list[Any], dict[str, list[Any]] | None]:
-    """Every sample through ``stepper`` (inputs already checked): outputs and traces."""
+    """Every sample through ``stepper`` (inputs already checked): outputs and traces;
+    ``banks``: the coefficient bank of every sample (None: bank 0)."""
     step = stepper.step
     out: list[Any] = []
     rows: list[list[Any]] = []
-    for r_code, y_code in zip(reference, measured, strict=True):
+    switches = dict(bank_switches(banks))
+    for n, (r_code, y_code) in enumerate(zip(reference, measured, strict=True)):
+        if n in switches:
+            stepper.select(switches[n])
         out.append(step(r_code, y_code, False))
         if trace:
             rows.append(stepper.values)  # a new list every sample
@@ -378,22 +439,34 @@ def _run(
 
 
 def simulate_bittrue(
-    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int], trace: bool = False
+    fixed: FixedDesign,
+    reference: Sequence[int],
+    measured: Sequence[int],
+    trace: bool = False,
+    banks: Sequence[int] | None = None,
 ) -> SimulationResult:
-    """Raw command codes for raw input codes, exactly as the generated code computes them."""
+    """Raw command codes for raw input codes, exactly as the generated code computes them;
+    ``banks``: the coefficient bank of every sample (None: bank 0 throughout)."""
     _check_inputs(fixed, reference, measured)
+    check_banks(fixed, banks, len(reference))
     stepper = BitTrueStepper(fixed)
-    out, traces = _run(stepper, reference, measured, trace)
+    out, traces = _run(stepper, reference, measured, trace, banks)
     return SimulationResult(out, {k: v for k, v in stepper.events.items() if v}, traces)
 
 
 def simulate_float(
-    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int], trace: bool = False
+    fixed: FixedDesign,
+    reference: Sequence[int],
+    measured: Sequence[int],
+    trace: bool = False,
+    banks: Sequence[int] | None = None,
 ) -> SimulationResult:
-    """Command values (float64) of the same structure and coefficients, without rounding."""
+    """Command values (float64) of the same structure and coefficients, without rounding;
+    ``banks`` as :func:`simulate_bittrue`'s."""
     _check_inputs(fixed, reference, measured)
+    check_banks(fixed, banks, len(reference))
     stepper = FloatStepper(fixed)
-    out, traces = _run(stepper, reference, measured, trace)
+    out, traces = _run(stepper, reference, measured, trace, banks)
     saturations = stepper.events[OUTPUT]
     return SimulationResult(
         np.array(out, dtype=np.float64), {OUTPUT: saturations} if saturations else {}, traces

@@ -96,6 +96,8 @@ class Stimulus:
     measured: list[int]
     segments: list[Segment]
     mutation: MutationCoverage | None = None
+    #: The coefficient bank of every sample (None: a design without banks, bank 0).
+    banks: list[int] | None = None
 
 
 def stimulus(fixed: FixedDesign, samples: int | None = None) -> tuple[list[int], list[int]]:
@@ -1028,20 +1030,25 @@ def format_vectors(
     reference: Sequence[int],
     measured: Sequence[int],
     segments: Sequence[tuple[str, int, int]] | None = None,
+    banks: Sequence[int] | None = None,
 ) -> str:
-    """``vectors/stimulus.txt``: "reference measured" per sample, one line each.
+    """``vectors/stimulus.txt``: "reference measured" per sample, one line each; with
+    ``banks`` (a design with coefficient banks) "reference measured bank" on every line.
 
     With ``segments``, a ``# name`` comment line precedes each segment's first sample
     (``nrcgen simulate`` skips comments; plain is the default for simple readers).
     """
-    if len(reference) != len(measured):
-        raise ValueError("reference and measured must have the same length")
+    if len(reference) != len(measured) or (banks is not None and len(banks) != len(reference)):
+        raise ValueError("reference, measured (and banks) must have the same length")
     starts = {start: name for name, start, _ in segments or ()}
     lines = []
     for n, (r, y) in enumerate(zip(reference, measured, strict=True)):
         if n in starts:
             lines.append(f"# {starts[n]}\n")
-        lines.append(f"{int(r)} {int(y)}\n")
+        if banks is None:
+            lines.append(f"{int(r)} {int(y)}\n")
+        else:
+            lines.append(f"{int(r)} {int(y)} {int(banks[n])}\n")
     return "".join(lines)
 
 
