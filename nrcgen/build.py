@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -33,7 +34,8 @@ from nrcgen.codegen import (
     timing,
 )
 from nrcgen.design.schema import Design
-from nrcgen.errors import DesignError, NrcgenError
+from nrcgen.errors import NrcgenError
+from nrcgen.fixed.banks import BankSet, analyze_banks
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.fixed.requirements import check_requirements
@@ -202,14 +204,14 @@ def hardware_section(
     }
 
 
-def refuse_banks(design: Design) -> None:
-    """Coefficient banks are analysed and proven (:mod:`nrcgen.fixed.banks`) but not yet
-    generated: a build of a design with banks is refused, nothing written."""
-    if design.banks:
-        raise DesignError(
-            "banks: run-time coefficient banks are analysed (nrcgen analyze) but not yet "
-            "generated (issue 17)"
-        )
+def build_analysis(design: Design) -> tuple[DesignAnalysis, BankSet | None]:
+    """The analysis a build generates from: :func:`analyze`'s, or for a design with
+    coefficient banks bank 0's analysis on the common datapath with the banked
+    FixedDesign (every bank's codes, :mod:`nrcgen.fixed.banks`) and the bank set."""
+    if not design.banks:
+        return analyze(design), None
+    banks = analyze_banks(design, computation_delay_s)
+    return replace(banks.banks[0].analysis, fixed=banks.fixed), banks
 
 
 def build_files(
@@ -217,10 +219,9 @@ def build_files(
 ) -> dict[str, str]:
     """Sources, vectors, expected codes, reports and the canonical design of one build
     (``synthesis``: :func:`nrcgen.verify.synth.synthesize`'s figures, for the report)."""
-    refuse_banks(design)
     say = progress or (lambda _message: None)
     say("analysis (continuous, sampled, fixed point)")
-    analysis = analyze(design)
+    analysis, banks = build_analysis(design)
     refuse_unstable_dual_loop(analysis)  # analyze reports such a loop; a build refuses it
     fixed = analysis.fixed
     say("code generation")
@@ -228,7 +229,7 @@ def build_files(
     built = vectors.build_stimulus(fixed)  # with the segments that kill the mutants
     reference, measured = built.reference, built.measured
     trace = vectors.error_trace(fixed, built=built)  # the bit-true and float runs on them
-    files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured)
+    files["vectors/stimulus.txt"] = vectors.format_vectors(reference, measured, banks=built.banks)
     files["vectors/expected.txt"] = vectors.format_expected(trace["codes"])
     say("closed-loop simulation (Table I, measured bandwidths)")
     loop_section, tracking = closed_loop_section(analysis.time_domain_fixed)
@@ -245,6 +246,8 @@ def build_files(
     report["fixed"] = fixed_part
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
+    if banks is not None:
+        report["banks"] = banks.to_dict()
     checked = check_requirements(analysis)
     if checked.checks:
         report["requirements"] = checked.to_dict()

@@ -667,10 +667,9 @@ def _progress() -> Any:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from nrcgen.build import build_files, refuse_banks, write_build
+    from nrcgen.build import build_files, write_build
 
     design = _load(args)
-    refuse_banks(design)  # before a synthesis or anything is written
     synthesis = None
     if args.synth:
         synthesis, problem = _synthesize(design, None, args.no_pnr)
@@ -701,9 +700,10 @@ def _synthesize(
 ) -> tuple[Any, str | None]:
     """The synthesis figures (one line per architecture on stderr) and why the built core
     is refused: slower than its clock and not accepted (None: it is not)."""
+    from nrcgen.fixed.banks import fixed_design
     from nrcgen.verify.synth import fmax_problem, synthesize
 
-    fixed = quantize(discretize(design))
+    fixed = fixed_design(design)
     synthesis = synthesize(fixed, architectures, not no_pnr, _say)
     for name, figures in synthesis["architectures"].items():
         x, ecp5 = figures["xilinx"], figures["ecp5"]
