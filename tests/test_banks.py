@@ -5,6 +5,7 @@ brute-force simulation of the linear model switching banks, the one-line refusal
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 from typing import Any
 
@@ -215,13 +216,10 @@ def test_a_bank_gain_replaces_the_other_form() -> None:
     assert resolved.tracking == design.tracking and resolved.banks == ()
 
 
-def test_build_of_banks_is_refused_writing_nothing(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    code, err = _cli(tmp_path, capsys, _data(N_BANKS[:1]), "build")
-    assert code == 2 and err.count("\n") == 1
-    assert (
-        "banks: run-time coefficient banks are analysed (nrcgen analyze) but not yet generated"
-        in err
-    )
-    assert not (tmp_path / "out").exists()
+def test_a_design_with_banks_builds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _ = _cli(tmp_path, capsys, _data(N_BANKS[:1]), "build")
+    assert code == 0
+    report = json.loads((tmp_path / "out" / "p621_nrc" / "report" / "report.json").read_text())
+    assert report["banks"]["count"] == 2
+    assert [b["name"] for b in report["banks"]["banks"]] == ["nominal", "n4"]
+    assert report["banks"]["dwell_samples"] >= 1

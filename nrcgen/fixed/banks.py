@@ -396,7 +396,7 @@ def _invariant_box(
         if not np.all(np.isfinite(grown)) or np.max(grown) > 1e12 * max(np.max(start), 1e-300):
             return None
         if np.all(grown <= box * (1 + 1e-12)):
-            candidate = box * (1 + 1e-6)
+            candidate = box * (1 + 1e-6) + 1e-9 * float(np.max(box))
             for p, f in zip(peaks, forced, strict=True):
                 if np.any(f + p(candidate) > candidate):
                     return None
@@ -481,7 +481,44 @@ def _banked(design: Design, names: tuple[str, ...], banks: list[FixedDesign]) ->
         banks=tuple(common[1:]),
         bank_names=names,
         bank_dwell_samples=dwell,
+        switching_error_bound_command=switching_error_bound(banks, dwell),
     )
+
+
+def _error_forced(fixed: FixedDesign) -> np.ndarray:
+    """Per state, the bound of its node's difference between the bit-true and the float
+    controller: the rounding errors' WCPG bounds (the sources of the command error bound)."""
+    eps = {f"eps:{n.name}": n.error_bound for n in fixed.nodes if n.rounded}
+    return np.array(
+        [
+            0.0
+            if name in INPUTS  # the same inputs in both
+            else sum(gain * eps[s] for s, gain in fixed.node(name).wcpg.items() if s in eps)
+            for name, _ in _state_keys(fixed.program)
+        ]
+    )
+
+
+def switching_error_bound(banks: list[FixedDesign], dwell: int) -> float:
+    """|u_fixed - u_float| across switches at least ``dwell`` apart, in command units.
+
+    Both controllers switch on the same samples; their difference e obeys each bank's
+    linear model driven by the rounding errors alone, so the dwell's invariant box of the
+    error state (:func:`_invariant_box` with the error's forced bounds) bounds e at a
+    switch, and after it the command's error is at most the bank's own bound plus the free
+    response sup_k |c A^k| box. The largest over the banks."""
+    models = [codes_model(f) for f in banks]
+    if not _state_keys(banks[0].program):
+        return max(f.error_bound_command for f in banks)
+    forced = [_error_forced(f) for f in banks]
+    box = _invariant_box(models, forced, np.max(forced, axis=0), dwell)
+    if box is None:  # the range proof's box settled with this dwell: so does this one
+        raise AssertionError("the error state's invariant box did not settle")
+    worst = 0.0
+    for fixed, model in zip(banks, models, strict=True):
+        term = switch_term(model, box)[model.nodes.index(OUTPUT)]
+        worst = max(worst, (fixed.error_bound_command + float(term)) * (1 + BOUND_MARGIN))
+    return worst
 
 
 def quantize_banks(design: Design) -> FixedDesign:

@@ -89,6 +89,9 @@ class FixedDesign:
     banks: tuple[FixedDesign, ...] = ()
     bank_names: tuple[str, ...] = ()
     bank_dwell_samples: int = 0
+    #: With banks: the command error bound that holds across switches at least the dwell
+    #: apart (the largest bank's own bound plus the free response of the error state).
+    switching_error_bound_command: float = 0.0
 
     @property
     def bank_count(self) -> int:

@@ -376,7 +376,8 @@ def hardware_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
     """report.json's ``hardware`` as report.md and report.html print it (None without it):
     the architecture built and why, clock and latency, the sampled margins without and
     with the computational delay, and per architecture its latency, whether it fits and,
-    when the report has them, the synthesized figures."""
+    when the report has them, the synthesized figures (a design with coefficient banks:
+    a second row per architecture with bank 0 alone, what the banks cost)."""
     hardware = data.get("hardware")
     if not isinstance(hardware, Mapping):
         return None
@@ -392,9 +393,16 @@ def hardware_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         row = [f"{name} (built)" if name == built else str(name), *_latency_cells(entry)]
         if not entry.get("supported"):
             unsupported.append(f"{name}: {show(entry.get('reason'))}")
+        figures = _mapping(synthesized.get(name)) if synthesized is not None else {}
         if synthesized is not None:
-            row += _synthesis_cells(_mapping(synthesized.get(name)))
+            row += _synthesis_cells(figures)
+        one_bank = _mapping(figures.get("one_bank"))
+        if one_bank:  # a design with coefficient banks: their cost beside bank 0 alone
+            row[0] += f", {numbers.count(figures.get('banks'))} banks"
         rows.append(row)
+        if one_bank:
+            rows.append([f"{name}, bank 0 alone", *_latency_cells(entry)])
+            rows[-1] += _synthesis_cells(one_bank)
     margins = _mapping(hardware.get("margins"))
     delay_us = numbers.microseconds(hardware.get("computation_delay_s"))
     margin_rows = [
