@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -35,7 +34,7 @@ from nrcgen.codegen import (
 )
 from nrcgen.design.schema import Design
 from nrcgen.errors import NrcgenError
-from nrcgen.fixed.banks import BankSet, analyze_banks
+from nrcgen.fixed.banks import BankSet, design_analysis
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
 from nrcgen.fixed.requirements import check_requirements
@@ -208,10 +207,7 @@ def build_analysis(design: Design) -> tuple[DesignAnalysis, BankSet | None]:
     """The analysis a build generates from: :func:`analyze`'s, or for a design with
     coefficient banks bank 0's analysis on the common datapath with the banked
     FixedDesign (every bank's codes, :mod:`nrcgen.fixed.banks`) and the bank set."""
-    if not design.banks:
-        return analyze(design), None
-    banks = analyze_banks(design, computation_delay_s)
-    return replace(banks.banks[0].analysis, fixed=banks.fixed), banks
+    return design_analysis(design, computation_delay_s)
 
 
 def build_files(

@@ -30,7 +30,6 @@ from nrcgen.controller.sections import discretize
 from nrcgen.design import load_design
 from nrcgen.design.schema import MAX_MODES, NOMINAL, Design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
-from nrcgen.fixed.design_analysis import analyze_design
 from nrcgen.fixed.gamma import GammaMatching
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.report import numbers
@@ -288,20 +287,9 @@ def format_banks(banks: Any) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _banks(design: Design) -> Any:
-    """The coefficient banks analysed on one datapath (None: the design has none)."""
-    if not design.banks:
-        return None
-    from nrcgen.codegen import computation_delay_s
-    from nrcgen.fixed.banks import analyze_banks
-
-    return analyze_banks(design, computation_delay_s)
-
-
 def _cmd_analyze(args: argparse.Namespace) -> int:
     design = _load(args)
-    result = _analyze(design)
-    banks = _banks(design)
+    result, banks = _analyze(design)
     report = result.to_dict()
     if args.json:
         out = report
@@ -398,25 +386,25 @@ def format_robustness(result: Any) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _analyze(design: Design) -> Any:
-    """Every analysis, the sampled loops through the HDL's latency (``nrcgen.build.analyze``
-    without importing the build)."""
+def _analyze(design: Design) -> tuple[Any, Any]:
+    """Every analysis, the sampled loops through the HDL's latency, and the coefficient
+    banks (None without): ``nrcgen.build.build_analysis`` without importing the build."""
     from nrcgen.codegen import computation_delay_s
+    from nrcgen.fixed.banks import design_analysis
 
-    return analyze_design(design, computation_delay_s)
+    return design_analysis(design, computation_delay_s)
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
     from nrcgen.fixed.requirements import check_requirements
 
     design = _load(args)
-    result = _analyze(design)
+    result, banks = _analyze(design)
     checked = check_requirements(result)
     if not checked.checks:
         _out(f"{args.design}: no requirements in the design file (requirements: ...)\n")
         return 0
     _out(format_requirements(result).lstrip("\n"))
-    banks = _banks(design)
     passed = checked.passed
     for bank in () if banks is None else banks.banks:
         _out(f"bank {bank.name}: {bank.requirements.summary()}\n")

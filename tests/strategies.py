@@ -223,3 +223,48 @@ def classify_refusal(message: str) -> str:
     if "clock" in message:
         return "HDL latency over the cycle budget"
     return "other: " + message[:60]
+
+
+def bank_entries(draw: Draw, data: dict[str, Any]) -> list[dict[str, Any]]:
+    """1 to 3 coefficient banks (2 to 4 banks with the nominal) for a design dict: each a
+    partial damping (n scaled, gamma or k scaled down) and/or tracking (kp, wi_hz,
+    lowpass_hz scaled) override within the validator's ranges (a change that puts a corner
+    beyond 0.9 x Nyquist is dropped)."""
+    top_hz = NYQUIST_FRACTION * 0.5 / data["sample_time_s"]
+    f1 = data["plant"]["modes"][0]["freq_hz"]
+    nominal_d, nominal_t = data["damping"], data["tracking"]
+    entries = []
+    for index in range(draw.integer(1, 3)):
+        damping: dict[str, Any] = {}
+        tracking: dict[str, Any] = {}
+        if draw.boolean(0.7):
+            n = nominal_d["n"] * draw.real(0.6, 1.6)
+            if 1.0 <= n and n * f1 < top_hz and ("taming_l" not in nominal_d or n < 50):
+                damping["n"] = n
+        if draw.boolean(0.3):
+            key = "gamma" if "gamma" in nominal_d else "k"
+            damping[key] = nominal_d[key] * draw.real(0.8, 1.0)
+        if draw.boolean(0.6):
+            tracking["kp"] = min(max(nominal_t["kp"] * draw.real(0.6, 1.5), 0.05), 2.0)
+        if "wi_hz" in nominal_t and draw.boolean(0.3):
+            tracking["wi_hz"] = min(nominal_t["wi_hz"] * draw.real(0.5, 2.0), top_hz)
+        if "lowpass_hz" in nominal_t and draw.boolean(0.3):
+            tracking["lowpass_hz"] = min(nominal_t["lowpass_hz"] * draw.real(0.7, 1.4), top_hz)
+        entry: dict[str, Any] = {"name": f"b{index + 1}"}
+        if damping:
+            entry["damping"] = damping
+        if tracking:
+            entry["tracking"] = tracking
+        if len(entry) == 1:  # no change drawn: a different kp at least
+            entry["tracking"] = {"kp": min(max(nominal_t["kp"] * 0.8, 0.05), 2.0)}
+        entries.append(entry)
+    return entries
+
+
+@st.composite
+def banked_designs(draw: Callable[[st.SearchStrategy[Any]], Any]) -> dict[str, Any]:
+    """Hypothesis strategy of valid design dicts with 2 to 4 coefficient banks."""
+    source = HypothesisDraw(draw)
+    data = build_design(source)
+    data["banks"] = bank_entries(source, data)
+    return data

@@ -362,9 +362,15 @@ def _steady_box(banks: list[FixedDesign]) -> np.ndarray:
 
 
 def _checked(index: int, name: str, design: Design, fixed: FixedDesign) -> None:
-    """A bank's gamma_eff and error bound in the common formats, or QuantizationError."""
+    """A bank's gamma_eff and error bound in the common formats, or QuantizationError.
+
+    The all-pass and split NRC round k toward zero (:func:`nrcgen.fixed.gamma.directed_gain`,
+    exactly): gamma_eff <= gamma holds in any format, up to the float rounding of gamma
+    itself; a direct-form NRC rounds its coefficients to nearest, and quantize's rule for
+    it applies to each bank as to a design (gamma_eff >= 1 refused unless accepted)."""
     fp = design.fixed_point
-    if fixed.gamma_effective > design.gamma:
+    directed = fixed.program.nrc_structure in ("allpass", "split")
+    if directed and fixed.gamma_effective > design.gamma * (1 + 1e-12):
         raise QuantizationError(
             f"{_at(index, name)}: gamma_eff = {fixed.gamma_effective:.9g} exceeds gamma "
             f"= {design.gamma:.9g} in the common coefficient formats"
@@ -541,6 +547,18 @@ def fixed_design(design: Design) -> FixedDesign:
     if design.banks:
         return quantize_banks(design)
     return quantize(discretize(design))
+
+
+def design_analysis(
+    design: Design, computation_delay_s: Callable[[FixedDesign], float] | None = None
+) -> tuple[DesignAnalysis, BankSet | None]:
+    """Every analysis of a design (:func:`analyze_design`), or with ``banks:`` bank 0's on
+    the common datapath with the banked FixedDesign (every bank's codes), and the bank set:
+    what ``nrcgen analyze``, ``check`` and ``build`` show and generate."""
+    if not design.banks:
+        return analyze_design(design, computation_delay_s), None
+    banks = analyze_banks(design, computation_delay_s)
+    return replace(banks.banks[0].analysis, fixed=banks.fixed), banks
 
 
 def analyze_banks(
