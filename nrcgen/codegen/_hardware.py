@@ -10,6 +10,11 @@ latency and the cycle budget of one sample (issue 15).
 ``hardware.architecture`` in the design file chooses; without it the shared-mac is built
 when it supports the design and fits the sample period, else node-per-cycle
 (:func:`architecture_choice` says why).
+
+Coefficient banks (issue 17) change neither schedule: node-per-cycle selects a banked
+constant by the bank registered with the inputs (a multiplexer in the node's clock), the
+shared-mac reads its coefficient ROM in the clock that reads the microcode word. The
+latency, and so :func:`computation_delay_s`, is that of the same datapath with one bank.
 """
 
 from __future__ import annotations

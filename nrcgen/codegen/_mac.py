@@ -42,6 +42,16 @@ counted as the testbenches count it) is the command's output edge + 1.
 The microcode (:attr:`Schedule.words`) holds, for each edge, the fields every pipeline
 stage uses at that edge; :class:`ScheduleModel` interprets the same words edge by edge as
 the HDL does.
+
+**Coefficient banks** (issue 17, docs/hardware.md): one schedule serves every bank. Its
+structure (operations, chunks, offsets, clamp constants, edges) is what all banks' codes
+need together: a term is left out only if its code is zero in every bank, a wide code is
+split at the same shifts in every bank, the offsets serve every bank's products. The
+microcode of a banked design then has no coefficient field: a coefficient ROM holds every
+bank's coefficient per edge (:attr:`Schedule.coefficients`, address ``{bank, pc}``),
+read in the same clock as the microcode word, so the latency is the same as with one
+bank. The clamp is products with constant words, so a bank's clamp is in its
+coefficients too.
 """
 
 from __future__ import annotations
@@ -174,6 +184,8 @@ class MacOp:
     cmax: bool  # after adding: clear if the sum is < 0 (max(sum, 0))
     last: bool  # the node's last operation: capture and restart the accumulator
     term: str  # what it computes, for comments
+    #: The coefficient word in every coefficient bank (bank 0's is ``coef``).
+    coefs: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -194,7 +206,8 @@ class WordWrite:
 
 @dataclass(frozen=True)
 class NodePost:
-    """A node's frame and post-processing, and where it goes."""
+    """A node's frame and post-processing, and where it goes (the clamp: bank 0's; every
+    bank's is in its coefficients, :attr:`MacOp.coefs`)."""
 
     name: str
     index: int
@@ -238,6 +251,16 @@ class Schedule:
     rounding: str
     fields: dict[str, tuple[int, int]] = field(default_factory=dict)  # name -> (lsb, width)
     words: tuple[int, ...] = ()  # the microcode, index = edge (0 and the last: zero)
+    #: The coefficient banks' names (bank 0 first; one entry without banks).
+    bank_names: tuple[str, ...] = ("nominal",)
+    #: Banked designs: per bank, the coefficient the multiplier's operand stage takes at
+    #: each edge (index = edge, as :attr:`words`); without banks empty (the microcode's
+    #: ``coef`` field holds it).
+    coefficients: tuple[tuple[int, ...], ...] = ()
+
+    @property
+    def bank_count(self) -> int:
+        return len(self.bank_names)
 
     @property
     def positions(self) -> tuple[int, ...]:
@@ -276,11 +299,12 @@ def cycles_per_sample(clock_hz: float, sample_time_s: float) -> int:
 
 @dataclass(frozen=True)
 class _Part:
-    """An operation before timing: ``code << sigma`` times a word (or a constant op)."""
+    """An operation before timing: ``code << sigma`` times a word (or a constant op), with
+    the code of every coefficient bank."""
 
     word: int
     delay: int
-    code: int
+    codes: tuple[int, ...]
     sigma: int  # the product's total left shift in the accumulator
     label: str
     cmin: bool = False
@@ -296,16 +320,34 @@ def code_chunks(code: int, bits: int = MAC.a_bits) -> list[tuple[int, int]]:
     """``code`` as (chunk, shift) with ``sum(chunk << shift) == code``: itself if it fits
     ``bits`` signed bits, else 24-bit unsigned chunks and a signed top one (each a product
     with room for 17 bits of alignment)."""
-    if fits_signed(code, bits):
-        return [(code, 0)]
-    chunks = []
-    shift = 0
+    return [(chunks[0], shift) for chunks, shift in bank_chunks((code,), bits)]
+
+
+def _chunk_count(code: int) -> int:
+    """Chunks of the 24-bit split of ``code`` (the top one a signed 25-bit value)."""
+    count = 1
     while not fits_signed(code, CODE_CHUNK + 1):
-        chunks.append((code & ((1 << CODE_CHUNK) - 1), shift))
         code >>= CODE_CHUNK
-        shift += CODE_CHUNK
-    chunks.append((code, shift))
-    return [(c, q) for c, q in chunks if c != 0]
+        count += 1
+    return count
+
+
+def bank_chunks(
+    codes: tuple[int, ...], bits: int = MAC.a_bits
+) -> list[tuple[tuple[int, ...], int]]:
+    """:func:`code_chunks` of every bank's code at common shifts: (the chunk of every bank,
+    shift); the split of the widest code, a chunk kept where some bank's is non-zero."""
+    if all(fits_signed(code, bits) for code in codes):
+        return [(codes, 0)]
+    count = max(_chunk_count(code) for code in codes)
+    low = (1 << CODE_CHUNK) - 1
+    splits = [
+        [(code >> (CODE_CHUNK * j)) & low for j in range(count - 1)]
+        + [code >> (CODE_CHUNK * (count - 1))]
+        for code in codes
+    ]
+    chunks = [(tuple(split[j] for split in splits), CODE_CHUNK * j) for j in range(count)]
+    return [(chunk, shift) for chunk, shift in chunks if any(chunk)]
 
 
 def product_demand(code: int, sigma: int, bits: int = MAC.a_bits) -> tuple[int, int]:
@@ -339,23 +381,30 @@ def place_product(
     return index, coef
 
 
-def _constant_parts(value: int, one: int, big: int, label: str) -> list[tuple[int, int]]:
-    """``value`` as (coefficient, constant word) products: C x 1, C x 2^33 or both."""
-    if fits_signed(value, MAC.a_bits):
-        return [(value, one)]
-    if value % BIG == 0 and fits_signed(value // BIG, MAC.a_bits):
-        return [(value // BIG, big)]
-    high = value >> 33
-    if not fits_signed(high, MAC.a_bits):
-        raise QuantizationError(f"{label}: the clamp constant {value} is too wide")
-    return [(value - (high << 33), one), (high, big)]
+def _constant_parts(
+    values: tuple[int, ...], one: int, big: int, label: str
+) -> list[tuple[tuple[int, ...], int]]:
+    """Every bank's ``value`` as (coefficients, constant word) products, the same products
+    in every bank: C x 1, C x 2^33 or both."""
+    if all(fits_signed(value, MAC.a_bits) for value in values):
+        return [(values, one)]
+    if all(value % BIG == 0 and fits_signed(value // BIG, MAC.a_bits) for value in values):
+        return [(tuple(value // BIG for value in values), big)]
+    highs = tuple(value >> 33 for value in values)
+    for value, high in zip(values, highs, strict=True):
+        if not fits_signed(high, MAC.a_bits):
+            raise QuantizationError(f"{label}: the clamp constant {value} is too wide")
+    lows = tuple(value - (high << 33) for value, high in zip(values, highs, strict=True))
+    return [(lows, one), (highs, big)]
 
 
 def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
     """The shared-mac schedule of ``fixed`` (from the per-node shifts, accumulator widths,
     alignments and clamps of :func:`~nrcgen.codegen._arithmetic.arithmetic`)."""
     m = MAC
-    nodes = arithmetic(fixed).nodes
+    program = arithmetic(fixed)
+    nodes = program.nodes
+    banks = program.bank_count
     names = [n.name for n in nodes]
     shifts = [n.shift for n in nodes]
     top_shift = max(shifts, default=0)
@@ -404,17 +453,19 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
             delay = t.delay
             if delay > MAX_DELAY:
                 raise QuantizationError(f"node {node.name!r}: delay {delay} > {MAX_DELAY}")
-            code = t.code
-            if code == 0:
+            codes = t.codes
+            if not any(codes):
                 continue
+            code = f"{t.coefficient} (per bank)" if t.banked else str(t.code)
             label = f"{node.name}.{index}: {code} * {t.operand}[n-{delay}]"
             count = operand_words(widths[t.operand])
-            for chunk, chunk_shift in code_chunks(code):
+            for chunk, chunk_shift in bank_chunks(codes):
                 for k in range(count):
                     sigma = t.align + frame + chunk_shift + WORD_STEP * k
                     if sigma >= acc_bits:
                         continue  # a multiple of 2^acc_bits: nothing modulo the accumulator
-                    demands.append(product_demand(chunk, sigma))
+                    # a zero code fits any offset: only the others ask for one
+                    demands.extend(product_demand(c, sigma) for c in chunk if c != 0)
                     word = word_ids[(t.operand, k)]
                     parts.append(_Part(word, delay, chunk, sigma, f"{label} word {k}"))
         clamp = node.clamp
@@ -429,20 +480,28 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
                     "by the shared-mac architecture"
                 )
             if wraps:  # clamp, then wrap to the word
-                low, high = -clamp, clamp
+                lows = tuple(-c for c in node.clamps)
+                highs = node.clamps
             else:  # clamp then saturate: the intersection of the two ranges
-                low, high = max(-clamp, fmt.raw_min), min(clamp, fmt.raw_max)
-            for value, flag in ((-high, "cmin"), (high - low, "cmax"), (low, "")):
-                constants = _constant_parts(value, one, big, f"node {node.name!r}")
-                for j, (coef, word) in enumerate(constants):
+                lows = tuple(max(-c, fmt.raw_min) for c in node.clamps)
+                highs = tuple(min(c, fmt.raw_max) for c in node.clamps)
+            low, high = lows[0], highs[0]
+            for values, flag in (
+                (tuple(-h for h in highs), "cmin"),
+                (tuple(h - lo for h, lo in zip(highs, lows, strict=True)), "cmax"),
+                (lows, ""),
+            ):
+                constants = _constant_parts(values, one, big, f"node {node.name!r}")
+                for j, (coefs, word) in enumerate(constants):
                     end = j == len(constants) - 1
+                    shown = "(per bank)" if len(set(coefs)) > 1 else coefs[0]
                     parts.append(
                         _Part(
                             word,
                             0,
-                            coef,
+                            coefs,
                             0,
-                            f"{node.name}: clamp constant {coef} x {regwords[word].constant}",
+                            f"{node.name}: clamp constant {shown} x {regwords[word].constant}",
                             cmin=end and flag == "cmin",
                             cmax=end and flag == "cmax",
                             fixed_order=True,
@@ -451,7 +510,7 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
         if not parts:  # every term vanishes: a multiply by zero gives the node its clear
             first = node.terms[0]
             word = word_ids[(first.operand, 0)]
-            parts = [_Part(word, first.delay, 0, 0, f"{node.name}: 0")]
+            parts = [_Part(word, first.delay, (0,) * banks, 0, f"{node.name}: 0")]
             demands.append((0, 0))
         node_parts.append(parts)
         posts_draft.append(
@@ -486,19 +545,23 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
     posts: list[NodePost] = []
     for i, (timed, capture) in enumerate(timed_nodes):
         for position, (edge, part) in enumerate(timed):
-            offset, coef = place_product(part.code, part.sigma, offsets)
+            placed = [place_product(code, part.sigma, offsets) for code in part.codes]
+            offset = placed[0][0]
+            assert all(at == offset for at, _ in placed), part  # the offset: sigma's alone
+            coefs = tuple(coef for _, coef in placed)
             ops.append(
                 MacOp(
                     edge=edge,
                     node=i,
                     word=part.word,
                     delay=part.delay,
-                    coef=coef,
+                    coef=coefs[0],
                     offset=offset,
                     cmin=part.cmin,
                     cmax=part.cmax,
                     last=position == len(timed) - 1,
                     term=part.label,
+                    coefs=coefs,
                 )
             )
         draft = posts_draft[i]
@@ -534,9 +597,10 @@ def build_schedule(fixed: FixedDesign, clock_hz: float) -> Schedule:
         clock_hz=clock_hz,
         sample_time_s=fixed.design.sample_time_s,
         rounding=rounding.value,
+        bank_names=program.bank_names,
     )
-    fields, words = _encode(schedule, node_order, rounds)
-    return replace(schedule, fields=fields, words=words)
+    fields, words, coefficients = _encode(schedule, node_order, rounds)
+    return replace(schedule, fields=fields, words=words, coefficients=coefficients)
 
 
 def _timing(
@@ -786,20 +850,18 @@ def _bits_for(count: int) -> int:
 
 def _encode(
     schedule: Schedule, node_order: list[int], rounds: list[bool]
-) -> tuple[dict[str, tuple[int, int]], tuple[int, ...]]:
+) -> tuple[dict[str, tuple[int, int]], tuple[int, ...], tuple[tuple[int, ...], ...]]:
     """The microcode: per edge, the read of the operation issued at it, the coefficient of
-    the one at its operands stage, the accumulator control of the one at its accumulate
-    stage, and the write at it."""
+    the one at its operands stage (with banks: in the coefficient table, per bank, instead),
+    the accumulator control of the one at its accumulate stage, and the write at it."""
     s = schedule
     m = s.multiplier
+    banked = s.bank_count > 1
     any_clamp = any(p.clamp is not None for p in s.posts)
-    widths = {
-        "r_word": _bits_for(len(s.regwords)),
-        "r_delay": 2,
-        "coef": m.a_bits,
-        "a_valid": 1,
-        "a_last": 1,
-    }
+    widths = {"r_word": _bits_for(len(s.regwords)), "r_delay": 2}
+    if not banked:
+        widths["coef"] = m.a_bits
+    widths |= {"a_valid": 1, "a_last": 1}
     if s.half:
         widths["a_half"] = 1
     if any_clamp:
@@ -828,10 +890,15 @@ def _encode(
         lsb += width
     length = s.out_edge + 2  # words 0 .. out_edge + 1 (the first and the last are zero)
     values: list[dict[str, int]] = [{} for _ in range(length)]
+    coefficients = [[0] * length for _ in range(s.bank_count)] if banked else []
     next_node = {node: node_order[(j + 1) % len(node_order)] for j, node in enumerate(node_order)}
     for op in s.ops:
         values[op.edge] |= {"r_word": op.word, "r_delay": op.delay}
-        values[op.edge + PIPELINE["operands"]]["coef"] = op.coef & ((1 << m.a_bits) - 1)
+        if banked:
+            for bank, coef in enumerate(op.coefs):
+                coefficients[bank][op.edge + PIPELINE["operands"]] = coef
+        else:
+            values[op.edge + PIPELINE["operands"]]["coef"] = op.coef & ((1 << m.a_bits) - 1)
         acc = values[op.edge + PIPELINE["accumulate"]]
         acc |= {"a_valid": 1, "a_last": int(op.last)}
         if s.half and op.last:
@@ -858,7 +925,11 @@ def _encode(
             assert 0 <= value < (1 << width), (name, value)
             word |= value << at
         words.append(word)
-    return fields, tuple(words)
+    # the coefficient ROM is read with the microcode word, from the bank registered with
+    # in_valid at edge 0: word 1's coefficient (read at edge 0, with the previous bank) is
+    # zero, as every word's without an operation at its operand stage
+    assert all(table[0] == table[1] == table[-1] == 0 for table in coefficients)
+    return fields, tuple(words), tuple(tuple(table) for table in coefficients)
 
 
 def instruction_bits(schedule: Schedule) -> int:
@@ -876,7 +947,9 @@ class ScheduleModel:
     """The shared-mac core in Python, edge by edge: it interprets the microcode words with
     the HDL's pipeline (register file with zero reads, the cascade's products, accumulator
     modulo 2^acc_bits with its clears, value register, bit-level write stage), so the
-    schedule and its encoding are checked against :mod:`nrcgen.engine`."""
+    schedule and its encoding are checked against :mod:`nrcgen.engine`. The coefficient
+    bank of a sample (banked designs) is given with it, as on the HDL's ``bank`` port: an
+    index outside 0..N-1 keeps the previous one; after reset bank 0."""
 
     def __init__(self, schedule: Schedule) -> None:
         self.s = schedule
@@ -900,9 +973,13 @@ class ScheduleModel:
         half_bit = s.round_position - 1
         self.acc = (1 << half_bit) if s.first_half else 0
         self.value = 0
+        self.bank = 0
 
-    def step(self, reference: int, measured: int) -> int:
+    def step(self, reference: int, measured: int, bank: int | None = None) -> int:
         s = self.s
+        if bank is not None and 0 <= bank < s.bank_count:
+            self.bank = bank
+        table = s.coefficients[self.bank] if s.coefficients else None
         w = s.acc_bits
         a_bits = s.multiplier.a_bits
         inputs = s.input_bits
@@ -920,7 +997,8 @@ class ScheduleModel:
                 q_next: int | None = 0
             else:
                 q_next = self.memory.get((f["r_word"], (self.slot - delay) % SLOTS))
-            operands_next = (wrap_signed(f["coef"], a_bits), self.q)
+            coef_word = f["coef"] if table is None else table[edge]
+            operands_next = (wrap_signed(coef_word, a_bits), self.q)
             m_next = self.operands
             coef, operand = self.m
             p_next = None if operand is None else wrap_signed(cascade_product(coef, operand), w)
@@ -950,7 +1028,16 @@ class ScheduleModel:
         return command
 
 
-def run_schedule(schedule: Schedule, reference: list[int], measured: list[int]) -> list[int]:
-    """Command codes of :class:`ScheduleModel` on a stream (from reset)."""
+def run_schedule(
+    schedule: Schedule,
+    reference: list[int],
+    measured: list[int],
+    banks: list[int] | None = None,
+) -> list[int]:
+    """Command codes of :class:`ScheduleModel` on a stream (from reset); ``banks``: the
+    bank given with every sample (None: bank 0)."""
     model = ScheduleModel(schedule)
-    return [model.step(int(r), int(y)) for r, y in zip(reference, measured, strict=True)]
+    given = [None] * len(reference) if banks is None else [int(b) for b in banks]
+    return [
+        model.step(int(r), int(y), b) for r, y, b in zip(reference, measured, given, strict=True)
+    ]

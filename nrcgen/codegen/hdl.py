@@ -10,6 +10,11 @@ Python prepares every literal, width and bit position; the templates loop and pr
   the same constants;
 * ``shared-mac``: the :class:`~nrcgen.codegen._mac.Schedule` (microcode, register-file
   constants, output positions) in both languages.
+
+With coefficient banks (issue 17) every file gets the ``bank`` port (the core's, the top
+levels', the testbenches' third column): :func:`nrcgen.codegen.vhdl.bank_context`; the
+node-per-cycle constants that differ between banks as per-bank tables, the shared-mac's
+coefficients per bank in a ROM addressed ``{bank, pc}``.
 """
 
 from __future__ import annotations
@@ -58,20 +63,45 @@ def _round_parts(node: dict[str, Any], rounding: str) -> dict[str, Any]:
     return {"v_half": v_signed(half, bits), "odd": odd, "half": half}
 
 
+def _v_table(
+    table: list[dict[str, Any]] | None, values: list[int] | None, width: int, bank_bits: int
+) -> list[dict[str, Any]] | None:
+    """A banked constant's per-bank entries with the Verilog literal of each bank's value
+    (``width`` bits) and its case label (None: not banked)."""
+    if table is None or values is None:
+        return None
+    return [
+        entry | {"literal": v_signed(value, width), "label": v_unsigned(entry["index"], bank_bits)}
+        for entry, value in zip(table, values, strict=True)
+    ]
+
+
 def node_per_cycle_context(fixed: FixedDesign) -> dict[str, Any]:
     """:func:`nrcgen.codegen.vhdl.context` with the Verilog literals of the same constants."""
     context = vhdl.context(fixed)
+    banks = context["bank_bits"]
     nodes = []
     for node, program in zip(context["nodes"], arithmetic(fixed).nodes, strict=True):
         bits = node["acc_bits"]
-        terms = [t | {"v_constant": v_signed(t["code"], t["code_msb"] + 1)} for t in node["terms"]]
+        terms = [
+            t
+            | {
+                "v_constant": v_signed(t["code"], t["code_msb"] + 1),
+                "v_table": _v_table(t["table"], list(term.codes), t["code_msb"] + 1, banks),
+            }
+            for t, term in zip(node["terms"], program.terms, strict=True)
+        ]
         fmt = program.fmt
         clamp = program.clamp
+        clamp_table = None if node["clamp"] is None else node["clamp"]["table"]
+        clamps = list(program.clamps)
         nodes.append(
             node
             | _round_parts(node, context["rounding"])
             | {
                 "terms": terms,
+                "v_clamps": _v_table(clamp_table, clamps, bits, banks),
+                "v_neg_clamps": _v_table(clamp_table, [-c for c in clamps], bits, banks),
                 "v_high": v_signed(fmt.raw_max, bits),
                 "v_high_word": v_signed(fmt.raw_max, fmt.word),
                 "v_low_word": v_signed(fmt.raw_min, fmt.word),
@@ -139,6 +169,19 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
             "comment": _word_comment(schedule, edge),
         }
         for edge, word in enumerate(schedule.words)
+    ]
+    operand_edge = {op.edge + PIPELINE["operands"]: op for op in schedule.ops}
+    coefficients = [
+        {
+            "address": (bank << pc_bits) | edge,
+            "literal": v_signed(coef, m.a_bits),
+            "vhdl": vhdl_bits(coef, m.a_bits),
+            "comment": f"bank {bank} {schedule.bank_names[bank]}: edge {edge}, "
+            f"{operand_edge[edge].term}",
+        }
+        for bank, table in enumerate(schedule.coefficients)  # empty without banks
+        for edge, coef in enumerate(table)
+        if coef != 0
     ]
     constants = [
         {
@@ -215,6 +258,8 @@ def shared_mac_context(fixed: FixedDesign) -> dict[str, Any]:
         "f": SimpleNamespace(**{n: _field(schedule.fields, n) for n in _FIELDS}),
         "rom": rom,
         "rom_last": len(schedule.words) - 1,
+        "coefficients": coefficients,
+        "coefficients_last": (schedule.bank_count << pc_bits) - 1,
         "constants_init": constants,
         "addr_msb": addr_bits - 1,
         "mem_last": (1 << addr_bits) - 1,

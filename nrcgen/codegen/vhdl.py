@@ -5,6 +5,11 @@ The VHDL keeps each coefficient code as a short signed constant and shifts the p
 left by the term's alignment (what hardware does; GHDL 2.0 synthesis also fails on
 constants over 32 bits); the anti-windup clamp is a code and a shift too. The schedule
 (which clock computes which node) is the architecture's (:mod:`~nrcgen.codegen._hardware`).
+
+Coefficient banks (issue 17, docs/hardware.md): a ``bank`` port registered with the
+inputs; a term or clamp whose code differs between banks becomes a constant array indexed
+by the registered bank (one constant per bank, at the widest bank's width); a code every
+bank shares stays one constant, as without banks.
 """
 
 from __future__ import annotations
@@ -34,6 +39,45 @@ def _signal(name: str, delay: int) -> str:
     return f"s_{name}" if delay == 0 else f"s_{name}_z{delay}"
 
 
+def bank_bits(count: int) -> int:
+    """The ``bank`` port's width for ``count`` banks: max(1, ceil(log2 count))."""
+    return max(1, (count - 1).bit_length())
+
+
+def bank_context(names: tuple[str, ...]) -> dict[str, Any]:
+    """The ``bank`` port and the banks, for every HDL template (``banked`` false: a design
+    without banks, whose files print none of it)."""
+    count = len(names)
+    bits = bank_bits(count)
+    return {
+        "banked": count > 1,
+        "bank_count": count,
+        "bank_last": count - 1,
+        "bank_bits": bits,
+        "bank_msb": bits - 1,
+        # the port holds indices >= N (N not a power of two): they keep the previous bank
+        "bank_check": 1 < count < (1 << bits),
+        "bank_list": ", ".join(f"{index} {name}" for index, name in enumerate(names)),
+    }
+
+
+def _table(codes: tuple[int, ...], names: tuple[str, ...]) -> tuple[int, list[dict[str, Any]]]:
+    """(width, per-bank entries) of a banked constant: every bank's code at one width."""
+    bits = max(_code_bits(code) for code in codes)
+    return bits, [
+        {
+            "index": index,
+            "name": name,
+            "code": code,
+            "bits": bits,
+            "constant": f'"{bit_string(code, bits)}"',
+            "low": f'"{bit_string(-code, bits)}"',
+            "last": index == len(codes) - 1,
+        }
+        for index, (code, name) in enumerate(zip(codes, names, strict=True))
+    ]
+
+
 def context(fixed: FixedDesign) -> dict[str, Any]:
     """Everything the VHDL templates print (no arithmetic in templates)."""
     program = arithmetic(fixed)
@@ -42,26 +86,37 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
     for node, step in zip(program.nodes, schedule.node_steps, strict=True):
         fmt = node.fmt
         terms = []
-        for t in node.terms:
+        for index, t in enumerate(node.terms):
             bits = _code_bits(t.code)
+            table = None
+            if t.banked:
+                bits, table = _table(t.codes, program.bank_names)
             terms.append(
                 {
+                    "name": f"K_{node.name}_{index}",
                     "constant": f'"{bit_string(t.code, bits)}"',
                     "code": t.code,
                     "code_msb": bits - 1,
                     "shift": t.align,
                     "operand": _signal(t.operand, t.delay),
                     "coefficient": t.coefficient,
+                    "table": table,
                 }
             )
         clamp = None
         if node.clamp_code is not None:
             bits = _code_bits(node.clamp_code)
+            table = None
+            if node.clamp_banked:
+                bits, table = _table(node.clamp_codes, program.bank_names)
+                for entry, raw in zip(table, node.clamps, strict=True):
+                    entry["raw"] = raw
             clamp = {
                 "raw": node.clamp,
                 "high": f'"{bit_string(node.clamp_code, bits)}"',
                 "low": f'"{bit_string(-node.clamp_code, bits)}"',
                 "shift": node.clamp_shift,
+                "table": table,
             }
         nodes.append(
             {
@@ -84,6 +139,7 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
         )
     return {
         **header(fixed),
+        **bank_context(program.bank_names),
         "rounding": fixed.rounding.value.replace("-", "_"),
         "rounding_label": fixed.rounding.value,
         "overflow": fixed.overflow.value,
