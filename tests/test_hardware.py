@@ -828,3 +828,18 @@ def test_p621_shared_mac_fmax_after_place_and_route(tmp_path: Path) -> None:
     result = place_and_route_ecp5([source], "p621_nrc", 60.0)
     assert result.target_mhz == 60.0
     assert result.fmax_mhz >= 1.5 * CLOCK_HZ / 1e6, result
+
+
+def test_testbench_fails_an_unknown_command(tmp_path: Path) -> None:
+    """A command of X bits is a failure, not a pass (the comparison is !==)."""
+    require_tool("iverilog")
+    fixed = _fixed("textbook_nrc", "shared-mac")
+    build, stimulus, expected, n = _write_build(tmp_path, fixed, 20)
+    core = build / "verilog" / "textbook_nrc.v"
+    text = core.read_text(encoding="utf-8")
+    published = "command <= wdata["
+    assert text.count(published) == 1
+    sabotaged = text.replace(published, "command <= {64{1'bx}} ^ wdata[")
+    core.write_text(sabotaged, encoding="utf-8")
+    result = verify_verilog(build, "textbook_nrc", stimulus, expected, n)
+    assert not result.passed
