@@ -16,7 +16,7 @@ import yaml
 from nrcgen.cli import main
 from nrcgen.controller.program import INPUTS
 from nrcgen.controller.sections import discretize
-from nrcgen.fixed.banks import BankSet, analyze_banks, codes_model, switch_term
+from nrcgen.fixed.banks import BankSet, analyze_banks, codes_model, shared_nodes, switch_term
 from nrcgen.fixed.quantize import LinearModel, quantize
 from tests.conftest import design_from, example_dict
 
@@ -109,11 +109,28 @@ def test_switch_term_is_the_peak_over_the_box_corners() -> None:
 
 
 def test_switch_term_of_a_bank_against_its_corners(n_banks: BankSet) -> None:
+    """A bank's switch term: 0 for a node no switch touches (the tracking chain: the banks
+    change n only), else the smaller of the box's free response and the free response of
+    the unshared states from box + the bank's own bounds, both by brute force."""
     bank = n_banks.banks[1]
     model = codes_model(bank.fixed)
     box = np.array(list(n_banks.state_box.values()))
+    shared = shared_nodes([b.fixed for b in n_banks.banks])
+    assert shared == {"error", "pi_integrator", "pi", "notch0", "notch1", "lowpass_diff", "lowpass"}
+    keys = list(n_banks.state_box)
+    own = np.array(
+        [
+            bank.fixed.input_bounds[k.split("[")[0]]
+            if k.split("[")[0] in INPUTS
+            else bank.fixed.node(k.split("[")[0]).range_bound
+            for k in keys
+        ]
+    )
+    pinned = np.array([k.split("[")[0] in INPUTS or k.split("[")[0] in shared for k in keys])
     # the corners of the 11 states: 2048 runs of the free response
-    direct = _corners_peak(model, box, 400)
+    whole = _corners_peak(model, box, 400)
+    unshared = _corners_peak(model, np.where(pinned, 0.0, box + own), 400)
+    direct = np.where([n in shared for n in model.nodes], 0.0, np.minimum(whole, unshared))
     computed = np.array([bank.switch_terms[n] for n in model.nodes])
     assert np.all(computed >= direct)
     assert computed == pytest.approx(direct, rel=1e-6)

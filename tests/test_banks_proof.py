@@ -57,20 +57,29 @@ def test_free_peaks_from_a_start_sample(start: int) -> None:
     assert np.all(corners <= computed * (1 + 1e-12))
 
 
-def test_dwell_box_meets_its_inequality(banked: FixedDesign) -> None:
-    banks = [banked.bank(i) for i in range(banked.bank_count)]
-    dwell = banked.bank_dwell_samples
-    assert dwell >= 1
+def test_dwell_box_meets_its_inequality() -> None:
+    """The dwell's invariant box X, against its inequality computed directly: for every
+    bank B and unshared state, own_B + min(sup_{k>=D} |A^k| X, sup_{k>=D} |A^k| (X + own_B)
+    over the unshared states) <= X."""
+    design = design_from(example_dict() | {"banks": N_BANKS})
+    path = banking._datapath(design)
+    banks = [banking.quantize(banking.discretize(d), path.shared) for _, d in path.designs]
+    dwell, _ = banking.dwell_samples(banks)
+    assert dwell == banking.quantize_banks(design).bank_dwell_samples
     models = [banking.codes_model(b) for b in banks]
-    keys = banking._state_keys(banks[0].program)
-    forced = [np.array([banking._bound(b, name) for name, _ in keys]) for b in banks]
-    box = banking._invariant_box(models, forced, np.max(forced, axis=0), dwell)
+    forced = [banking._forced(b) for b in banks]
+    shared = banking.shared_nodes(banks)
+    pinned = banking._pinned(banks[0].program, shared)
+    assert pinned.any() and not pinned.all()
+    box = banking._invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
     assert box is not None
     eye = np.eye(len(box))
     for model, f in zip(models, forced, strict=True):
-        # sup over k >= dwell of |A^k| box, directly (the decay makes 4000 steps enough)
-        direct = _brute_peak(model.a, eye, box, dwell, 4000)
-        assert np.all(f + direct <= box)
+        whole = _brute_peak(model.a, eye, box, dwell, 4000)
+        unshared = _brute_peak(model.a, eye, np.where(pinned, 0.0, box + f), dwell, 4000)
+        bound = f + np.minimum(whole, unshared)
+        assert np.all((bound <= box) | pinned)
+    assert np.all(box[pinned] == np.max(forced, axis=0)[pinned])
 
 
 def _switching_codes(

@@ -160,6 +160,64 @@ def switch_term(model: LinearModel, box: np.ndarray, rel_tail: float = 1e-10) ->
     return _FreePeaks(a, c, 0, box, rel_tail)(box)
 
 
+def shared_nodes(banks: list[FixedDesign]) -> frozenset[str]:
+    """The nodes no switch can touch: every term's code and the clamp the same in every
+    bank, every operand an input or such a node (at any delay). Their values are those of
+    a controller that never switches, so their own WCPG bound holds across switches."""
+    program = banks[0].program
+    same = set()
+    for position, node in enumerate(program.nodes):
+        codes = {
+            tuple(
+                (t.gain * b.coefficients[t.coefficient].raw) if t.coefficient else t.gain
+                for t in node.terms
+            )
+            for b in banks
+        }
+        clamps = {b.nodes[position].clamp_raw for b in banks}
+        if len(codes) == 1 and len(clamps) == 1:
+            same.add(node.name)
+    changed = True
+    while changed:
+        changed = False
+        for node in program.nodes:
+            if node.name in same and any(
+                t.operand not in INPUTS and t.operand not in same for t in node.terms
+            ):
+                same.discard(node.name)
+                changed = True
+    return frozenset(same)
+
+
+def _pinned(program: Program, shared: frozenset[str]) -> np.ndarray:
+    """Per state (:func:`_state_keys`): an input's or a shared node's (its bound holds
+    across switches)."""
+    return np.array([n in INPUTS or n in shared for n, _ in _state_keys(program)], dtype=bool)
+
+
+def _switched(
+    model: LinearModel,
+    box: np.ndarray,
+    forced: np.ndarray,
+    pinned: np.ndarray,
+    shared: frozenset[str],
+) -> np.ndarray:
+    """Per node, what a switch into this bank (its model, its states' own bounds
+    ``forced``) from a state in ``box`` adds to the node's own bound: the smaller of two
+    bounds, 0 for a shared node (:func:`shared_nodes`).
+
+    * The state's free response plus the response from a zero state: sup_k |C A^k| box.
+    * Against the run that stayed in this bank from the start (whose every node is within
+      its own bound): the shared states are the same in both (no switch touches them), the
+      other states differ by at most box + forced, and that difference evolves freely
+      (a shared node does not depend on the others): sup_k |C A^k| (box + forced) over the
+      unshared states only.
+    """
+    whole = switch_term(model, box)
+    unshared = switch_term(model, np.where(pinned, 0.0, box + forced))
+    return np.where([n in shared for n in model.nodes], 0.0, np.minimum(whole, unshared))
+
+
 def codes_model(fixed: FixedDesign) -> LinearModel:
     """The linear model of a quantized design with its coefficient codes."""
     return linear_model(fixed.program, {n: c.quantized for n, c in fixed.coefficients.items()})
@@ -289,6 +347,8 @@ class _Datapath:
     own: tuple[FixedDesign, ...]
     shared: SharedFormats
     box: np.ndarray
+    #: the nodes no switch touches (:func:`shared_nodes`)
+    shared_set: frozenset[str]
 
 
 def _datapath(design: Design) -> _Datapath:
@@ -329,7 +389,9 @@ def _datapath(design: Design) -> _Datapath:
     first_shared = SharedFormats(coefficient_formats, fracs, {})
     first = [each(i, first_shared) for i in range(len(designs))]
     box = _steady_box(first)
-    terms = [switch_term(codes_model(f), box) for f in first]
+    shared_set = shared_nodes(first)
+    pinned = _pinned(program, shared_set)
+    terms = [_switched(codes_model(f), box, _forced(f), pinned, shared_set) for f in first]
     integers: dict[str, int] = {}
     for row, node in enumerate(program.nodes):
         if node.name == OUTPUT:
@@ -352,7 +414,12 @@ def _datapath(design: Design) -> _Datapath:
             need = max(need, integer)
         integers[node.name] = need
     shared = SharedFormats(coefficient_formats, fracs, integers)
-    return _Datapath(designs, tuple(own), shared, box)
+    return _Datapath(designs, tuple(own), shared, box, shared_set)
+
+
+def _forced(fixed: FixedDesign) -> np.ndarray:
+    """Per state (:func:`_state_keys`), its node's own proven bound in this bank."""
+    return np.array([_bound(fixed, name) for name, _ in _state_keys(fixed.program)])
 
 
 def _steady_box(banks: list[FixedDesign]) -> np.ndarray:
@@ -388,23 +455,37 @@ DWELL_MAX = 1 << 20
 
 
 def _invariant_box(
-    models: list[LinearModel], forced: list[np.ndarray], start: np.ndarray, dwell: int
+    models: list[LinearModel],
+    forced: list[np.ndarray],
+    start: np.ndarray,
+    dwell: int,
+    pinned: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """A state box X with forced_B + sup_{k >= dwell} |A_B^k| X <= X for every bank B, from
     ``start`` up (None: the iteration does not settle). A switch at least ``dwell`` samples
-    after the previous one then starts inside X (induction from the zero state)."""
+    after the previous one then starts inside X (induction from the zero state). The
+    ``pinned`` states keep their ``start`` bound (an input's, a shared node's: it holds at
+    every sample) and need no inequality."""
+    free = np.ones(len(start), dtype=bool) if pinned is None else ~pinned
     eye = np.eye(len(start))
     peaks = [_FreePeaks(m.a, eye, dwell, start, 1e-6) for m in models]
+
+    def step(x: np.ndarray) -> list[np.ndarray]:  # both bounds of _switched, per bank
+        return [
+            f + np.minimum(p(x), p(np.where(free, x + f, 0.0)))
+            for p, f in zip(peaks, forced, strict=True)
+        ]
+
     box = start.copy()
     for _ in range(1000):
-        grown = np.max([f + p(box) for p, f in zip(peaks, forced, strict=True)], axis=0)
-        grown = np.maximum(grown, box)
+        grown = np.max(step(box), axis=0)
+        grown = np.where(free, np.maximum(grown, box), start)
         if not np.all(np.isfinite(grown)) or np.max(grown) > 1e12 * max(np.max(start), 1e-300):
             return None
         if np.all(grown <= box * (1 + 1e-12)):
-            candidate = box * (1 + 1e-6) + 1e-9 * float(np.max(box))
-            for p, f in zip(peaks, forced, strict=True):
-                if np.any(f + p(candidate) > candidate):
+            candidate = np.where(free, box * (1 + 1e-6) + 1e-9 * float(np.max(box)), start)
+            for bound in step(candidate):
+                if np.any((bound > candidate) & free):
                     return None
             return candidate
         box = grown
@@ -422,17 +503,19 @@ def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray]]:
     for model in models:
         _stable(model.a)
     keys = _state_keys(banks[0].program)
-    forced = [np.array([_bound(f, name) for name, _ in keys]) for f in banks]
+    forced = [_forced(f) for f in banks]
     if not keys:
         return 1, [np.zeros(len(m.nodes)) for m in models]
+    shared = shared_nodes(banks)
+    pinned = _pinned(banks[0].program, shared)
 
     def terms(dwell: int) -> list[np.ndarray] | None:
-        box = _invariant_box(models, forced, np.max(forced, axis=0), dwell)
+        box = _invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
         if box is None:
             return None
         out = []
-        for fixed, model in zip(banks, models, strict=True):
-            term = switch_term(model, box)
+        for fixed, model, own in zip(banks, models, forced, strict=True):
+            term = _switched(model, box, own, pinned, shared)
             for row, name in enumerate(model.nodes):
                 node = fixed.node(name)
                 bound = (node.range_bound + float(term[row])) * (1 + BOUND_MARGIN)
@@ -517,12 +600,14 @@ def switching_error_bound(banks: list[FixedDesign], dwell: int) -> float:
     if not _state_keys(banks[0].program):
         return max(f.error_bound_command for f in banks)
     forced = [_error_forced(f) for f in banks]
-    box = _invariant_box(models, forced, np.max(forced, axis=0), dwell)
+    shared = shared_nodes(banks)
+    pinned = _pinned(banks[0].program, shared)
+    box = _invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
     if box is None:  # the range proof's box settled with this dwell: so does this one
         raise AssertionError("the error state's invariant box did not settle")
     worst = 0.0
-    for fixed, model in zip(banks, models, strict=True):
-        term = switch_term(model, box)[model.nodes.index(OUTPUT)]
+    for fixed, model, own in zip(banks, models, forced, strict=True):
+        term = _switched(model, box, own, pinned, shared)[model.nodes.index(OUTPUT)]
         worst = max(worst, (fixed.error_bound_command + float(term)) * (1 + BOUND_MARGIN))
     return worst
 
@@ -585,7 +670,17 @@ def analyze_banks(
                 analysis=analysis,
                 switch_terms={
                     n: float(v)
-                    for n, v in zip(model.nodes, switch_term(model, path.box), strict=True)
+                    for n, v in zip(
+                        model.nodes,
+                        _switched(
+                            model,
+                            path.box,
+                            _forced(analysis.fixed),
+                            _pinned(analysis.fixed.program, path.shared_set),
+                            path.shared_set,
+                        ),
+                        strict=True,
+                    )
                 },
                 requirements=check_requirements(analysis),
             )
