@@ -23,6 +23,13 @@ Some mutants no input can kill: :func:`equivalent` proves those it can (an overf
 beyond the node's proven range; a one-term node whose value is the same for every operand
 code in range), with the reason. The proof holds for inputs within
 ``fixed_point.input_bounds``, which the vectors respect.
+
+A design with coefficient banks (issue 17) has one schedule per bank (:func:`schedules`:
+the same datapath, each bank's codes and clamps) and a mutant is one per bank
+(:attr:`Mutant.schedules`): a printed integer every bank shares (an alignment or rounding
+shift, a limit, a code or clamp that is the same in every bank and printed once) changes
+every bank's schedule; an entry of a per-bank table (a banked code or clamp) changes only
+its bank's, and its name says the bank (``n6:nrc_allpass.code[0]+1``).
 """
 
 from __future__ import annotations
@@ -103,6 +110,11 @@ class Mutant:
     / ``saturation_high``, ``wrap`` (the width of the two's complement wrap) or ``shift``
     (the rounding shift). ``term``: the term's index in its node (code, align).
     ``targets``: the emitted languages that print it (``c``, ``vhdl``).
+
+    With coefficient banks: ``schedules``, the mutant's schedule in every bank (bank 0
+    first; one entry without banks), and ``bank``, the bank whose table entry it changes
+    (None: an integer every bank shares, changed in all); ``schedule`` is the one of the
+    bank it changes (bank 0's for a shared integer).
     """
 
     node: str
@@ -113,12 +125,21 @@ class Mutant:
     targets: tuple[str, ...]
     what: str
     schedule: Schedule
+    schedules: tuple[Schedule, ...] = ()
+    bank: int | None = None
+    bank_name: str = ""
 
     @property
     def name(self) -> str:
-        """A short unique label, e.g. ``nrc_allpass.code[0]-1``."""
+        """A short unique label, e.g. ``nrc_allpass.code[0]-1``; a bank's table entry
+        with the bank's name first, ``n6:nrc_allpass.code[0]-1``."""
         index = "" if self.term is None else f"[{self.term}]"
-        return f"{self.node}.{self.kind}{index}{self.delta:+d}"
+        bank = "" if self.bank is None else f"{self.bank_name}:"
+        return f"{bank}{self.node}.{self.kind}{index}{self.delta:+d}"
+
+    def in_bank(self, bank: int) -> Schedule:
+        """The mutant's schedule while coefficient bank ``bank`` runs."""
+        return self.schedules[bank] if self.schedules else self.schedule
 
 
 @dataclass(frozen=True)
@@ -162,7 +183,7 @@ class MutationCoverage:
 
 def _proof(name: str) -> str:
     """How :func:`equivalent` proved a mutant (by its name): ``limit`` or ``every_code``."""
-    kind = name.split(".", 1)[1]
+    kind = name.split(".", 1)[1]  # a bank's name (an identifier) holds no dot
     return "limit" if kind.startswith(("saturation", "wrap")) else "every_code"
 
 
@@ -176,19 +197,30 @@ def schedule(fixed: FixedDesign) -> Schedule:
     return _schedule(_printed(fixed), fixed)
 
 
+def schedules(fixed: FixedDesign) -> tuple[Schedule, ...]:
+    """The schedule of every coefficient bank (bank 0 first: :func:`schedule`; one entry
+    for a design without banks): one datapath, each bank's codes and clamps."""
+    printed = _printed(fixed)
+    return tuple(_schedule(printed, fixed, bank) for bank in range(fixed.bank_count))
+
+
 def _printed(fixed: FixedDesign) -> codegen.Arithmetic:
     """What the C and VHDL print, for a design they support."""
     codegen.limits.check(fixed, ("c",))
     return codegen.arithmetic(fixed)
 
 
-def _schedule(printed: codegen.Arithmetic, fixed: FixedDesign) -> Schedule:
+def _schedule(printed: codegen.Arithmetic, fixed: FixedDesign, bank: int = 0) -> Schedule:
     signals = (*INPUTS, *(node.name for node in printed.nodes))
     index = {name: i for i, name in enumerate(signals)}
     ops = []
     for node in printed.nodes:
-        terms = tuple(Term(index[t.operand], t.delay, t.constant) for t in node.terms)
-        clamp = None if node.clamp is None else (-node.clamp, node.clamp)
+        terms = tuple(
+            Term(index[t.operand], t.delay, t.constants[bank] if t.codes else t.constant)
+            for t in node.terms
+        )
+        limit = node.clamps[bank] if node.clamps else node.clamp
+        clamp = None if limit is None else (-limit, limit)
         word = node.fmt.word
         ops.append(
             Op(
@@ -211,11 +243,17 @@ def _with_op(base: Schedule, position: int, op: Op) -> Schedule:
     return replace(base, ops=tuple(ops))
 
 
-def _with_term(base: Schedule, position: int, term: int, constant: int) -> Schedule:
-    op = base.ops[position]
+def _with_constant(op: Op, term: int, constant: int) -> Op:
     terms = list(op.terms)
     terms[term] = replace(terms[term], constant=constant)
-    return _with_op(base, position, replace(op, terms=tuple(terms)))
+    return replace(op, terms=tuple(terms))
+
+
+def _with_clamp(op: Op, sign: int, value: int) -> Op:
+    """``op`` with its clamp's low (``sign`` -1) or high side at ``value``."""
+    assert op.clamp is not None
+    low, high = op.clamp
+    return replace(op, clamp=(value, high) if sign < 0 else (low, value))
 
 
 def mutants(fixed: FixedDesign) -> list[Mutant]:
@@ -226,10 +264,15 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
     the same way: one mutant each, in both. The C alone prints the saturation limits and the
     wrap width. Two changes that give the same arithmetic are one mutant. Order: the
     schedule's nodes; per node its terms, then the clamp, limits and shift.
+
+    With coefficient banks, a code or clamp that differs between banks is a per-bank table:
+    one mutant per bank and change (banks in order); everything else is printed once and
+    changes every bank (:class:`Mutant`).
     """
     printed = _printed(fixed)
-    base = _schedule(printed, fixed)
-    found: dict[Schedule, Mutant] = {}
+    bases = tuple(_schedule(printed, fixed, b) for b in range(fixed.bank_count))
+    names = printed.bank_names
+    found: dict[tuple[Schedule, ...], Mutant] = {}
 
     def add(
         position: int,
@@ -239,29 +282,54 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
         delta: int,
         targets: tuple[str, ...],
         what: str,
-        sched: Schedule,
+        ops: Sequence[Op],
+        bank: int | None = None,
     ) -> None:
-        if sched == base:
+        """``ops``: every bank's changed op (``bank``: only that bank's is changed)."""
+        scheds = tuple(
+            base if bank is not None and b != bank else _with_op(base, position, ops[b])
+            for b, base in enumerate(bases)
+        )
+        if scheds == bases:
             return
-        mutant = Mutant(base.ops[position].name, kind, term, original, delta, targets, what, sched)
-        found.setdefault(sched, mutant)
+        mutant = Mutant(
+            bases[0].ops[position].name,
+            kind,
+            term,
+            original,
+            delta,
+            targets,
+            what,
+            scheds[bank or 0],
+            scheds,
+            bank,
+            "" if bank is None else names[bank],
+        )
+        found.setdefault(scheds, mutant)
 
     both = ("c", "vhdl")
-    for position, (node, op) in enumerate(zip(printed.nodes, base.ops, strict=True)):
+    for position, node in enumerate(printed.nodes):
+        op = bases[0].ops[position]
+        each = [base.ops[position] for base in bases]  # the node in every bank
         for j, t in enumerate(node.terms):
             label = f"{t.coefficient} x {t.operand}"
-            code, align = t.code, t.align
-            for delta in (1, -1):
-                add(
-                    position,
-                    "code",
-                    j,
-                    code,
-                    delta,
-                    both,
-                    f"code of {label}",
-                    _with_term(base, position, j, (code + delta) << align),
-                )
+            codes, align = t.codes or (t.code,), t.align
+            for bank in range(len(bases)) if t.banked else (None,):
+                for delta in (1, -1):
+                    add(
+                        position,
+                        "code",
+                        j,
+                        codes[bank or 0],
+                        delta,
+                        both,
+                        f"code of {label}",
+                        [
+                            _with_constant(o, j, (c + delta) << align)
+                            for o, c in zip(each, codes, strict=True)
+                        ],
+                        bank,
+                    )
             for delta in (1, -1) if align > 0 else ():
                 add(
                     position,
@@ -271,27 +339,31 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                     delta,
                     both,
                     f"alignment shift of {label}",
-                    _with_term(base, position, j, code << (align + delta)),
+                    [
+                        _with_constant(o, j, c << (align + delta))
+                        for o, c in zip(each, codes, strict=True)
+                    ],
                 )
         if op.clamp is not None and node.clamp_code is not None:  # both or neither
-            code, shift = node.clamp_code, node.clamp_shift
+            clamp_codes, shift = node.clamp_codes or (node.clamp_code,), node.clamp_shift
             for side, sign in (("clamp_low", -1), ("clamp_high", 1)):
-                for delta in (1, -1):
-                    value = (sign * code + delta) << shift
-                    clamp = (value, op.clamp[1]) if sign < 0 else (op.clamp[0], value)
-                    add(
-                        position,
-                        side,
-                        None,
-                        sign * code,
-                        delta,
-                        both,
-                        "anti-windup clamp code",
-                        _with_op(base, position, replace(op, clamp=clamp)),
-                    )
+                for bank in range(len(bases)) if node.clamp_banked else (None,):
+                    for delta in (1, -1):
+                        add(
+                            position,
+                            side,
+                            None,
+                            sign * clamp_codes[bank or 0],
+                            delta,
+                            both,
+                            "anti-windup clamp code",
+                            [
+                                _with_clamp(o, sign, (sign * c + delta) << shift)
+                                for o, c in zip(each, clamp_codes, strict=True)
+                            ],
+                            bank,
+                        )
                 for delta in (1, -1) if shift > 0 else ():
-                    value = (sign * code) << (shift + delta)
-                    clamp = (value, op.clamp[1]) if sign < 0 else (op.clamp[0], value)
                     add(
                         position,
                         f"{side}_shift",
@@ -300,12 +372,13 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                         delta,
                         both,
                         "anti-windup clamp shift",
-                        _with_op(base, position, replace(op, clamp=clamp)),
+                        [
+                            _with_clamp(o, sign, (sign * c) << (shift + delta))
+                            for o, c in zip(each, clamp_codes, strict=True)
+                        ],
                     )
         for delta in (1, -1):
             if op.wrap is None:
-                low = replace(op, low=op.low + delta)
-                high = replace(op, high=op.high + delta)
                 add(
                     position,
                     "saturation_low",
@@ -314,7 +387,7 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                     delta,
                     ("c",),
                     "saturation limit",
-                    _with_op(base, position, low),
+                    [replace(o, low=o.low + delta) for o in each],
                 )
                 add(
                     position,
@@ -324,11 +397,11 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                     delta,
                     ("c",),
                     "saturation limit",
-                    _with_op(base, position, high),
+                    [replace(o, high=o.high + delta) for o in each],
                 )
             else:
                 word = op.wrap + delta
-                wrapped = replace(op, wrap=word, low=-(1 << (word - 1)), high=(1 << (word - 1)) - 1)
+                low, high = -(1 << (word - 1)), (1 << (word - 1)) - 1
                 add(
                     position,
                     "wrap",
@@ -337,7 +410,7 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                     delta,
                     ("c",),
                     "wrap width",
-                    _with_op(base, position, wrapped),
+                    [replace(o, wrap=word, low=low, high=high) for o in each],
                 )
         for delta in (1, -1) if op.shift > 0 else ():
             add(
@@ -348,7 +421,7 @@ def mutants(fixed: FixedDesign) -> list[Mutant]:
                 delta,
                 both,
                 "rounding shift",
-                _with_op(base, position, replace(op, shift=op.shift + delta)),
+                [replace(o, shift=o.shift + delta) for o in each],
             )
     return list(found.values())
 
@@ -359,17 +432,21 @@ EXHAUSTIVE_MAX = 1 << 23
 
 def code_bounds(fixed: FixedDesign) -> dict[str, tuple[int, int]]:
     """Per signal, the (lowest, highest) code it can take for inputs within
-    ``input_bounds``, from the range proof: |x| <= its range bound (or clamp)."""
+    ``input_bounds``, from the range proof: |x| <= its range bound (or clamp). With
+    coefficient banks, the widest any bank's proof gives (the bound after a switch): an
+    operand read after a switch was computed by the bank before it."""
     out = {}
     for name in INPUTS:
         fmt = fixed.input_formats[name]
         top = math.floor(fixed.input_bounds[name] / fmt.lsb)  # exact: a power of two
         out[name] = (max(fmt.raw_min, -top), min(fmt.raw_max, top))
-    for node in fixed.nodes:
-        bound = math.floor(node.range_bound * 2.0**node.fmt.frac)
-        if node.clamp_raw is not None:
-            bound = min(bound, node.clamp_raw)
-        out[node.name] = (-bound, bound)
+    for index in range(fixed.bank_count):
+        for node in fixed.bank(index).nodes:
+            bound = math.floor(node.range_bound * 2.0**node.fmt.frac)
+            if node.clamp_raw is not None:
+                bound = min(bound, node.clamp_raw)
+            bound = max(bound, out.get(node.name, (0, 0))[1])
+            out[node.name] = (-bound, bound)
     return out
 
 
@@ -390,14 +467,15 @@ def equivalent(
     fixed: FixedDesign,
     mutant: Mutant,
     bounds: dict[str, tuple[int, int]] | None = None,
-    base: Schedule | None = None,
+    base: Schedule | Sequence[Schedule] | None = None,
 ) -> str | None:
     """Why no input within ``input_bounds`` can kill ``mutant``, or None.
 
     ``bounds``: per signal, the codes it provably stays within (default
     :func:`code_bounds`; ``nrcgen.verify.vectors`` passes tighter ones). ``base``: the
-    original :func:`schedule` (default: read again). Two cases are proven, the rest the
-    vectors must kill:
+    original :func:`schedules` (default: read again; without banks also the one
+    :func:`schedule`). A mutant of a design with banks is proven when it is in every bank
+    whose schedule it changes. Two cases are proven, the rest the vectors must kill:
 
     * a changed overflow limit matters only where the node reaches it: with limits [L, H]
       and [L', H'], a value v before the overflow mode gives the same result in both
@@ -422,9 +500,38 @@ def equivalent(
         )
     if mutant.kind not in ("code", "align") or len(mutated.terms) != 1:
         return None
-    original = (base if base is not None else schedule(fixed)).ops[position]
+    if base is None:
+        bases = schedules(fixed)
+    else:
+        bases = (base,) if isinstance(base, Schedule) else tuple(base)
+    changed = mutant.schedules or (mutant.schedule,)
+    if len(bases) != len(changed):
+        raise ValueError(f"{len(bases)} original schedules for a mutant of {len(changed)} banks")
+    reasons: list[str] = []
+    for original, after in zip(bases, changed, strict=True):
+        if original.ops[position] == after.ops[position]:
+            continue  # the mutant leaves this bank alone
+        signals = original.signals
+        reason = _every_code(fixed, original.ops[position], after.ops[position], signals, bounds)
+        if reason is None:
+            return None
+        if reason not in reasons:
+            reasons.append(reason)
+    return "; ".join(reasons) or None
+
+
+def _every_code(
+    fixed: FixedDesign,
+    original: Op,
+    mutated: Op,
+    signals: tuple[str, ...],
+    bounds: dict[str, tuple[int, int]],
+) -> str | None:
+    """:func:`equivalent`'s second case for one bank: the one-term node ``original`` and its
+    change ``mutated`` give the same value for every operand code in range (the reason),
+    or None."""
     term = mutated.terms[0]
-    name = mutant.schedule.signals[term.signal]
+    name = signals[term.signal]
     lo, hi = bounds[name]
     largest = max(abs(term.constant), abs(original.terms[0].constant)) * max(-lo, hi)
     if hi - lo > 2 * EXHAUSTIVE_MAX or largest + (1 << original.shift) >= 1 << 62:
@@ -438,7 +545,7 @@ def equivalent(
             return None
     return (
         f"{term.constant} x {name} and {original.terms[0].constant} x {name} give the same "
-        f"{mutant.node} for every {name} in [{lo}, {hi}] codes (its proven range; checked "
+        f"{original.name} for every {name} in [{lo}, {hi}] codes (its proven range; checked "
         "one by one)"
     )
 
@@ -591,6 +698,13 @@ def batch(schedules: Sequence[Schedule]) -> FastBatch | ReferenceBatch:
     if native.available() and all(fits_kernel(s) for s in schedules):
         return FastBatch(schedules)
     return ReferenceBatch(schedules)
+
+
+def batches(groups: Sequence[Sequence[Schedule]]) -> list[FastBatch | ReferenceBatch]:
+    """:func:`batch` of each group (one per coefficient bank: the same variants with that
+    bank's schedules), all in one engine, so that the states one leaves the next takes."""
+    fast = native.available() and all(fits_kernel(s) for group in groups for s in group)
+    return [FastBatch(group) if fast else ReferenceBatch(group) for group in groups]
 
 
 def _same_structure(schedules: Sequence[Schedule]) -> bool:

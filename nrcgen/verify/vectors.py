@@ -14,20 +14,26 @@ close each node gets to its proven bound; :func:`format_vectors` / :func:`format
 write ``vectors/stimulus.txt`` and ``vectors/expected.txt`` (the formats ``nrcgen
 simulate`` reads and writes).
 
+A design with coefficient banks (issue 17) gets that stream once per bank, each with the
+mutant search of every bank's mutants in that bank, then segments that switch banks
+(:func:`_banked_stimulus`); :attr:`Stimulus.banks` holds the bank of every sample.
+
 Determinism: the same codes on every run and machine. Random segments use numpy's
 ``default_rng`` with constant seeds (integer draws only); the chirp's phase is an exact
 integer accumulator and its sine a fixed polynomial in Python floats (IEEE operations,
 correctly rounded everywhere; no libm, no BLAS); the impulse responses behind the
 worst-case windows are computed from the schedule in pure Python in a fixed order; the
 mutant search runs the candidates in numpy integers (the same with or without a C
-compiler) and decides by integer comparisons.
+compiler) and decides by integer comparisons; the banks' switching order is a fixed walk
+and the rapid switches' amplitude an integer decision of the bit-true engine.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -35,7 +41,7 @@ import numpy as np
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.fixed.quantize import FixedDesign
-from nrcgen.sim.engine import simulate_bittrue, simulate_float
+from nrcgen.sim.engine import BitTrueStepper, bank_switches, simulate_bittrue, simulate_float
 from nrcgen.verify import mutation
 from nrcgen.verify.mutation import MutationCoverage
 
@@ -66,7 +72,14 @@ MAX_CHARGE = 1 << 16
 SMALL_CODES = 4  # small random codes in [-4, 4] LSB
 QUIET = 64  # zeros at the end: zero-input limit cycles and the state left behind
 RANDOM_SHARE = (3, 5)  # of the fill after the structured segments: random, the rest small
-SEEDS = {"chirp_noise": 20240601, "random": 20240602, "small": 20240603, "steer": 20240604}
+SEEDS = {
+    "chirp_noise": 20240601,
+    "random": 20240602,
+    "small": 20240603,
+    "steer": 20240604,
+    "switch": 20240605,
+    "rapid": 20240606,
+}
 #: The mutation search (:func:`_kill_mutants`): the steered samples one mutant may take in
 #: each pass (every survivor is tried briefly first), the steered samples of all mutants
 #: (this bounds the search's time), the samples it may add to the stream, and the
@@ -90,7 +103,8 @@ class Segment(NamedTuple):
 @dataclass(frozen=True)
 class Stimulus:
     """The stream of raw input codes and its segments (in order, contiguous); for the
-    default stream, the single-LSB mutants it kills (:func:`_kill_mutants`)."""
+    default stream, the single-LSB mutants it kills (:func:`_kill_mutants`; with banks,
+    every bank's)."""
 
     reference: list[int]
     measured: list[int]
@@ -130,11 +144,35 @@ def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
 
     A build makes the stream once and passes it on (:func:`error_trace`, the report's
     mutation coverage); the worst-case windows and the mutant search share one
-    :class:`_WindowModel`.
+    :class:`_WindowModel`. A design with coefficient banks: :func:`_banked_stimulus`.
     """
     if samples is not None and samples < 0:
         raise ValueError(f"samples must be >= 0, not {samples}")
+    if fixed.bank_count > 1:
+        return _banked_stimulus(fixed, samples)
     model = _window_model(fixed)
+    reference: list[int] = []
+    measured: list[int] = []
+    segments: list[Segment] = []
+    for name, r, y in _structured(fixed, model, samples):
+        segments.append(Segment(name, len(reference), len(reference) + len(r)))
+        reference.extend(r)
+        measured.extend(y)
+    if samples is not None:
+        return Stimulus(reference, measured, segments)
+    added, found = _kill_mutants(fixed, reference, measured, model)
+    for name, r, y in added:
+        segments.append(Segment(name, len(reference), len(reference) + len(r)))
+        reference.extend(r)
+        measured.extend(y)
+    return Stimulus(reference, measured, segments, found)
+
+
+def _structured(
+    fixed: FixedDesign, model: _WindowModel, samples: int | None
+) -> list[tuple[str, list[int], list[int]]]:
+    """The segments of :func:`build_stimulus` before the mutant search (``samples`` as
+    its), cut to the stream's length: (name, reference, measured) of each that is left."""
     parts: list[tuple[str, list[int], list[int]]] = [("zeros", [0] * ZEROS, [0] * ZEROS)]
     parts.append(("steps", *_steps(fixed)))
     parts.append(("chirp", *_chirp(fixed, CHIRP_SAMPLES)))
@@ -153,25 +191,198 @@ def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
     parts.append(("random", *_uniform(fixed, n_random, None, SEEDS["random"])))
     parts.append(("small", *_uniform(fixed, n_small, SMALL_CODES, SEEDS["small"])))
     parts.append(("quiet", [0] * n_quiet, [0] * n_quiet))
-
-    reference: list[int] = []
-    measured: list[int] = []
-    segments: list[Segment] = []
+    out = []
+    length = 0
     for name, r, y in parts:
-        take = min(len(r), total - len(reference))
+        take = min(len(r), total - length)
         if take <= 0:
             continue
-        segments.append(Segment(name, len(reference), len(reference) + take))
-        reference.extend(r[:take])
-        measured.extend(y[:take])
-    if samples is not None:
-        return Stimulus(reference, measured, segments)
-    added, found = _kill_mutants(fixed, reference, measured, model)
-    for name, r, y in added:
-        segments.append(Segment(name, len(reference), len(reference) + len(r)))
-        reference.extend(r)
-        measured.extend(y)
-    return Stimulus(reference, measured, segments, found)
+        out.append((name, r[:take], y[:take]))
+        length += take
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# Coefficient banks
+
+
+def _bank_designs(fixed: FixedDesign) -> list[FixedDesign]:
+    """Every coefficient bank as a design of its own (bank 0 first, none with banks): the
+    common formats, the bank's codes, clamps and bounds after a switch."""
+    if fixed.bank_count == 1:
+        return [fixed]
+    return [replace(fixed, banks=(), bank_names=(), bank_dwell_samples=0), *fixed.banks]
+
+
+class _Stream:
+    """A stream as it is put together: codes, the bank of every sample, the segments."""
+
+    def __init__(self) -> None:
+        self.reference: list[int] = []
+        self.measured: list[int] = []
+        self.banks: list[int] = []
+        self.segments: list[Segment] = []
+
+    def add(self, name: str, banks: Sequence[int], r: Sequence[int], y: Sequence[int]) -> None:
+        start = len(self.reference)
+        self.segments.append(Segment(name, start, start + len(r)))
+        self.reference.extend(r)
+        self.measured.extend(y)
+        self.banks.extend(banks)
+
+
+def _banked_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
+    """:func:`build_stimulus` of a design with coefficient banks (issue 17).
+
+    First each bank in turn (bank 0 first) runs the whole stream of a design without banks
+    (:func:`_structured`, segments ``<bank>:steps`` ...; ``samples`` is the length of each
+    bank's part) and the mutant search in that bank (segments ``mutant:<name>``), starting
+    from the state the stream leaves: every mutant of every bank's coefficients and clamps
+    (:func:`nrcgen.verify.mutation.mutants`) runs along. A mutant of one bank's table entry
+    is the original until that bank's part starts, so its search there starts from the
+    original's state; a shared integer's mutant that survives one bank's search is tried
+    again in the next. Then the switches (:func:`_switching`): ``switch:steps`` (each
+    ordered pair of banks, switched a few samples into a full-scale step response),
+    ``switch:dwell`` (full-range random inputs, each ordered pair, dwells alternating
+    between the shortest the range proof covers and a long one), ``switch:rapid`` (every
+    ordered pair with 1, 2, 3, 5 samples between switches) and ``switch:quiet``.
+
+    Without banks (one bank) this is :func:`build_stimulus`'s stream: the same codes,
+    segments and mutation coverage, no bank indices (``banks`` None); the tests check it.
+    """
+    designs = _bank_designs(fixed)
+    models = [_window_model(design) for design in designs]
+    count = len(designs)
+    names = fixed.bank_names or ("nominal",)
+    search = None if samples is not None else _Search.of(fixed, models)
+    stream = _Stream()
+    for bank, (design, model) in enumerate(zip(designs, models, strict=True)):
+        start = len(stream.reference)
+        for name, r, y in _structured(design, model, samples):
+            stream.add(f"{names[bank]}:{name}" if count > 1 else name, [bank] * len(r), r, y)
+        if search is not None:
+            search.run(bank, stream.reference[start:], stream.measured[start:])
+            for name, r, y in search.steer(bank, design, model):
+                stream.add(name, [bank] * len(r), r, y)
+    if count > 1:
+        for name, banks, r, y in _switching(fixed, stream):
+            stream.add(name, banks, r, y)
+            if search is not None:
+                search.run_banks(banks, r, y)
+    return Stimulus(
+        stream.reference,
+        stream.measured,
+        stream.segments,
+        None if search is None else search.coverage(),
+        stream.banks if count > 1 else None,
+    )
+
+
+#: Samples between a full-scale step and the switch of ``switch:steps`` (cycled).
+SWITCH_LAGS = (0, 1, 2, 3, 5, 8, 13, 21)
+#: Samples between switches of ``switch:rapid``: one walk through every pair each.
+SWITCH_RAPID = (1, 2, 3, 5)
+#: ``switch:rapid``'s amplitude is full scale / 2^k for the first k of these that keeps
+#: every node within its proven range (the proof covers only switches at least the dwell
+#: apart), else the last.
+RAPID_LEVELS = 12
+
+
+def _pair_walk(count: int, start: int = 0) -> list[int]:
+    """Banks in an order that switches once between every ordered pair (a, b), a != b,
+    from ``start`` back to it (an Euler circuit of the complete directed graph: every bank
+    is entered and left count - 1 times); ``[start]`` for one bank. Deterministic."""
+    unused = {a: [b for b in range(count) if b != a] for a in range(count)}
+    stack, walk = [start], []
+    while stack:  # Hierholzer's algorithm
+        top = stack[-1]
+        if unused[top]:
+            stack.append(unused[top].pop(0))
+        else:
+            walk.append(stack.pop())
+    return walk[::-1]
+
+
+def _switching(
+    fixed: FixedDesign, stream: _Stream
+) -> list[tuple[str, list[int], list[int], list[int]]]:
+    """The switching segments of :func:`_banked_stimulus` after ``stream`` (name, bank of
+    every sample, reference, measured).
+
+    ``switch:steps`` and ``switch:dwell`` switch at least :attr:`bank_dwell_samples` apart,
+    within the range proof of back-to-back switches; ``switch:rapid`` switches faster, at
+    the largest amplitude that keeps every node within its proven range (run on the
+    bit-true engine from the state ``stream`` leaves).
+    """
+    limits = input_limits(fixed)
+    dwell = max(fixed.bank_dwell_samples, 1)
+    count = fixed.bank_count
+    parts = []
+    walk = _pair_walk(count, stream.banks[-1] if stream.banks else 0)
+    hold = max(STEP_HOLD, dwell + max(SWITCH_LAGS))  # so that switches stay a dwell apart
+    reference: list[int] = []
+    banks: list[int] = []
+    for i, (before, after) in enumerate(zip(walk[:-1], walk[1:], strict=True)):
+        lag = SWITCH_LAGS[i % len(SWITCH_LAGS)]
+        reference.extend([_code(1 if i % 2 == 0 else -1, limits["reference"])] * hold)
+        banks.extend([before] * lag + [after] * (hold - lag))
+    parts.append(("switch:steps", banks, reference, _crude_plant(reference, limits["measured"])))
+
+    walk = _pair_walk(count, walk[-1])
+    long = 2 * max(dwell, STEP_HOLD)
+    banks = [bank for i, bank in enumerate(walk) for _ in range(long if i % 2 else dwell)]
+    parts.append(("switch:dwell", banks, *_uniform(fixed, len(banks), None, SEEDS["switch"])))
+
+    walk = _pair_walk(count, walk[-1])
+    banks = [bank for every in SWITCH_RAPID for bank in walk[:-1] for _ in range(every)]
+    quiet = [walk[-1]] * QUIET
+    stepper = _stepper(fixed, stream, parts)
+    bounds = mutation.code_bounds(fixed)
+    top = max(max(-low, high) for low, high in limits.values())
+    for level in range(RAPID_LEVELS):
+        r, y = _uniform(fixed, len(banks), max(top >> level, 1), SEEDS["rapid"])
+        if _within(copy.deepcopy(stepper), bounds, banks + quiet, r + [0] * QUIET, y + [0] * QUIET):
+            break
+    parts.append(("switch:rapid", banks, r, y))
+    parts.append(("switch:quiet", quiet, [0] * QUIET, [0] * QUIET))
+    return parts
+
+
+def _stepper(
+    fixed: FixedDesign,
+    stream: _Stream,
+    parts: Sequence[tuple[str, list[int], list[int], list[int]]],
+) -> BitTrueStepper:
+    """The bit-true engine after ``stream`` and then ``parts``."""
+    stepper = BitTrueStepper(fixed)
+    banks = [*stream.banks, *(b for part in parts for b in part[1])]
+    reference = [*stream.reference, *(v for part in parts for v in part[2])]
+    measured = [*stream.measured, *(v for part in parts for v in part[3])]
+    switches = dict(bank_switches(banks))
+    for n, (r, y) in enumerate(zip(reference, measured, strict=True)):
+        if n in switches:
+            stepper.select(switches[n])
+        stepper.step(r, y, False)
+    return stepper
+
+
+def _within(
+    stepper: BitTrueStepper,
+    bounds: dict[str, tuple[int, int]],
+    banks: Sequence[int],
+    reference: Sequence[int],
+    measured: Sequence[int],
+) -> bool:
+    """Every node of ``stepper`` stays within ``bounds`` (codes) on these samples."""
+    nodes = [(i, bounds[name]) for i, name in enumerate(stepper.names) if name not in INPUTS]
+    for bank, r, y in zip(banks, reference, measured, strict=True):
+        if bank != stepper.bank:
+            stepper.select(bank)
+        stepper.step(r, y, False)
+        values = stepper.values
+        if any(not low <= values[i] <= high for i, (low, high) in nodes):
+            return False
+    return True
 
 
 # ---------------------------------------------------------------------------------------
@@ -209,8 +420,13 @@ def _steps(fixed: FixedDesign) -> tuple[list[int], list[int]]:
     The crude plant keeps the error moderate after each transient, as in a closed loop.
     """
     limits = input_limits(fixed)
-    y_min, y_max = limits["measured"]
     reference = [_level(f, limits["reference"]) for f in STEP_LEVELS for _ in range(STEP_HOLD)]
+    return reference, _crude_plant(reference, limits["measured"])
+
+
+def _crude_plant(reference: Sequence[int], limits: tuple[int, int]) -> list[int]:
+    """measured = lag(gain * reference[n - delay]) from rest, within the measured limits."""
+    y_min, y_max = limits
     measured = []
     y = 0
     for n in range(len(reference)):
@@ -218,7 +434,7 @@ def _steps(fixed: FixedDesign) -> tuple[list[int], list[int]]:
         target = delayed * STEP_GAIN[0] // STEP_GAIN[1]
         y += (target - y) >> STEP_LAG_SHIFT  # floor: exact and platform-independent
         measured.append(min(max(y, y_min), y_max))
-    return reference, measured
+    return measured
 
 
 #: (-1)^k / (2k + 1)! for k = 8..1: sin x = x (1 + sum_k c_k x^(2k)).
@@ -614,70 +830,134 @@ def _kill_mutants(
     :data:`ADDED_MAX` samples to the stream. What is left is recorded as surviving. None
     for a design the generated code does not support.
     """
-    try:
-        base = mutation.schedule(fixed)
-    except QuantizationError:
+    search = _Search.of(fixed, [model])
+    if search is None:
         return [], None
-    found = mutation.mutants(fixed)
-    bounds = code_bounds(fixed, model.cut)
-    equivalent = {}
-    for m in found:
-        reason = mutation.equivalent(fixed, m, bounds, base)
-        if reason is not None:
-            equivalent[m.name] = reason
-    live = [m for m in found if m.name not in equivalent]
-    runner = mutation.batch([base, *(m.schedule for m in live)])
-    command, states = runner.run(reference, measured)
-    first = _first_differences(command)
-    alive = [i for i in range(len(live)) if first[i] is None]
-    limits = model.limits
-    added: list[tuple[str, list[int], list[int]]] = []
-    length = len(reference)
-    budget = ADDED_MAX
-    steps = STEER_STEPS
-    for steer_max in STEER_PASSES:
-        for index in list(alive):
-            if index not in alive or budget <= 0 or steps <= 0:
-                continue
-            mutant = live[index]
-            r_prefix, y_prefix = _prefix(fixed, model, mutant)
-            prefix = (r_prefix[:budget], y_prefix[:budget])
-            rng = np.random.default_rng((SEEDS["steer"], index, steer_max))
-            steered, used = _steer(
-                (base, mutant.schedule),
-                mutant,
-                states[[0, index + 1]],
-                limits,
-                rng,
-                max(min(steer_max, budget - len(prefix[0]), steps), 0),
-                prefix,
-            )
-            steps -= used
-            if steered is None:
-                continue
-            r, y = steered
-            command, states = runner.run(r, y, states)
-            more = _first_differences(command)
-            for i in list(alive):
-                later = more[i]
-                if later is not None:
-                    first[i] = length + later
-                    alive.remove(i)
-            if index in alive:  # the same arithmetic in both engines: it must be killed
-                raise AssertionError(f"steering did not kill {mutant.name}")
-            added.append((f"mutant:{mutant.name}", r, y))
-            length += len(r)
-            budget -= len(r)
-    coverage = MutationCoverage(
-        total=len(live),
-        killed=len(live) - len(alive),
-        survivors=tuple(live[i].name for i in alive),
-        equivalent=tuple(equivalent.items()),
-        first={live[i].name: int(at) for i in range(len(live)) if (at := first[i]) is not None},
-        added_samples=length - len(reference),
-        implementation="fast" if isinstance(runner, mutation.FastBatch) else "reference",
-    )
-    return added, coverage
+    search.run(0, reference, measured)
+    added = search.steer(0, fixed, model)
+    return added, search.coverage()
+
+
+class _Search:
+    """The single-LSB mutants of a design, every bank's, along its stream as it grows
+    (:func:`_kill_mutants`, :func:`_banked_stimulus`).
+
+    Row 0 of every batch is the original, row i + 1 mutant ``live[i]``; one batch per
+    coefficient bank (each row that bank's schedule), and the states one run leaves the
+    next one takes, whatever its bank: a stream switching banks is run as consecutive runs
+    of one bank each. A mutant of one bank's table entry equals the original in the other
+    banks, so its row stays the original's until its bank's part of the stream.
+    """
+
+    def __init__(self, fixed: FixedDesign, models: Sequence[_WindowModel]) -> None:
+        self.bases = mutation.schedules(fixed)
+        found = mutation.mutants(fixed)
+        bounds = _union_bounds(
+            [code_bounds(d, m.cut) for d, m in zip(_bank_designs(fixed), models, strict=True)]
+        )
+        self.equivalent: dict[str, str] = {}
+        for m in found:
+            reason = mutation.equivalent(fixed, m, bounds, self.bases)
+            if reason is not None:
+                self.equivalent[m.name] = reason
+        self.live = [m for m in found if m.name not in self.equivalent]
+        self.runners = mutation.batches(
+            [[base, *(m.in_bank(b) for m in self.live)] for b, base in enumerate(self.bases)]
+        )
+        self.states = self.runners[0].zero_states()
+        self.first: list[int | None] = [None] * len(self.live)
+        self.alive = list(range(len(self.live)))
+        self.length = 0  # samples run
+        self.added = 0  # of them, the steered ones
+
+    @classmethod
+    def of(cls, fixed: FixedDesign, models: Sequence[_WindowModel]) -> _Search | None:
+        """The search, or None for a design the generated code does not support."""
+        try:
+            return cls(fixed, models)
+        except QuantizationError:
+            return None
+
+    def run(self, bank: int, reference: Sequence[int], measured: Sequence[int]) -> None:
+        """Every row one more stretch of the stream with coefficient bank ``bank``; a
+        mutant whose command differs there is killed (its first such sample recorded)."""
+        if not reference:
+            return
+        command, self.states = self.runners[bank].run(reference, measured, self.states)
+        more = _first_differences(command)
+        for i in list(self.alive):
+            later = more[i]
+            if later is not None:
+                self.first[i] = self.length + later
+                self.alive.remove(i)
+        self.length += len(reference)
+
+    def run_banks(
+        self, banks: Sequence[int], reference: Sequence[int], measured: Sequence[int]
+    ) -> None:
+        """:meth:`run` of a stretch whose bank changes (``banks``: one per sample)."""
+        switches = bank_switches(banks)
+        for (start, bank), (stop, _) in zip(
+            switches, [*switches[1:], (len(banks), 0)], strict=True
+        ):
+            self.run(bank, reference[start:stop], measured[start:stop])
+
+    def steer(
+        self, bank: int, fixed: FixedDesign, model: _WindowModel
+    ) -> list[tuple[str, list[int], list[int]]]:
+        """The segments that kill what is alive and differs in coefficient bank ``bank``
+        (``fixed``, ``model``: that bank's design and windows), steered from the current
+        states and run (:func:`_kill_mutants`: its passes and budgets)."""
+        added: list[tuple[str, list[int], list[int]]] = []
+        base = self.bases[bank]
+        budget = ADDED_MAX
+        steps = STEER_STEPS
+        for steer_max in STEER_PASSES:
+            for index in list(self.alive):
+                if index not in self.alive or budget <= 0 or steps <= 0:
+                    continue
+                mutant = self.live[index]
+                if mutant.in_bank(bank) == base:
+                    continue  # another bank's table entry: nothing to show in this bank
+                mutant = replace(mutant, schedule=mutant.in_bank(bank))
+                r_prefix, y_prefix = _prefix(fixed, model, mutant)
+                prefix = (r_prefix[:budget], y_prefix[:budget])
+                seed = (SEEDS["steer"], index, steer_max, *((bank,) if bank else ()))
+                steered, used = _steer(
+                    (base, mutant.schedule),
+                    mutant,
+                    self.states[[0, index + 1]],
+                    model.limits,
+                    np.random.default_rng(seed),
+                    max(min(steer_max, budget - len(prefix[0]), steps), 0),
+                    prefix,
+                )
+                steps -= used
+                if steered is None:
+                    continue
+                r, y = steered
+                self.run(bank, r, y)
+                if index in self.alive:  # the same arithmetic in both engines: it must be killed
+                    raise AssertionError(f"steering did not kill {mutant.name}")
+                added.append((f"mutant:{mutant.name}", r, y))
+                budget -= len(r)
+                self.added += len(r)
+        return added
+
+    def coverage(self) -> MutationCoverage:
+        """What the stream run so far kills."""
+        live = self.live
+        return MutationCoverage(
+            total=len(live),
+            killed=len(live) - len(self.alive),
+            survivors=tuple(live[i].name for i in self.alive),
+            equivalent=tuple(self.equivalent.items()),
+            first={live[i].name: int(at) for i, at in enumerate(self.first) if at is not None},
+            added_samples=self.added,
+            implementation="fast"
+            if isinstance(self.runners[0], mutation.FastBatch)
+            else "reference",
+        )
 
 
 def code_bounds(
@@ -695,7 +975,12 @@ def code_bounds(
     A node whose bound is a power of two (a DC-exact low-pass of a full-scale input) then
     provably stays below it. ``cut``: those responses per input when already computed (the
     stream's :class:`_WindowModel`).
+
+    With coefficient banks: per bank (its bound after a switch, its responses; ``cut``
+    unused), the widest of them (a switch keeps the state the bank before computed).
     """
+    if fixed.bank_count > 1:
+        return _union_bounds([code_bounds(bank) for bank in _bank_designs(fixed)])
     out = dict(mutation.code_bounds(fixed))
     limits = input_limits(fixed)
     if cut is None:
@@ -720,6 +1005,14 @@ def code_bounds(
         old_lo, old_hi = out[node.name]
         out[node.name] = (max(low, old_lo), min(high, old_hi))
     return out
+
+
+def _union_bounds(bounds: Sequence[dict[str, tuple[int, int]]]) -> dict[str, tuple[int, int]]:
+    """Per signal, the codes of every bank's bounds together (the lowest low, highest high)."""
+    return {
+        name: (min(b[name][0] for b in bounds), max(b[name][1] for b in bounds))
+        for name in bounds[0]
+    }
 
 
 def _first_differences(command: np.ndarray) -> list[int | None]:
@@ -986,22 +1279,24 @@ def error_trace(
 
     Keys: ``codes`` (bit-true command codes: what ``vectors/expected.txt`` holds) and
     ``float`` (float-engine command values), ``time_s`` and ``error`` (arrays), ``bound``
-    (the proven bound, command units), ``lsb`` (one command LSB), ``segments`` (name,
-    start_s, stop_s of the stimulus parts).
+    (the proven bound, command units; with coefficient banks the largest bank's), ``lsb``
+    (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts). Both
+    runs switch banks as the stream's ``banks`` say.
     """
     if built is None:
         built = build_stimulus(fixed, samples)
     elif samples is not None:
         raise ValueError("give the stream or its length, not both")
-    bittrue = simulate_bittrue(fixed, built.reference, built.measured).command
-    floating = simulate_float(fixed, built.reference, built.measured).command
+    runs = (built.reference, built.measured)
+    bittrue = simulate_bittrue(fixed, *runs, banks=built.banks).command
+    floating = simulate_float(fixed, *runs, banks=built.banks).command
     lsb = float(fixed.command_format.lsb)
     error = np.asarray(bittrue, dtype=float) * lsb - np.asarray(floating, dtype=float)
     t = fixed.design.sample_time_s
     return {
         "time_s": np.arange(error.size) * t,
         "error": error,
-        "bound": fixed.error_bound_command,
+        "bound": max(b.error_bound_command for b in _bank_designs(fixed)),
         "lsb": lsb,
         "segments": [
             {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
@@ -1012,16 +1307,21 @@ def error_trace(
 
 
 def coverage(
-    fixed: FixedDesign, reference: Sequence[int], measured: Sequence[int]
+    fixed: FixedDesign,
+    reference: Sequence[int],
+    measured: Sequence[int],
+    banks: Sequence[int] | None = None,
 ) -> dict[str, float]:
-    """Per node, peak |value| over the stream / its proven range bound (bit-true engine)."""
-    result = simulate_bittrue(fixed, reference, measured, trace=True)
+    """Per node, peak |value| over the stream / its proven range bound (bit-true engine;
+    ``banks``: the coefficient bank of every sample, and the bound the largest bank's)."""
+    result = simulate_bittrue(fixed, reference, measured, trace=True, banks=banks)
     assert result.traces is not None
     out = {}
+    designs = _bank_designs(fixed)
     for node in fixed.nodes:
         trace = result.traces[node.name]
         peak = max((abs(int(v)) for v in trace), default=0) * float(node.fmt.lsb)
-        bound = node.range_bound
+        bound = max(d.node(node.name).range_bound for d in designs)
         out[node.name] = peak / bound if bound > 0 else (0.0 if peak == 0 else math.inf)
     return out
 
