@@ -44,6 +44,7 @@ from nrcgen.report import html as html_report
 from nrcgen.report.data import render_markdown
 from nrcgen.sim import closedloop, limitcycles
 from nrcgen.sim.noise import describe as describe_noise
+from nrcgen.sim.switching import bank_round_trips
 from nrcgen.verify import vectors
 
 MARKER = _outdir.MARKER
@@ -247,7 +248,10 @@ def build_files(
     report["closed_loop"] = loop_section
     report["limit_cycles"] = cycles
     if banks is not None:
-        report["banks"] = banks.to_dict()
+        say("coefficient banks: the switching transients")
+        switching = bank_round_trips(analysis.time_domain_fixed)
+        report["banks"] = banks.to_dict() | {"switching": switching.to_dict()}
+        images["bank_switching"] = plots.bank_switching_plot(switching, design.name)
     checked = check_requirements(analysis)
     if checked.checks:
         report["requirements"] = checked.to_dict()

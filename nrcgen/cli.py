@@ -285,6 +285,12 @@ def format_banks(banks: Any) -> str:
         for name, fmt in banks.formats.items()
     )
     lines.append(f"  common node formats (word/integer): {widths}")
+    dwell = banks.dwell_samples
+    lines.append(
+        f"  dwell: switches at least {dwell} samples "
+        f"({numbers.seconds(dwell * banks.fixed.design.sample_time_s)} s) apart are covered "
+        "by the range proof"
+    )
     return "\n".join(lines) + "\n"
 
 

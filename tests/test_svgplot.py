@@ -104,6 +104,17 @@ def test_automatic_limits_add_five_percent_in_scale_space() -> None:
     assert Axis(limits=(1e-1, 1e4), scale="log").view() == pytest.approx((-1.0, 4.0))
 
 
+def test_a_linear_axis_keeps_values_below_minus_999() -> None:
+    """-1000 stands for a value <= 0 on a log axis only: on a linear one -2000 is data (a
+    phase in degrees, a command in LSB), in the limits and drawn."""
+    assert Axis(data=[np.array([-2000.0, 0.0])]).view() == pytest.approx((-2100.0, 100.0))
+    figure = Figure(4.0, 3.0, "below")
+    panel = figure.panel(svgplot.Box(50.0, 20.0, 350.0, 250.0))
+    panel.plot([0.0, 1.0, 2.0], [0.0, -2000.0, -1500.0])
+    curve = re.search(r'class="curve" d="M([^"]*)"', figure.svg())
+    assert curve is not None and len(curve.group(1).split()) == 3  # every point drawn
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_point_reduction_keeps_every_point_within_the_tolerance(seed: int) -> None:
     """Against the polyline the kept points draw: no dropped point is further than

@@ -45,6 +45,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         "requirements": requirements_table(data),
         "measured_plant": measured_plant_tables(data),
         "robustness": robustness_table(data),
+        "banks": banks_tables(data),
     }
     return report_environment().get_template("report/report.md.j2").render(r=data, tables=tables)
 
@@ -633,3 +634,176 @@ def robustness_table(data: Mapping[str, Any]) -> dict[str, Any] | None:
                 cells.append(text)
             rows.append([title, f"{label} ({unit})" if unit else label, *cells])
     return {"columns": ["loop", "figure", *(plant["name"] for plant in plants)], "rows": rows}
+
+
+def _bank_changes(bank: Mapping[str, Any], nominal: Mapping[str, Any]) -> str:
+    """What a bank changes of the nominal's resolved sections ("damping.n 4"), or "the
+    design's" for the nominal itself."""
+    if bank is nominal:
+        return "the design's"
+    changes = [
+        f"{section}.{key} {for_key(key, value)}"
+        for section in ("damping", "tracking")
+        for key, value in _mapping(bank.get(section)).items()
+        if _mapping(nominal.get(section)).get(key) != value
+    ]
+    return ", ".join(changes) or "none"
+
+
+def _requirements_cell(requirements: Any) -> str:
+    checks = list(_mapping(requirements).get("checks") or [])
+    if not checks:
+        return "none declared"
+    failed = sum(1 for c in checks if not c.get("passed"))
+    return f"all {len(checks)} met" if failed == 0 else f"NOT MET: {failed} of {len(checks)}"
+
+
+def _ordered(formats: Mapping[str, Any], nominal: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """The formats in the schedule's order (the nominal's ``nodes``; report.json sorts its
+    keys): the same order in report.md and report.html."""
+    order = [str(n.get("name")) for n in nominal.get("nodes") or [] if isinstance(n, Mapping)]
+    rank = {name: i for i, name in enumerate(order)}
+    return sorted(formats.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0]))
+
+
+def _switch_row(trip: str, switch: Mapping[str, Any]) -> list[str]:
+    return [
+        trip,
+        f"{show(switch.get('from_name'))} -> {show(switch.get('to_name'))}",
+        numbers.count(switch.get("sample")),
+        numbers.seconds(switch.get("time_s")),
+        numbers.count(switch.get("bump_lsb")),
+        numbers.count(switch.get("jump_lsb")),
+        numbers.figure(switch.get("jump")),
+        numbers.count(switch.get("slew_lsb")),
+        numbers.count(switch.get("stay_slew_lsb")),
+    ]
+
+
+#: The columns of :func:`banks_tables`' tables.
+BANK_COLUMNS = (
+    "bank",
+    "changes",
+    "gamma_eff",
+    "inner loop",
+    "dual loop",
+    "GM (dB)",
+    "PM (deg)",
+    "+-3 dB (Hz)",
+    "error bound (LSB)",
+    "own formats (LSB)",
+    "worst switch term (x range)",
+    "requirements",
+)
+BANK_FORMAT_COLUMNS = (
+    "node",
+    "word",
+    "integer",
+    "accumulator bits",
+    "nominal's own word",
+    "nominal's own integer",
+)
+SWITCH_COLUMNS = (
+    "trip",
+    "switch",
+    "sample",
+    "time (s)",
+    "bump (LSB)",
+    "jump (LSB)",
+    "jump (command units)",
+    "largest step (LSB)",
+    "without the switch (LSB)",
+)
+
+
+def banks_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """report.json's ``banks`` as report.md and report.html print it (None without): a
+    row per bank (what it changes, gamma_eff, its loops, margins, bandwidth, error bounds,
+    its worst switch term, its requirements), the common node formats against the
+    nominal's own, the coefficient codes that differ between banks, the dwell and the
+    switching transients (``banks.switching``) with the worst command jump."""
+    banks = data.get("banks")
+    if not isinstance(banks, Mapping):
+        return None
+    entries = [b for b in banks.get("banks") or [] if isinstance(b, Mapping)]
+    nominal = entries[0] if entries else {}
+    rows = []
+    for bank in entries:
+        worst = _mapping(bank.get("worst_switch"))
+        rows.append(
+            [
+                f"{show(bank.get('index'))} {show(bank.get('name'))}",
+                _bank_changes(bank, nominal),
+                numbers.gamma(bank.get("gamma_effective")),
+                loop_state(bank.get("inner_loop_stable"), False),
+                loop_state(bank.get("dual_loop_stable"), False),
+                numbers.db(bank.get("gain_margin_db")),
+                numbers.deg(bank.get("phase_margin_deg")),
+                numbers.hz(bank.get("bandwidth_3db_hz")),
+                numbers.lsb(bank.get("error_bound_command_lsb")),
+                numbers.lsb(bank.get("own_error_bound_command_lsb")),
+                f"{show(worst.get('node') or '-')} {numbers.ratio(worst.get('ratio'))}",
+                _requirements_cell(bank.get("requirements")),
+            ]
+        )
+    formats = [
+        [
+            str(name),
+            numbers.count(fmt.get("word")),
+            numbers.count(fmt.get("integer")),
+            numbers.count(fmt.get("accumulator_bits")),
+            numbers.count(fmt.get("nominal_word")),
+            numbers.count(fmt.get("nominal_integer")),
+        ]
+        for name, fmt in _ordered(_mapping(banks.get("formats")), nominal)
+    ]
+    codes = [_mapping(b.get("coefficients")) for b in entries]
+    banked = [
+        [str(name), *(numbers.count(c.get(name)) for c in codes)]
+        for name in (codes[0] if codes else {})
+        if len({c.get(name) for c in codes}) > 1
+    ]
+    switching = banks.get("switching")
+    transients = None
+    if isinstance(switching, Mapping):
+        switch_rows = [
+            _switch_row("round trip", switch)
+            for trip in switching.get("round_trips") or []
+            for switch in trip.get("switches") or []
+        ] + [
+            _switch_row("back after the dwell", switch)
+            for switch in _mapping(switching.get("dwell_round_trip")).get("switches") or []
+        ]
+        worst = _mapping(switching.get("worst"))
+        trips = [_mapping(t) for t in switching.get("round_trips") or []]
+        trips.append(_mapping(switching.get("dwell_round_trip")))
+        events = [
+            f"{show(trip.get('name'))} ({for_key('', dict(_mapping(trip.get('events'))))})"
+            for trip in trips
+            if trip.get("events")
+        ]
+        transients = {
+            "frequency_hz": numbers.hz(switching.get("frequency_hz")),
+            "amplitude": numbers.figure(switching.get("amplitude")),
+            "rows": switch_rows,
+            "worst": (
+                f"{numbers.count(worst.get('jump_lsb'))} LSB "
+                f"({numbers.figure(worst.get('jump'))} command units) at "
+                f"{show(worst.get('from_name'))} -> {show(worst.get('to_name'))}"
+                f"{' (back after the dwell)' if worst.get('trip') == 'dwell_round_trip' else ''}"
+            ),
+            "events": ", ".join(events) if events else "none",
+        }
+    return {
+        "count": numbers.count(banks.get("count")),
+        "dwell_samples": numbers.count(banks.get("dwell_samples")),
+        "dwell_s": numbers.seconds(banks.get("dwell_s")),
+        "columns": BANK_COLUMNS,
+        "rows": rows,
+        "format_columns": BANK_FORMAT_COLUMNS,
+        "formats": formats,
+        "code_columns": ["coefficient", *(show(b.get("name")) for b in entries)],
+        "codes": banked,
+        "switch_columns": SWITCH_COLUMNS,
+        "switching": transients,
+    }

@@ -17,7 +17,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from nrcgen.fixed.gamma import width_sweep
 from nrcgen.fixed.quantize import fixed_controller
 from nrcgen.lti.plant import plant_response, sampled_plant
 from nrcgen.report.svgplot import SVG_NAMESPACE, Box, Figure, Panel, ScaleKind, grid, span
+
+if TYPE_CHECKING:
+    from nrcgen.sim.switching import BankSwitch, BankSwitching
 
 Array = np.ndarray
 
@@ -914,6 +917,94 @@ def tracking_error_plot(tracking: Mapping[str, Any]) -> str:
 
 
 # ---------------------------------------------------------------------------------------
+# 7. Coefficient banks: the switching transient (data from nrcgen.sim.switching)
+
+
+def _switch_arrow(switching: BankSwitching, switch: BankSwitch) -> str:
+    names = switching.bank_names
+    return f"{names[switch.from_bank]} -> {names[switch.to_bank]}"
+
+
+def _held(samples: Array, values: Array) -> tuple[Array, Array]:
+    """A sampled signal held until the next sample (the DAC's staircase)."""
+    x = np.repeat(np.asarray(samples, dtype=float), 2)[1:]
+    y = np.repeat(np.asarray(values, dtype=float), 2)[:-1]
+    return x, y
+
+
+def bank_switching_plot(switching: BankSwitching, design_name: str) -> str:
+    """The round trip with the largest command jump (left) and the same bank's trip back
+    after the dwell (right): reference and position, the command minus the command of the
+    run without the latest switch (command LSB), and at each switch the command minus the
+    command of the run without that switch, held as the DAC holds it, from a few samples
+    before it."""
+    fig, cells = _figure(
+        "bank_switching",
+        11.0,
+        8.0,
+        3,
+        4,
+        top=0.75,
+        hgap=0.6,
+        wgap=0.7,
+        left=0.8,
+        bottom=0.55,
+        height_ratios=(1.0, 1.0, 1.1),
+    )
+    trip = max(switching.round_trips, key=lambda t: max(s.jump_lsb for s in t.switches))
+    _, worst = switching.worst
+    lsb, ts = switching.command_lsb, switching.sample_time_s
+    period = 1.0 / (switching.frequency_hz * ts)
+    before, after = max(4, round(period / 16)), max(16, round(period / 4))
+    columns = (
+        (trip, "and back, each once the loop is near its steady state"),
+        (switching.dwell_trip, f"and back after the dwell ({switching.dwell_samples} samples)"),
+    )
+    for column, (shown, how) in enumerate(columns):
+        result = shown.result
+        t_ms = result.time_s * 1e3
+        change = shown.command_change_lsb
+        pair = 2 * column
+        top, middle = _shared_x(
+            fig, [span(*cells[row][pair : pair + 2]) for row in (0, 1)], "linear"
+        )
+        top.plot(t_ms, result.reference, color="black", dash="--", width=0.8, label="reference")
+        top.plot(t_ms, result.position, color="tab:blue", width=0.8, label="position")
+        top.legend_loc = "upper right"
+        middle.plot(t_ms, change, color="tab:red", width=0.7)
+        for panel in (top, middle):
+            for switch in shown.switches:
+                panel.axvline(switch.sample * ts * 1e3, color="0.5", dash="--", width=0.8)
+        bank = switching.bank_names[shown.switches[0].to_bank]
+        top.title = f"nominal -> {bank} {how}"
+        middle.xlabel = "time (ms)"
+        if column == 0:
+            top.ylabel = "position"
+            middle.ylabel = "command - without (LSB)"
+        codes = result.command_codes
+        assert codes is not None
+        for offset, (switch, stay) in enumerate(zip(shown.switches, shown.stay_codes, strict=True)):
+            zoom = fig.panel(cells[2][pair + offset])
+            first = max(switch.sample - before, 0)
+            last = min(switch.sample + after, switch.end)
+            k = np.arange(first, last)
+            own = codes[first:last] - stay[first:last]  # 0 before the switch
+            zoom.plot(*_held(k - switch.sample, own), color="tab:red", width=0.9)
+            zoom.axvline(0.0, color="0.5", dash="--", width=0.8)
+            zoom.axhline(0.0, color="0.6", width=0.6)
+            zoom.title = f"{_switch_arrow(switching, switch)}: jump {switch.jump_lsb} LSB"
+            zoom.xlabel = "samples after the switch"
+            if column == 0 and offset == 0:
+                zoom.ylabel = "command - without (LSB)"
+    fig.suptitle = (
+        f"{design_name}: bank switches on a {switching.frequency_hz:.4g} Hz sine of amplitude "
+        f"{switching.amplitude:.4g}; worst command jump {worst.jump_lsb} LSB "
+        f"({worst.jump_lsb * lsb:.4g}) at {_switch_arrow(switching, worst)}"
+    )
+    return fig.svg()
+
+
+# ---------------------------------------------------------------------------------------
 # All plots
 
 
@@ -989,6 +1080,18 @@ CAPTIONS = {
         "tracking",
         "Sine tracking: reference and output over time (paper Fig. 20), at 1/8 of the "
         "+-3 dB bandwidth, the crossover of the outer loop and the +-3 dB band edge.",
+    ),
+    "bank_switching": (
+        "banks",
+        "Coefficient banks: the bit-true closed loop on the sine switching from the nominal "
+        "to the bank whose round trip makes the largest command jump and back, each switch "
+        "at the sample of one sine period where it changes the command most (left: each "
+        "once the loop is near its steady state; right: back after the dwell, the shortest "
+        "interval the range proof covers). Top: reference and position; middle: the command "
+        "minus the command of the run without the latest switch, in command LSB (after the "
+        "switch mostly the bank's own response to the sine; the jump is its largest "
+        "sample-to-sample step); bottom: at each switch the command minus the command of the "
+        "run without that switch, held as the DAC holds it.",
     ),
     "tracking_error": (
         "tracking",

@@ -17,6 +17,7 @@ from nrcgen.report import numbers
 from nrcgen.report.data import (
     DAMPING_RULE_NOTE,
     PAPER_TARGETS,
+    banks_tables,
     cell,
     damping_rows,
     hardware_tables,
@@ -148,7 +149,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
     fixed, discrete = r["fixed"], r["discrete"]
     build = r.get("build")
     figures: dict[str, list[dict[str, Any]]] = {
-        g: [] for g in ("loops", "gamma", "sections", "error", "tracking", "other")
+        g: [] for g in ("loops", "gamma", "sections", "error", "banks", "tracking", "other")
     }
     for name, svg in plots.items():
         group, caption = plot_caption(name)
@@ -257,6 +258,7 @@ def html_context(report: Mapping[str, Any], plots: Mapping[str, str]) -> dict[st
         "requirements": requirements_table(r),
         "measured_plant": measured_plant_tables(r),
         "robustness": robustness_table(r),
+        "banks": banks_tables(r),
         "figures": figures,
     }
 

@@ -303,7 +303,12 @@ class Axis:
         if self.limits is not None:
             lo, hi = (float(u) for u in self.forward(np.asarray(self.limits)))
         else:
-            finite = [u[np.isfinite(u) & (u > -999.0)] for u in map(self.forward, self.data)]
+            # -1000 is forward's stand-in for a value <= 0 on a log axis, not data
+            log = self.scale == "log"
+            finite = [
+                u[np.isfinite(u) & ((u > -999.0) if log else True)]
+                for u in map(self.forward, self.data)
+            ]
             values = np.concatenate(finite) if finite else np.zeros(0)
             lo, hi = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
             margin = 0.05 * (hi - lo) if hi > lo else (1.0 if self.scale != "log" else 0.5)
@@ -902,7 +907,11 @@ class Panel:
         """A series in figure pixels, and where it is finite (NaN, inf, <= 0 on log axes)."""
         px, py = self.to_pixels(series.x, series.y)
         x, y = self.x.forward(series.x), self.y.forward(series.y)
-        return px, py, np.isfinite(x) & np.isfinite(y) & (x > -999.0) & (y > -999.0)
+        seen = np.isfinite(x) & np.isfinite(y)
+        for axis, values in ((self.x, x), (self.y, y)):
+            if axis.scale == "log":  # -1000: forward's stand-in for a value <= 0
+                seen &= values > -999.0
+        return px, py, seen
 
     def _draw(
         self,

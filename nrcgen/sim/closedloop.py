@@ -208,7 +208,6 @@ def simulate_closed_loop(
         raise NrcgenError("reference: every value must be finite")
     design = fixed.design
     ts = design.sample_time_s
-    time_s = np.arange(values.size) * ts
     drawn = noise_samples(noise, values.size, ts)
     if engine == "continuous":
         if drawn.any:
@@ -224,14 +223,13 @@ def simulate_closed_loop(
             )
         )
         events = {"command_out_of_range": out_of_range} if out_of_range else {}
+        time_s = np.arange(values.size) * ts
         return ClosedLoopResult(
             engine, ts, time_s, values, position.copy(), position, command, events=events
         )
 
-    ref_fmt = fixed.input_formats["reference"]
-    meas_fmt = fixed.input_formats["measured"]
     cmd_fmt = fixed.command_format
-    ref_codes, ref_saturated = to_codes(values, ref_fmt)
+    ref_codes, ref_saturated = to_codes(values, fixed.input_formats["reference"])
     fast = _use_fast(fixed, engine, values.size, implementation)
     codes: Array | None = None
     sensor, disturbance = drawn.sensor, drawn.disturbance
@@ -251,26 +249,43 @@ def simulate_closed_loop(
         loop = native.kernel_float_loop if fast else loops.reference_float_loop
         run = loop(fixed, ref_codes, sensor=sensor, disturbance=disturbance)
         command = run.command
+    return loop_result(fixed, engine, ref_codes, run, command, codes, ref_saturated, drawn)
+
+
+def loop_result(
+    fixed: FixedDesign,
+    engine: Engine,
+    reference_codes: Array,
+    run: loops.LoopRun,
+    command: Array,
+    command_codes: Array | None,
+    reference_saturated: int = 0,
+    noise: NoiseSamples | None = None,
+) -> ClosedLoopResult:
+    """The :class:`ClosedLoopResult` of a loop run with the plant (``bittrue``, ``float``):
+    values from the codes, the events that occurred (``adc``, ``reference``: saturated
+    input codes)."""
     events = {name: count for name, count in run.events.items() if count}
     if run.adc_saturated:
         events["adc"] = run.adc_saturated
-    if ref_saturated:
-        events["reference"] = ref_saturated
+    if reference_saturated:
+        events["reference"] = reference_saturated
     measured_codes = run.measured.astype(np.int64)
     assert run.position is not None
+    ts = fixed.design.sample_time_s
     return ClosedLoopResult(
         engine=engine,
         sample_time_s=ts,
-        time_s=time_s,
-        reference=ref_codes * float(ref_fmt.lsb),
-        measured=measured_codes * float(meas_fmt.lsb),
+        time_s=np.arange(reference_codes.size) * ts,
+        reference=reference_codes * float(fixed.input_formats["reference"].lsb),
+        measured=measured_codes * float(fixed.input_formats["measured"].lsb),
         position=run.position,
         command=command,
-        reference_codes=ref_codes,
+        reference_codes=reference_codes,
         measured_codes=measured_codes,
-        command_codes=codes,
+        command_codes=command_codes,
         events=events,
-        noise=drawn,
+        noise=NoiseSamples() if noise is None else noise,
     )
 
 
@@ -681,17 +696,21 @@ def phase_lag_deg(
     return _phase_lags(t_yr, [frequency_hz])[0]
 
 
+def slowest_pole_radius(fixed: FixedDesign) -> float:
+    """|z| of the slowest pole of the sampled dual loop with the quantized controller."""
+    controller = fixed_controller(fixed)
+    plant = sampled_plant(fixed.design).system()
+    poles = plant.feedback(controller.tracker_ss().parallel(controller.damping_ss())).poles()
+    return float(np.max(np.abs(poles)))
+
+
 def settle_samples(fixed: FixedDesign) -> int:
     """Samples until the slowest pole of the sampled dual loop decays by SETTLE_DECAY.
 
     |z_max|^k <= SETTLE_DECAY: k = ln(SETTLE_DECAY)/ln|z_max| (p621: |z| = 0.99723, a
     10.8 ms mode, k = 6640 samples, 0.2 s). The continuous loop's poles are close to these.
     """
-    design = fixed.design
-    controller = fixed_controller(fixed)
-    plant = sampled_plant(design).system()
-    poles = plant.feedback(controller.tracker_ss().parallel(controller.damping_ss())).poles()
-    radius = float(np.max(np.abs(poles)))
+    radius = slowest_pole_radius(fixed)
     if radius >= 1.0:
         raise NrcgenError(
             f"the sampled dual loop is unstable (pole at |z| = {radius:.9g}): no steady state"

@@ -12,6 +12,7 @@ covers. Overflow and saturation events are counted per node, never silent.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -212,6 +213,17 @@ class BitTrueStepper(_InputCheck):
             raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
         self._bank = bank
         self._plan = self._plans[bank]
+
+    def copy(self) -> BitTrueStepper:
+        """A stepper in this one's state (state words, bank, event counts) that steps on by
+        itself: what the next sample would give in another bank, tried without switching
+        (:mod:`nrcgen.sim.switching`). It shares the compiled plans, not the state."""
+        twin = copy.copy(self)
+        twin._state = list(self._state)
+        twin.events = dict(self.events)
+        twin.values = list(self.values)
+        twin.observe_rounding = None
+        return twin
 
     def reset(self) -> None:
         """Zero state (every x[n-1], x[n-2] = 0), bank 0 and zero event counts."""

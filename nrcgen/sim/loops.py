@@ -25,7 +25,13 @@ from nrcgen.controller.program import OUTPUT
 from nrcgen.errors import NrcgenError
 from nrcgen.fixed.arithmetic import FxFormat, Overflow, Rounding, requantize
 from nrcgen.fixed.quantize import FixedDesign
-from nrcgen.sim.engine import BitTrueStepper, FloatStepper, rounding_shifts
+from nrcgen.sim.engine import (
+    BitTrueStepper,
+    FloatStepper,
+    bank_switches,
+    check_banks,
+    rounding_shifts,
+)
 from nrcgen.sim.plant import PlantRows, ZohPlant, plant_rows
 
 Codes = Sequence[int] | np.ndarray
@@ -100,16 +106,21 @@ def reference_bittrue_loop(
     trace: bool = False,
     trace_last: int | None = None,
     observe: bool = True,
+    banks: Sequence[int] | None = None,
 ) -> LoopRun:
     """The bit-true controller, observed at every node, alone on (reference, measured)
     codes or in the loop with ``plant`` (default: the design's ZOH plant): as
     :func:`nrcgen.sim.native.kernel_bittrue_loop` (same arguments, same result). ``observe``
-    False: no rounding residues (``residue_sum``, ``active`` empty), at half the cost."""
+    False: no rounding residues (``residue_sum``, ``active`` empty), at half the cost.
+    ``banks``: the coefficient bank of every sample (None: bank 0; a switch keeps the
+    state, :meth:`~nrcgen.sim.engine.BitTrueStepper.select`)."""
     n = len(reference)
     if measured is not None and len(measured) != n:
         raise ValueError("reference and measured must have the same length")
     if dither is not None and len(dither) != n:
         raise ValueError("dither must have one value per sample")
+    check_banks(fixed, banks, n)
+    switches = dict(bank_switches(banks))
     sensor_list, disturbance_list = _noise_lists(sensor, disturbance, n)
     stepper = BitTrueStepper(fixed)
     shifts = rounding_shifts(fixed) if observe else {}
@@ -136,6 +147,8 @@ def reference_bittrue_loop(
     rows: list[list[int]] = []
     step = stepper.step
     for k in range(n):
+        if k in switches:
+            stepper.select(switches[k])
         if y_given is not None:
             code = y_given[k]
         else:
