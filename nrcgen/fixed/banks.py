@@ -320,6 +320,10 @@ class BankSet:
             "count": len(self.banks),
             "dwell_samples": self.dwell_samples,
             "dwell_s": self.dwell_samples * self.fixed.design.sample_time_s,
+            "shared_nodes": sorted(shared_nodes([b.fixed for b in self.banks])),
+            "switching_error_bound_command": self.fixed.switching_error_bound_command,
+            "switching_error_bound_command_lsb": self.fixed.switching_error_bound_command
+            / float(self.fixed.command_format.lsb),
             "formats": {
                 name: fmt.to_dict()
                 | {

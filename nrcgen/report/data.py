@@ -806,6 +806,8 @@ def banks_tables(data: Mapping[str, Any]) -> dict[str, Any] | None:
         "count": numbers.count(banks.get("count")),
         "dwell_samples": numbers.count(banks.get("dwell_samples")),
         "dwell_s": numbers.seconds(banks.get("dwell_s")),
+        "switching_error_lsb": numbers.lsb(banks.get("switching_error_bound_command_lsb")),
+        "shared_nodes": ", ".join(show(n) for n in banks.get("shared_nodes") or []) or "none",
         "columns": BANK_COLUMNS,
         "rows": rows,
         "format_columns": BANK_FORMAT_COLUMNS,
