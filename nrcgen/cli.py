@@ -43,7 +43,7 @@ from nrcgen.report.data import (
     robustness_table,
 )
 from nrcgen.sim import native
-from nrcgen.sim.stimulus import CommandWriter, iter_stimulus
+from nrcgen.sim.stimulus import CommandWriter, iter_stimulus_banks
 
 
 def _state(loop: SampledInnerLoop) -> str:
@@ -516,8 +516,10 @@ def _cmd_simulate_closed_loop(args: argparse.Namespace, fixed: FixedDesign) -> i
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from nrcgen.fixed.banks import fixed_design
+
     design = _load(args)
-    fixed = quantize(discretize(design))
+    fixed = fixed_design(design)  # with banks: every bank on the one datapath
     if args.closed_loop:
         return _cmd_simulate_closed_loop(args, fixed)
     if args.stimulus is None or args.output is None:
@@ -530,8 +532,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     stream = (native.BitTrueStream if codes else native.FloatStream)(fixed)
     with atomic_output(output) as handle:
         writer = CommandWriter.for_path(output, handle, fixed, codes)
-        for reference, measured in iter_stimulus(Path(args.stimulus), fixed):
-            writer.write(stream.run(reference, measured))
+        for reference, measured, banks in iter_stimulus_banks(Path(args.stimulus), fixed):
+            writer.write(stream.run(reference, measured, banks))
         writer.close()
     events = ", ".join(f"{name} {count}" for name, count in sorted(stream.events.items()))
     print(
@@ -800,7 +802,9 @@ def build_parser() -> argparse.ArgumentParser:
     simulate_cmd = commands.add_parser("simulate", help="run the fixed-point controller")
     simulate_cmd.add_argument("design", help="design.yaml")
     simulate_cmd.add_argument(
-        "--stimulus", help="lines 'reference measured' of raw input codes, or an (N, 2) .npy"
+        "--stimulus",
+        help="lines 'reference measured' of raw input codes (a design with banks: "
+        "'reference measured [bank]'), or an (N, 2) (or (N, 3)) .npy",
     )
     simulate_cmd.add_argument(
         "--output",

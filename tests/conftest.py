@@ -38,6 +38,26 @@ def design_from(data: dict[str, Any], source: str = "test.yaml") -> Design:
     return parse_design(yaml.safe_dump(data, sort_keys=False), source, ROOT / "examples")
 
 
+#: Coefficient banks on the textbook example (quantize_banks takes 0.1 s, p621's 5 s): a
+#: tracking bank with its own kp and integrator clamp, a damping bank with its own n.
+TEXTBOOK_BANKS = [
+    {"name": "soft", "tracking": {"kp": 0.4, "integrator_limit": 0.3}},
+    {"name": "stiff", "damping": {"n": 5.0}},
+]
+
+
+def banked_textbook_dict(
+    targets: tuple[str, ...] = ("c",), coefficient_word: int | None = None
+) -> dict[str, Any]:
+    """examples/textbook_nrc.yaml with :data:`TEXTBOOK_BANKS` (3 banks) for ``targets``;
+    ``coefficient_word``: a shorter coefficient word (fixed_point.coefficients.word), where
+    one code of a coefficient moves its node by more than the node's LSB."""
+    data = example_dict("textbook_nrc") | {"banks": TEXTBOOK_BANKS, "targets": list(targets)}
+    if coefficient_word is not None:
+        data["fixed_point"] = {"coefficients": {"word": coefficient_word}}
+    return data
+
+
 def one_mode_design(
     *,
     freq_hz: float = 739.0,

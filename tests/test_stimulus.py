@@ -19,6 +19,7 @@ from nrcgen import cli
 from nrcgen.codegen import render
 from nrcgen.controller.sections import discretize
 from nrcgen.errors import NrcgenError
+from nrcgen.fixed.banks import fixed_design
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim import native
 from nrcgen.sim.engine import simulate_bittrue, simulate_float
@@ -27,11 +28,20 @@ from nrcgen.sim.stimulus import (
     LONG_LINE,
     _fast_block,
     iter_stimulus,
+    iter_stimulus_banks,
     parse_lines,
     read_stimulus,
+    read_stimulus_banks,
 )
 from nrcgen.verify import vectors
-from tests.conftest import ROOT, design_from, example_dict, first_difference, require_tool
+from tests.conftest import (
+    ROOT,
+    banked_textbook_dict,
+    design_from,
+    example_dict,
+    first_difference,
+    require_tool,
+)
 
 EXAMPLE = str(ROOT / "examples" / "p621_nrc.yaml")
 
@@ -273,7 +283,8 @@ def test_vectorized_parser_agrees_with_the_line_parser(data: bytes) -> None:
         assert fast is None, f"the numpy parser accepts {block!r}"
         return
     if fast is not None:
-        assert [c.tolist() for c in fast] == [c.tolist() for c in slow]
+        assert [c.tolist() for c in fast[:2]] == [c.tolist() for c in slow[:2]]
+        assert fast[2] is None and slow[2] is None  # no bank column without banks
 
 
 @settings(max_examples=200, deadline=None)
@@ -302,9 +313,9 @@ def test_valid_lines_parse_to_their_codes(rows: list[tuple[int, int, str, str, s
     block = text.encode()
     want = [[r for r, *_ in rows], [y for _, y, *_ in rows]]
     slow = parse_lines(Path("s"), block, 1, limits)
-    assert [c.tolist() for c in slow] == want
+    assert [c.tolist() for c in slow[:2]] == want
     fast = _fast_block(block, limits)
-    assert fast is not None and [c.tolist() for c in fast] == want
+    assert fast is not None and [c.tolist() for c in fast[:2]] == want
 
 
 # --- chunks -----------------------------------------------------------------------------
@@ -619,3 +630,311 @@ def test_reference_file_fifo_is_refused(tmp_path: Path) -> None:
     code, stderr = _simulate("--closed-loop", "--reference", f"file:{fifo}", "--duration", "0.01")
     assert code == 2
     assert "it is a FIFO (nrcgen reads regular files only)" in stderr, stderr
+
+
+# --- coefficient banks: the third column ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def banked() -> FixedDesign:
+    """textbook_nrc with 3 coefficient banks (nominal, soft, stiff)."""
+    return fixed_design(design_from(banked_textbook_dict()))
+
+
+def _held(lines: list[tuple[int, int, int | None]]) -> list[int]:
+    """The bank of every sample by the rule, sample by sample: a line's own bank, else the
+    last one given, 0 at first."""
+    out, bank = [], 0
+    for *_, on_line in lines:
+        bank = bank if on_line is None else on_line
+        out.append(bank)
+    return out
+
+
+def test_third_column_gives_the_bank_from_that_sample_on(
+    banked: FixedDesign, tmp_path: Path
+) -> None:
+    """Banks given on some lines only, with comments, CRLF, tabs, signs and leading zeros:
+    each sample runs the bank its line gives, else the last one given (0 before any)."""
+    assert banked.bank_count == 3
+    path = tmp_path / "s.txt"
+    path.write_bytes(
+        b"# header\n1 2\n3 4 2\r\n5\t6\t+01 # to soft\n\n7 8 # c 0\n9 10 -0\r\n11 12\n13 14 0002"
+    )
+    reference, measured, banks = read_stimulus_banks(path, banked)
+    assert reference == [1, 3, 5, 7, 9, 11, 13]
+    assert measured == [2, 4, 6, 8, 10, 12, 14]
+    assert banks == [0, 2, 1, 1, 0, 0, 2]
+    assert read_stimulus(path, banked) == (reference, measured)
+    # a design without banks: no banks at all
+    plain = tmp_path / "p.txt"
+    plain.write_bytes(b"1 2\n3 4\n")
+    assert read_stimulus_banks(plain, banked) == ([1, 3], [2, 4], [0, 0])
+
+
+def _banked_lines(seed: int, count: int) -> list[tuple[int, int, int | None]]:
+    rng = np.random.default_rng(seed)
+    return [
+        (
+            int(rng.integers(-(2**19), 2**19)),
+            int(rng.integers(-(2**19), 2**19)),
+            int(rng.integers(3)) if rng.random() < 0.05 else None,
+        )
+        for _ in range(count)
+    ]
+
+
+def _banked_text(lines: list[tuple[int, int, int | None]]) -> bytes:
+    return "".join(
+        f"{r} {y}" + ("" if b is None else f" {b}") + (" # c\n" if k % 7 == 0 else "\r\n")
+        for k, (r, y, b) in enumerate(lines)
+    ).encode()
+
+
+@pytest.mark.parametrize("block_bytes", [1, 7, 64, 4096, 1 << 20])
+def test_banks_carry_across_chunks(block_bytes: int, banked: FixedDesign, tmp_path: Path) -> None:
+    """A bank given on one line holds over the following chunks (blocks of any size, their
+    boundaries inside lines); each chunk stays within what a block holds."""
+    lines = _banked_lines(5, 1500)
+    path = tmp_path / "s.txt"
+    path.write_bytes(_banked_text(lines))
+    chunks = list(iter_stimulus_banks(path, banked, block_bytes))
+    assert [c for r, _, _ in chunks for c in r.tolist()] == [r for r, _, _ in lines]
+    assert [c for _, y, _ in chunks for c in y.tolist()] == [y for _, y, _ in lines]
+    got = [b for *_, banks in chunks for b in banks.tolist()]  # type: ignore[union-attr]
+    assert got == _held(lines)
+    assert len(set(got)) == 3 and len(chunks) > (1 if block_bytes < 1 << 20 else 0)
+    assert max(r.size for r, _, _ in chunks) <= max(block_bytes, 64) // 2
+    # the reader without banks: the same codes
+    assert [c for r, _ in iter_stimulus(path, banked, block_bytes) for c in r.tolist()] == [
+        r for r, _, _ in lines
+    ]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(list(ALPHABET)), max_size=60).map(bytes))
+def test_vectorized_parser_agrees_with_the_line_parser_with_banks(data: bytes) -> None:
+    """As without banks, with a third column allowed (banks 0..2)."""
+    limits = [("reference", -(2**19), 2**19 - 1, "<±20,4>")] * 2 + [("bank", 0, 2, "a, b, c")]
+    block = data if data.endswith(b"\n") else data + b"\n"
+    fast = _fast_block(block, limits)
+    try:
+        slow = parse_lines(Path("s"), block, 1, limits)
+    except NrcgenError:
+        assert fast is None, f"the numpy parser accepts {block!r}"
+        return
+    if fast is not None:
+        assert [c.tolist() for c in fast[:2]] == [c.tolist() for c in slow[:2]]
+        assert (fast[2] is None) == (slow[2] is None)
+        if fast[2] is not None and slow[2] is not None:
+            assert fast[2].tolist() == slow[2].tolist()
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(-(2**19), 2**19 - 1),
+            st.integers(-(2**19), 2**19 - 1),
+            st.one_of(st.none(), st.integers(0, 2)),
+            st.sampled_from([" ", "\t", "  "]),
+            st.sampled_from(["", " # c", "\r", " #c\r", "\n\n"]),
+        ),
+        max_size=40,
+    )
+)
+def test_valid_banked_lines_parse_to_their_codes(
+    rows: list[tuple[int, int, int | None, str, str]],
+) -> None:
+    """Random valid lines with and without a bank: both parsers give the codes and the bank
+    each line gives (-1 where it gives none)."""
+    limits = [("reference", -(2**19), 2**19 - 1, "<±20,4>")] * 2 + [("bank", 0, 2, "a, b, c")]
+    text = "".join(
+        f"{r}{s}{y}" + ("" if b is None else f"{s}{b}") + f"{end}\n" for r, y, b, s, end in rows
+    )
+    block = text.encode()
+    want = [[r for r, *_ in rows], [y for _, y, *_ in rows]]
+    given_banks = [-1 if b is None else b for _, _, b, *_ in rows]
+    for parsed in (parse_lines(Path("s"), block, 1, limits), _fast_block(block, limits)):
+        assert parsed is not None
+        assert [c.tolist() for c in parsed[:2]] == want
+        if any(b >= 0 for b in given_banks):
+            assert parsed[2] is not None and parsed[2].tolist() == given_banks
+        else:
+            assert parsed[2] is None
+
+
+BANK_ERRORS = {
+    "bank past the last": (
+        b"0 0\n1 2 1\n3 4 3\n",
+        r"line 3: bank index must be in 0\.\.2 "
+        r"\(nominal, soft, stiff\), not 3$",
+    ),
+    "negative bank": (b"1 2 -1\n", r"line 1: bank index must be in 0\.\.2 .*, not -1$"),
+    "huge bank": (b"1 2 0\n\n1 2 " + BIG + b"\n", r"line 3: bank index must be .*, not 9{20}$"),
+    "four codes": (
+        b"1 2 0\n1 2 0 1\n",
+        r"line 2: expected two or three integer codes 'reference measured \[bank\]', "
+        r"not '1 2 0 1'$",
+    ),
+    "reference out of range before the bank": (
+        b"524288 0 7\n",
+        r"line 1: reference code must be in -524288\.\.524287 \(<±20,4>\), not 524288$",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BANK_ERRORS))
+def test_bank_errors_are_one_line(case: str, banked: FixedDesign, tmp_path: Path) -> None:
+    data, message = BANK_ERRORS[case]
+    path = tmp_path / "s.txt"
+    path.write_bytes(data)
+    for block in (3, 1 << 20):
+        with pytest.raises(NrcgenError) as info:
+            list(iter_stimulus_banks(path, banked, block))
+        text = str(info.value)
+        assert "\n" not in text
+        assert re.match(re.escape(str(path)) + ": " + message, text), text
+
+
+def test_a_third_column_without_banks_is_refused(fixed: FixedDesign, tmp_path: Path) -> None:
+    """A design without banks reads two codes a line, as its C harness does: a third is
+    refused in one line naming it (text and .npy)."""
+    assert fixed.bank_count == 1
+    path = tmp_path / "s.txt"
+    path.write_bytes(b"1 2\n3 4 0\n")
+    with pytest.raises(NrcgenError) as info:
+        read_stimulus_banks(path, fixed)
+    assert str(info.value) == (
+        f"{path}: line 2: expected two integer codes 'reference measured', not '3 4 0' "
+        "(a third column, the bank index, needs a design with coefficient banks)"
+    )
+    npy = tmp_path / "s.npy"
+    np.save(npy, np.zeros((4, 3), dtype=np.int32))
+    with pytest.raises(NrcgenError) as info:
+        read_stimulus_banks(npy, fixed)
+    assert str(info.value) == (
+        f"{npy}: the array must have shape (N, 2) (reference, measured per row; a third "
+        "column, the bank index, needs a design with coefficient banks), not (4, 3)"
+    )
+    plain = tmp_path / "p.txt"
+    plain.write_bytes(b"1 2\n")
+    assert read_stimulus_banks(plain, fixed) == ([1], [2], None)
+
+
+@pytest.mark.parametrize("dtype", ["<i4", ">i2", "<u2", "<i8"])
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_npy_bank_column(dtype: str, order: str, banked: FixedDesign, tmp_path: Path) -> None:
+    """(N, 3): the third column is the bank of every row, in any dtype, order and block."""
+    rng = np.random.default_rng(3)
+    rows = 777
+    reference = rng.integers(0, 2**15, rows)
+    measured = rng.integers(0, 2**15, rows)
+    banks = np.repeat(rng.integers(0, 3, rows // 7 + 1), 7)[:rows]
+    array = np.column_stack([reference, measured, banks]).astype(dtype)
+    array = np.asfortranarray(array) if order == "F" else np.ascontiguousarray(array)
+    path = tmp_path / "s.npy"
+    np.save(path, array)
+    for block in (6, 100, 1 << 20):
+        chunks = list(iter_stimulus_banks(path, banked, block))
+        assert [c for r, _, _ in chunks for c in r.tolist()] == reference.tolist()
+        assert [c for _, y, _ in chunks for c in y.tolist()] == measured.tolist()
+        got = [b for *_, bank in chunks for b in bank.tolist()]  # type: ignore[union-attr]
+        assert got == banks.tolist()
+    # (N, 2) in a banked design: bank 0 throughout
+    np.save(path, array[:, :2].copy())
+    assert read_stimulus_banks(path, banked)[2] == [0] * rows
+
+
+def test_npy_bank_errors(banked: FixedDesign, tmp_path: Path) -> None:
+    path = tmp_path / "s.npy"
+    np.save(path, np.array([[0, 0, 0], [1, 1, 2], [2, 2, 3]], dtype=np.int32))
+    with pytest.raises(NrcgenError) as info:
+        read_stimulus_banks(path, banked)
+    assert str(info.value) == (
+        f"{path}: row 2: bank index must be in 0..2 (nominal, soft, stiff), not 3"
+    )
+    np.save(path, np.zeros((2, 4), dtype=np.int32))
+    with pytest.raises(NrcgenError) as info:
+        read_stimulus_banks(path, banked)
+    assert str(info.value) == (
+        f"{path}: the array must have shape (N, 2) or (N, 3) "
+        "(reference, measured[, bank] per row), not (2, 4)"
+    )
+
+
+def test_simulate_applies_the_banks(banked: FixedDesign, tmp_path: Path) -> None:
+    """``nrcgen simulate`` of a banked design: the bit-true and float engines with the
+    stimulus's banks (the C kernels step bank 0 only: the reference engine runs it)."""
+    import contextlib
+    import io
+
+    import yaml
+
+    design = tmp_path / "banked.yaml"
+    design.write_text(yaml.safe_dump(banked_textbook_dict(), sort_keys=False))
+    lines = [(r // 64, y // 64, b) for r, y, b in _banked_lines(9, 600)]
+    path = tmp_path / "s.txt"
+    path.write_bytes(_banked_text(lines))
+    reference, measured, banks = [r for r, *_ in lines], [y for _, y, _ in lines], _held(lines)
+    for engine in ("bittrue", "float"):
+        out = tmp_path / f"u_{engine}.txt"
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            code = cli.main(
+                [
+                    "simulate",
+                    str(design),
+                    "--stimulus",
+                    str(path),
+                    "--output",
+                    str(out),
+                    "--engine",
+                    engine,
+                ]
+            )
+        assert code == 0, err.getvalue()
+        run = simulate_bittrue if engine == "bittrue" else simulate_float
+        want = run(banked, reference, measured, banks=banks).command
+        nominal = run(banked, reference, measured).command
+        text = out.read_text()
+        assert text == "".join(f"{c!r}\n" for c in np.asarray(want).tolist())
+        assert text != "".join(f"{c!r}\n" for c in np.asarray(nominal).tolist())
+    bad = tmp_path / "bad.txt"
+    bad.write_bytes(b"0 0\n0 0 5\n")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = cli.main(
+            ["simulate", str(design), "--stimulus", str(bad), "--output", str(tmp_path / "x.txt")]
+        )
+    assert code == 2
+    assert err.getvalue() == (
+        f"nrcgen: error: {bad}: line 2: bank index must be in 0..2 (nominal, soft, stiff), not 5\n"
+    )
+    assert not (tmp_path / "x.txt").exists()
+
+
+def test_streams_of_a_banked_design(banked: FixedDesign) -> None:
+    """The streams run a banked design in the reference engine, chunk by chunk with the
+    bank held over chunks; ``fast`` is refused in one line."""
+    for stream_type in (native.BitTrueStream, native.FloatStream):
+        with pytest.raises(NrcgenError) as info:
+            stream_type(banked, "fast")
+        assert str(info.value) == (
+            "the fast loop kernel does not apply here (coefficient banks: the C kernels run "
+            "bank 0 only, use the reference engine)"
+        )
+        assert not stream_type(banked, "auto").fast
+    lines = [(r // 64, y // 64, b) for r, y, b in _banked_lines(11, 300)]
+    reference, measured = [r for r, *_ in lines], [y for _, y, _ in lines]
+    banks = _held(lines)
+    want = simulate_bittrue(banked, reference, measured, banks=banks).command
+    stream = native.BitTrueStream(banked)
+    got = [
+        c
+        for k in range(0, 300, 7)
+        for c in stream.run(reference[k : k + 7], measured[k : k + 7], banks[k : k + 7]).tolist()
+    ]
+    assert got == want
+    with pytest.raises(ValueError, match=r"sample 0: bank 3 is not one of the design's 3 banks"):
+        stream.run([0], [0], [3])

@@ -4,6 +4,12 @@ test harness, and the kernels of :mod:`nrcgen.sim.native`).
 A term's constant is printed as its code and alignment shift, ``(INT64_C(code) << shift)``:
 a positive value shifted, negated after (no shift of a negative value), so the C shows the
 coefficient codes of the report and a one-code change of any of them.
+
+Coefficient banks (issue 17): the state holds the bank index (``s->bank``,
+0 after ``NAME_init``, set by ``NAME_select``); a term whose code differs between banks
+(:attr:`~nrcgen.codegen._arithmetic.Term.banked`) reads its constant from a table of one
+entry per bank, each printed as above, and so does a clamp that differs; every other
+constant stays a literal. A design without banks prints what it printed before banks.
 """
 
 from __future__ import annotations
@@ -33,18 +39,39 @@ def _operand(name: str, delay: int) -> str:
     return name if delay == 0 else f"s->{name}_z{delay}"
 
 
+def _table(name: str, what: str, codes: tuple[int, ...], shift: int) -> dict[str, Any]:
+    """A per-bank table of constants: its C name, what it holds, one literal per bank."""
+    return {"name": name, "what": what, "entries": [shifted_literal(c, shift) for c in codes]}
+
+
 def context(fixed: FixedDesign) -> dict[str, Any]:
     """Everything the C templates print (no arithmetic in templates)."""
     program = arithmetic(fixed)
     nodes = []
+    tables = []
     for index, node in enumerate(program.nodes):
         fmt = node.fmt
         clamp = None
-        if node.clamp_code is not None:
+        if node.clamp_code is not None and node.clamp_banked:
+            table = f"nrcgen_clamp_{node.name}"
+            tables.append(
+                _table(table, f"{node.name}: anti-windup clamp", node.clamp_codes, node.clamp_shift)
+            )
+            clamp = {"low": f"-{table}[s->bank]", "high": f"{table}[s->bank]"}
+        elif node.clamp_code is not None:
             clamp = {
                 "low": shifted_literal(-node.clamp_code, node.clamp_shift),
                 "high": shifted_literal(node.clamp_code, node.clamp_shift),
             }
+        terms = []
+        for position, t in enumerate(node.terms):
+            constant = shifted_literal(t.code, t.align)
+            if t.banked:
+                table = f"nrcgen_k_{node.name}_{position}"
+                what = f"{node.name}: {t.coefficient} x {t.operand}[n-{t.delay}]"
+                tables.append(_table(table, what, t.codes, t.align))
+                constant = f"{table}[s->bank]"
+            terms.append({"constant": constant, "operand": _operand(t.operand, t.delay)})
         nodes.append(
             {
                 "name": node.name,
@@ -55,13 +82,7 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
                 "rounded": node.rounded,
                 "range_bound": f"{node.range_bound:.6g}",
                 "acc_bits": node.acc_bits,
-                "terms": [
-                    {
-                        "constant": shifted_literal(t.code, t.align),
-                        "operand": _operand(t.operand, t.delay),
-                    }
-                    for t in node.terms
-                ],
+                "terms": terms,
                 "clamp": clamp,
                 "shift": node.shift,
                 "before_overflow": "rounded" if node.shift > 0 else "acc",
@@ -83,8 +104,28 @@ def context(fixed: FixedDesign) -> dict[str, Any]:
                 "high": int_literal(fmt.raw_max),
             }
         )
+    banks = []
+    if program.bank_count > 1:
+        name = fixed.design.name
+        banks = [
+            {"name": bank, "index": i, "macro": f"{name}_BANK_{bank.upper()}"}
+            for i, bank in enumerate(program.bank_names)
+        ]
     return {
         **header(fixed),
+        # coefficient banks (empty without banks: nothing of them is printed)
+        "banks": banks,
+        "bank_count": program.bank_count,
+        "bank_high": program.bank_count - 1,
+        "bank_label": ", ".join(program.bank_names),
+        "bank_dwell_samples": fixed.bank_dwell_samples,
+        "tables": tables,
+        "max_codes": 3 if banks else 2,
+        "syntax": (
+            "expected two or three integer codes 'reference measured [bank]'"
+            if banks
+            else "expected two integer codes 'reference measured'"
+        ),
         "guard": f"{fixed.design.name.upper()}_H",
         "rounding": fixed.rounding.value.replace("-", "_"),
         "rounding_label": fixed.rounding.value,

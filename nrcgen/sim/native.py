@@ -53,6 +53,8 @@ from nrcgen.sim.engine import (
     BitTrueStepper,
     FloatStepper,
     SimulationResult,
+    _run,
+    check_banks,
     float_plan,
     rounding_shifts,
     simulate_bittrue,
@@ -291,6 +293,15 @@ def fast_possible(fixed: FixedDesign) -> bool:
     """A compiler exists and the design fits the generated C (no problem for the C target
     in :func:`nrcgen.codegen.limits.problems`: identifier, ports, accumulators)."""
     return available() and not codegen.limits.problems(fixed, ("c",), first=True)
+
+
+def stream_fast(fixed: FixedDesign, implementation: Implementation) -> bool:
+    """The streams' choice (:func:`use_fast`): a design with coefficient banks runs in the
+    reference engine (the C kernels step bank 0 only), ``fast`` refused for it."""
+    if fixed.bank_count > 1:
+        what = "coefficient banks: the C kernels run bank 0 only, use the reference engine"
+        return use_fast(implementation, lambda: False, what)
+    return use_fast(implementation, lambda: fast_possible(fixed), "this design")
 
 
 def simulate(
@@ -724,11 +735,12 @@ class BitTrueStream:
 
     ``implementation``: the observed C kernel (``{name}_observe``, its state in a buffer
     this object owns) where :func:`fast_possible`, or the reference engine's
-    :class:`~nrcgen.sim.engine.BitTrueStepper` (see :func:`use_fast`)."""
+    :class:`~nrcgen.sim.engine.BitTrueStepper` (see :func:`use_fast`; a design with
+    coefficient banks: the reference engine, :func:`stream_fast`)."""
 
     def __init__(self, fixed: FixedDesign, implementation: Implementation = "auto") -> None:
         self._fixed = fixed
-        self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
+        self.fast = stream_fast(fixed, implementation)
         self.samples = 0
         self._names = [q.name for q in fixed.nodes]
         if self.fast:
@@ -742,12 +754,17 @@ class BitTrueStream:
             self._stepper = BitTrueStepper(fixed)
 
     def run(
-        self, reference: Sequence[int] | np.ndarray, measured: Sequence[int] | np.ndarray
+        self,
+        reference: Sequence[int] | np.ndarray,
+        measured: Sequence[int] | np.ndarray,
+        banks: Sequence[int] | np.ndarray | None = None,
     ) -> np.ndarray:
         """The command codes of the next chunk: int32 (C kernel) or int64, or object for
-        codes beyond 64 bits (reference engine)."""
+        codes beyond 64 bits (reference engine). ``banks``: the coefficient bank of every
+        sample of the chunk (None: the bank the previous chunk left, bank 0 at first)."""
         if len(reference) != len(measured):
             raise ValueError("reference and measured must have the same length")
+        banks = _checked_banks(self._fixed, banks, len(reference))
         if self.fast:
             ref, meas = (
                 _codes(self._fixed, n, c)
@@ -762,8 +779,7 @@ class BitTrueStream:
                 _checked_codes(self._fixed, n, c)
                 for n, c in zip(INPUTS, (reference, measured), strict=True)
             )
-            step = self._stepper.step
-            out = [step(r, y, False) for r, y in zip(ref_list, meas_list, strict=True)]
+            out, _ = _run(self._stepper, ref_list, meas_list, False, banks)
             command = _int_array(out)
         self.samples += len(command)
         return command
@@ -778,6 +794,17 @@ class BitTrueStream:
         return {name: count for name, count in counts.items() if count}
 
 
+def _checked_banks(
+    fixed: FixedDesign, banks: Sequence[int] | np.ndarray | None, samples: int
+) -> list[int] | None:
+    """A chunk's bank indices as a list, each one of the design's banks (ValueError)."""
+    if banks is None:
+        return None
+    values = np.asarray(banks).tolist()
+    check_banks(fixed, values, samples)
+    return values
+
+
 def _int_array(values: list[int]) -> np.ndarray:
     """int64, or object where a value does not fit 64 bits."""
     try:
@@ -790,11 +817,12 @@ class FloatStream:
     """The float engine over the consecutive chunks of one record (as :class:`BitTrueStream`):
     the chunks give exactly ``simulate_float(fixed, record)`` (command values and the
     command's saturation count). The C float kernel where :func:`fast_possible` (its
-    schedule's state kept in this object), else :class:`~nrcgen.sim.engine.FloatStepper`."""
+    schedule's state kept in this object), else :class:`~nrcgen.sim.engine.FloatStepper`
+    (a design with coefficient banks: always, :func:`stream_fast`)."""
 
     def __init__(self, fixed: FixedDesign, implementation: Implementation = "auto") -> None:
         self._fixed = fixed
-        self.fast = use_fast(implementation, lambda: fast_possible(fixed), "this design")
+        self.fast = stream_fast(fixed, implementation)
         self.samples = 0
         if self.fast:
             self._kernel = getattr(float_kernel(), _FLOAT_KERNEL)
@@ -806,12 +834,17 @@ class FloatStream:
             self._stepper = FloatStepper(fixed)
 
     def run(
-        self, reference: Sequence[int] | np.ndarray, measured: Sequence[int] | np.ndarray
+        self,
+        reference: Sequence[int] | np.ndarray,
+        measured: Sequence[int] | np.ndarray,
+        banks: Sequence[int] | np.ndarray | None = None,
     ) -> np.ndarray:
-        """The command values (float64) of the next chunk."""
+        """The command values (float64) of the next chunk; ``banks`` as
+        :meth:`BitTrueStream.run`'s."""
         if len(reference) != len(measured):
             raise ValueError("reference and measured must have the same length")
         fixed = self._fixed
+        banks = _checked_banks(fixed, banks, len(reference))
         if self.fast:
             ref, meas = (
                 _codes(fixed, n, c) for n, c in zip(INPUTS, (reference, measured), strict=True)
@@ -846,11 +879,8 @@ class FloatStream:
                 _checked_codes(fixed, n, c)
                 for n, c in zip(INPUTS, (reference, measured), strict=True)
             )
-            step = self._stepper.step
-            command = np.array(
-                [step(r, y, False) for r, y in zip(ref_list, meas_list, strict=True)],
-                dtype=np.float64,
-            )
+            out, _ = _run(self._stepper, ref_list, meas_list, False, banks)
+            command = np.array(out, dtype=np.float64)
         self.samples += command.size
         return command
 

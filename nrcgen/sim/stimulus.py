@@ -7,14 +7,21 @@ The text grammar, the one every reader follows (the C harness ``c/NAME_main.c`` 
 * ``#`` starts a comment that runs to the end of its line (any bytes);
 * after the comment is removed, one final CR (``\\r``) is dropped (CRLF files);
 * what is left is blank (spaces and tabs only: skipped) or two codes ``reference measured``
+  (a design with coefficient banks: two or three, ``reference measured [bank]``)
   separated, and optionally preceded and followed, by spaces or tabs;
 * a code is a plain ASCII decimal integer: an optional ``+`` or ``-``, then digits ``0-9``
   (leading zeros allowed); no ``_``, no other digits, no other separator (no vertical tab,
   form feed, lone CR or NUL), no other byte outside a comment;
-* each code lies in its input format's raw range (``raw_min .. raw_max``).
+* each code lies in its input format's raw range (``raw_min .. raw_max``);
+* the third code, the bank index, lies in ``0 .. N-1`` (N = ``fixed.bank_count``; 0 the
+  nominal design): that sample and the following ones run with that coefficient bank; a
+  line without it keeps the bank the last line gave (the first samples: bank 0), across
+  chunks. A design without banks takes two codes a line: a third is refused (the C
+  harness of such a design reads two, as it always did).
 
 Lines are numbered from 1 by their LF. A ``.npy`` file (by its suffix) holds an integer
-array of shape (N, 2): reference, measured codes per row; errors name the row index.
+array of shape (N, 2): reference, measured codes per row, or (a design with banks) (N, 3):
+the bank index of every row in the third column; errors name the row index.
 """
 
 from __future__ import annotations
@@ -41,44 +48,107 @@ COMPACT_LINE = 1 << 12
 #: the digits a code may have in the vectorized parser (int64 without overflow)
 _FAST_DIGITS = 18
 
-_LINE = re.compile(rb"[ \t]*(?:([+-]?[0-9]+)[ \t]+([+-]?[0-9]+)[ \t]*)?\r?(?:#.*)?", re.DOTALL)
+_LINE = re.compile(
+    rb"[ \t]*(?:([+-]?[0-9]+)[ \t]+([+-]?[0-9]+)(?:[ \t]+([+-]?[0-9]+))?[ \t]*)?\r?(?:#.*)?",
+    re.DOTALL,
+)
 _COMMENT = re.compile(rb"#[^\n]*")
 _BLANKS = re.compile(rb"[ \t]+")
 _ZEROS = re.compile(rb"(?<![0-9])([+-]?)0{2,}")
 _DATA_BYTES = b"0123456789+- \t\n"
 _SHOWN = 80
 
-#: (input, lowest code, highest code, format label) of reference and measured
+#: The third column's name in :data:`Limits` and in the messages.
+BANK = "bank"
+
+#: (column, lowest code, highest code, label) of reference and measured, and of the bank
+#: index for a design with coefficient banks (a third entry: a third column is allowed)
 Limits = list[tuple[str, int, int, str]]
+#: A chunk as the parsers give it: reference and measured codes, and the bank index each
+#: line gives (-1: none, the previous one holds) or None when no line of the chunk gives one
+Chunk = tuple[np.ndarray, np.ndarray, np.ndarray | None]
+
+
+def limits_of(fixed: FixedDesign) -> Limits:
+    """The columns a stimulus line of ``fixed`` may have: the two inputs' raw ranges, and
+    the bank index 0..N-1 where the design has N > 1 coefficient banks."""
+    limits = _input_limits(fixed)
+    if fixed.bank_count > 1:
+        limits.append((BANK, 0, fixed.bank_count - 1, ", ".join(fixed.bank_names)))
+    return limits
+
+
+def iter_stimulus_banks(
+    path: Path, fixed: FixedDesign, block_bytes: int = BLOCK_BYTES
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+    """The (reference, measured, bank) of a stimulus file, chunk by chunk (int64 arrays;
+    object arrays for codes beyond 64 bits), whatever its length, in memory for one chunk
+    of about ``block_bytes``. A text file, or ``.npy`` by its suffix (see the module).
+    ``bank``: the coefficient bank of every sample (int64; a line without one has the
+    previous line's, across chunks; bank 0 until one is given), None for a design without
+    banks. Every code is checked against its format and every bank index against the
+    design's banks; the first bad line (or row) of the file raises :class:`NrcgenError`
+    naming the file and the line (row index)."""
+    limits = limits_of(fixed)
+    try:
+        handle = open_regular(path)
+    except OSError as exc:
+        raise NrcgenError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    current = 0  # the bank in force: the last one given
+    with handle:
+        if path.suffix.lower() == ".npy":
+            chunks = _npy_chunks(path, handle, limits, block_bytes)
+        else:
+            chunks = _text_chunks(path, handle, limits, block_bytes)
+        for reference, measured, given in chunks:
+            if len(limits) == 2:
+                yield reference, measured, None
+                continue
+            banks, current = held_banks(given, current, len(reference))
+            yield reference, measured, banks
+
+
+def held_banks(given: np.ndarray | None, current: int, samples: int) -> tuple[np.ndarray, int]:
+    """The bank of every sample of a chunk from the indices its lines give (-1: none, the
+    previous sample's holds; None: no line gives one) and the bank in force before it:
+    (banks, the bank in force after it)."""
+    if given is None:
+        return np.full(samples, current, dtype=np.int64), current
+    index = np.where(given >= 0, np.arange(samples), -1)
+    np.maximum.accumulate(index, out=index)  # the last sample at or before each that gives one
+    banks = np.where(index >= 0, given[np.maximum(index, 0)], current).astype(np.int64)
+    return banks, int(banks[-1]) if samples else current
 
 
 def iter_stimulus(
     path: Path, fixed: FixedDesign, block_bytes: int = BLOCK_BYTES
 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """The (reference, measured) codes of a stimulus file, chunk by chunk (int64 arrays;
-    object arrays for codes beyond 64 bits), whatever its length, in memory for one chunk
-    of about ``block_bytes``. A text file, or ``.npy`` by its suffix (see the module).
-    Every code is checked against its format; the first bad line (or row) of the file
-    raises :class:`NrcgenError` naming the file and the line (row index)."""
-    limits = _input_limits(fixed)
-    try:
-        handle = open_regular(path)
-    except OSError as exc:
-        raise NrcgenError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    with handle:
-        if path.suffix.lower() == ".npy":
-            yield from _npy_chunks(path, handle, limits, block_bytes)
-        else:
-            yield from _text_chunks(path, handle, limits, block_bytes)
+    """The (reference, measured) codes of :func:`iter_stimulus_banks`, without the banks
+    (checked all the same): for a design without banks, or a caller that runs bank 0."""
+    for reference, measured, _ in iter_stimulus_banks(path, fixed, block_bytes):
+        yield reference, measured
+
+
+def read_stimulus_banks(
+    path: Path, fixed: FixedDesign
+) -> tuple[list[int], list[int], list[int] | None]:
+    """The whole stimulus file as lists: raw codes and the bank of every sample (None for a
+    design without banks; :func:`iter_stimulus_banks`)."""
+    reference: list[int] = []
+    measured: list[int] = []
+    banks: list[int] | None = None if fixed.bank_count == 1 else []
+    for ref, meas, bank in iter_stimulus_banks(path, fixed):
+        reference.extend(ref.tolist())
+        measured.extend(meas.tolist())
+        if banks is not None and bank is not None:
+            banks.extend(bank.tolist())
+    return reference, measured, banks
 
 
 def read_stimulus(path: Path, fixed: FixedDesign) -> tuple[list[int], list[int]]:
-    """The whole stimulus file as lists of raw codes (:func:`iter_stimulus`)."""
-    reference: list[int] = []
-    measured: list[int] = []
-    for ref, meas in iter_stimulus(path, fixed):
-        reference.extend(ref.tolist())
-        measured.extend(meas.tolist())
+    """The whole stimulus file as lists of raw codes (:func:`iter_stimulus`; the banks of a
+    design with banks: :func:`read_stimulus_banks`)."""
+    reference, measured, _ = read_stimulus_banks(path, fixed)
     return reference, measured
 
 
@@ -92,9 +162,7 @@ def _read(path: Path, handle: BinaryIO, size: int) -> bytes:
         raise NrcgenError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
-def _text_chunks(
-    path: Path, handle: BinaryIO, limits: Limits, block_bytes: int
-) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def _text_chunks(path: Path, handle: BinaryIO, limits: Limits, block_bytes: int) -> Iterator[Chunk]:
     """Blocks of whole lines (the bytes after the last LF wait for the next read)."""
     carry = b""
     line = 1  # the number of carry's first line
@@ -105,13 +173,13 @@ def _text_chunks(
         buffer = carry + data if carry else data
         end = buffer.rfind(b"\n")
         if end < 0:
-            carry = _compact(path, buffer, line) if len(buffer) > LONG_LINE else buffer
+            carry = _compact(path, buffer, line, limits) if len(buffer) > LONG_LINE else buffer
             continue
         block, carry = buffer[: end + 1], buffer[end + 1 :]
         chunk = parse_block(path, block, line, limits)
         line += block.count(b"\n")
         if len(carry) > LONG_LINE:
-            carry = _compact(path, carry, line)
+            carry = _compact(path, carry, line, limits)
         if chunk[0].size:
             yield chunk
     if carry:
@@ -120,10 +188,10 @@ def _text_chunks(
             yield chunk
 
 
-def _compact(path: Path, partial: bytes, line: int) -> bytes:
+def _compact(path: Path, partial: bytes, line: int, limits: Limits) -> bytes:
     """A partial line (no LF yet) made short without changing what it means: the comment's
     text dropped (its ``#`` kept), runs of blanks made one space, leading zeros of a code
-    made one. Two codes in range and their blanks need a few dozen bytes: a line still
+    made one. Three codes in range and their blanks need a few dozen bytes: a line still
     longer than :data:`COMPACT_LINE` is refused."""
     comment = partial.find(b"#")
     if comment >= 0:
@@ -131,15 +199,20 @@ def _compact(path: Path, partial: bytes, line: int) -> bytes:
     partial = _ZEROS.sub(rb"\g<1>0", _BLANKS.sub(b" ", partial))
     if len(partial) > COMPACT_LINE:
         raise NrcgenError(
-            f"{path}: line {line}: expected two integer codes 'reference measured', "
+            f"{path}: line {line}: {_expected(limits)}, "
             f"not {_show(partial)} (a line of over {COMPACT_LINE} bytes without its blanks)"
         )
     return partial
 
 
-def parse_block(
-    path: Path, block: bytes, first_line: int, limits: Limits
-) -> tuple[np.ndarray, np.ndarray]:
+def _expected(limits: Limits) -> str:
+    """What a line holds, for a message."""
+    if len(limits) == 2:
+        return "expected two integer codes 'reference measured'"
+    return "expected two or three integer codes 'reference measured [bank]'"
+
+
+def parse_block(path: Path, block: bytes, first_line: int, limits: Limits) -> Chunk:
     """The codes of ``block`` (whole lines, ending with LF; its first line is number
     ``first_line``): vectorized where it can, else line by line (which names the error)."""
     if not block.endswith(b"\n"):
@@ -150,7 +223,7 @@ def parse_block(
     return parse_lines(path, block, first_line, limits)
 
 
-def _fast_block(block: bytes, limits: Limits) -> tuple[np.ndarray, np.ndarray] | None:
+def _fast_block(block: bytes, limits: Limits) -> Chunk | None:
     """The codes of a block of valid lines with codes of at most 18 digits, in numpy; None
     for anything else (an error, or a rare valid form), which :func:`parse_lines` decides.
     It accepts nothing :func:`parse_lines` refuses (tests/test_stimulus.py compares both)."""
@@ -171,7 +244,7 @@ def _fast_block(block: bytes, limits: Limits) -> tuple[np.ndarray, np.ndarray] |
     starts = np.flatnonzero(edges == 1)
     if starts.size == 0:
         empty = np.zeros(0, dtype=np.int64)
-        return empty, empty.copy()
+        return empty, empty.copy(), None
     stops = np.flatnonzero(edges == -1)
     if int((stops - starts).max()) > _FAST_DIGITS:
         return None
@@ -179,50 +252,66 @@ def _fast_block(block: bytes, limits: Limits) -> tuple[np.ndarray, np.ndarray] |
     if signs.size and (bool((edges[signs] != 1).any()) or bool((a[signs + 1] < 48).any())):
         return None  # a sign inside a code, or not followed by a digit
     per_line = np.diff(np.searchsorted(starts, np.flatnonzero(a == 10)), prepend=0)
-    if bool(((per_line != 0) & (per_line != 2)).any()):
-        return None  # a line with one code, or more than two (every code is before an LF)
+    counts = per_line[per_line != 0]  # codes per line that is not blank
+    if bool(((counts != 2) & ((counts != 3) | (len(limits) == 2))).any()):
+        return None  # a line with one code, or more than it may have (every code is before an LF)
     values = np.fromstring(text, dtype=np.int64, sep=" ")
     if values.size != starts.size:
         return None
-    columns = values[0::2], values[1::2]
-    for (_, low, high, _), column in zip(limits, columns, strict=True):
+    if values.size == 2 * counts.size:
+        columns = [values[0::2], values[1::2]]
+        given = None
+    else:
+        first = np.cumsum(counts) - counts  # each line's first code
+        three = counts == 3
+        columns = [values[first], values[first + 1], values[first[three] + 2]]
+        given = np.full(counts.size, -1, dtype=np.int64)
+        given[three] = columns[2]
+    for (_, low, high, _), column in zip(limits, columns, strict=False):
         if int(column.min()) < low or int(column.max()) > high:
             return None
-    return columns
+    return columns[0], columns[1], given
 
 
-def parse_lines(
-    path: Path, block: bytes, first_line: int, limits: Limits
-) -> tuple[np.ndarray, np.ndarray]:
+def parse_lines(path: Path, block: bytes, first_line: int, limits: Limits) -> Chunk:
     """The grammar line by line (the definition the vectorized parser follows); the first
     bad line raises :class:`NrcgenError` naming ``path`` and the line."""
     lines = block.split(b"\n")
     if lines and lines[-1] == b"":
         lines.pop()
-    columns: tuple[list[int], list[int]] = ([], [])
+    columns: tuple[list[int], list[int], list[int]] = ([], [], [])
     for number, line in enumerate(lines, start=first_line):
         match = _LINE.fullmatch(line)
         if match is None:
-            raise NrcgenError(
-                f"{path}: line {number}: expected two integer codes 'reference measured', "
-                f"not {_show(line)}"
-            )
+            raise NrcgenError(f"{path}: line {number}: {_expected(limits)}, not {_show(line)}")
         if match.group(1) is None:
             continue
-        for (name, low, high, label), token, column in zip(
-            limits, match.groups(), columns, strict=True
-        ):
+        tokens = [token for token in match.groups() if token is not None]
+        if len(tokens) > len(limits):
+            raise NrcgenError(
+                f"{path}: line {number}: {_expected(limits)}, not {_show(line)} (a third "
+                "column, the bank index, needs a design with coefficient banks)"
+            )
+        if len(limits) > 2:
+            columns[2].append(-1)  # none given: the previous bank holds
+        for (name, low, high, label), token, column in zip(limits, tokens, columns, strict=False):
             code = _code(token)
             if code is None or not low <= code <= high:
                 shown = token.decode("ascii") if code is None else str(code)
                 if len(shown) > _SHOWN:
                     shown = shown[:_SHOWN] + f"... ({len(shown)} characters)"
+                what = "bank index" if name == BANK else f"{name} code"
                 raise NrcgenError(
-                    f"{path}: line {number}: {name} code must be in {low}..{high} ({label}), "
-                    f"not {shown}"
+                    f"{path}: line {number}: {what} must be in {low}..{high} ({label}), not {shown}"
                 )
-            column.append(code)
-    return _int_array(columns[0]), _int_array(columns[1])
+            if name == BANK:
+                column[-1] = code
+            else:
+                column.append(code)
+    given = None
+    if any(bank >= 0 for bank in columns[2]):
+        given = np.array(columns[2], dtype=np.int64)
+    return _int_array(columns[0]), _int_array(columns[1]), given
 
 
 def _code(token: bytes) -> int | None:
@@ -253,10 +342,9 @@ def _show(line: bytes) -> str:
 # --- .npy --------------------------------------------------------------------------------
 
 
-def _npy_chunks(
-    path: Path, handle: BinaryIO, limits: Limits, block_bytes: int
-) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """Rows of an (N, 2) integer array, read a block at a time (C or Fortran order)."""
+def _npy_chunks(path: Path, handle: BinaryIO, limits: Limits, block_bytes: int) -> Iterator[Chunk]:
+    """Rows of an (N, 2) integer array, or (N, 3) with banks, read a block at a time (C or
+    Fortran order)."""
     fmt = np.lib.format
     try:
         version = fmt.read_magic(handle)
@@ -272,57 +360,61 @@ def _npy_chunks(
         raise NrcgenError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if dtype.kind not in "iu" or dtype.fields is not None or dtype.shape != ():
         raise NrcgenError(f"{path}: the array must hold integer codes, not dtype {dtype}")
-    if len(shape) != 2 or shape[1] != 2:
-        raise NrcgenError(
-            f"{path}: the array must have shape (N, 2) (reference, measured per row), "
-            f"not {tuple(shape)}"
-        )
-    rows, item = int(shape[0]), dtype.itemsize
+    if len(shape) != 2 or shape[1] not in (2, len(limits)):
+        wanted = "(N, 2) (reference, measured per row)"
+        if len(limits) > 2:
+            wanted = "(N, 2) or (N, 3) (reference, measured[, bank] per row)"
+        elif len(shape) == 2 and shape[1] == 3:
+            wanted = (
+                "(N, 2) (reference, measured per row; a third column, the bank index, needs "
+                "a design with coefficient banks)"
+            )
+        raise NrcgenError(f"{path}: the array must have shape {wanted}, not {tuple(shape)}")
+    rows, width, item = int(shape[0]), int(shape[1]), dtype.itemsize
     start = handle.tell()
     size = os.fstat(handle.fileno()).st_size
-    if size - start < rows * 2 * item:
+    if size - start < rows * width * item:
         raise NrcgenError(
-            f"{path}: the file holds {max(size - start, 0) // (2 * item)} of the {rows} rows "
-            "its header declares"
+            f"{path}: the file holds {max(size - start, 0) // (width * item)} of the {rows} "
+            "rows its header declares"
         )
-    step = max(block_bytes // (2 * item), 1)
+    step = max(block_bytes // (width * item), 1)
     for first in range(0, rows, step):
         count = min(step, rows - first)
         if fortran:  # column after column
             columns = []
-            for column in range(2):
+            for column in range(width):
                 handle.seek(start + (column * rows + first) * item)
                 columns.append(np.frombuffer(_read(path, handle, count * item), dtype=dtype))
         else:
-            handle.seek(start + first * 2 * item)
-            pairs = np.frombuffer(_read(path, handle, count * 2 * item), dtype=dtype)
-            columns = [pairs[0::2], pairs[1::2]]
+            handle.seek(start + first * width * item)
+            table = np.frombuffer(_read(path, handle, count * width * item), dtype=dtype)
+            columns = [table[column::width] for column in range(width)]
         yield _checked_rows(path, first, columns, limits)
 
 
-def _checked_rows(
-    path: Path, first: int, columns: list[np.ndarray], limits: Limits
-) -> tuple[np.ndarray, np.ndarray]:
-    """The two columns as int64 (object beyond it), the first code out of its format's
-    range raising an error naming its row index."""
+def _checked_rows(path: Path, first: int, columns: list[np.ndarray], limits: Limits) -> Chunk:
+    """The columns as int64 (object beyond it), the first code out of its format's range
+    (or bank index out of the banks) raising an error naming its row index."""
     out = []
     for column in columns:
         wide = column.dtype == np.uint64 and column.size and int(column.max()) > 2**63 - 1
         out.append(column.astype(object) if wide else column.astype(np.int64))
     bad_rows = []
-    for (_, low, high, _), column in zip(limits, out, strict=True):
+    for (_, low, high, _), column in zip(limits, out, strict=False):
         bad = np.flatnonzero((column < low) | (column > high))
         bad_rows.append(int(bad[0]) if bad.size else None)
     found = [row for row in bad_rows if row is not None]
     if found:
         row = min(found)
-        which = bad_rows.index(row)  # reference before measured in one row
+        which = bad_rows.index(row)  # reference before measured before the bank in one row
         name, low, high, label = limits[which]
+        what = "bank index" if name == BANK else f"{name} code"
         raise NrcgenError(
-            f"{path}: row {first + row}: {name} code must be in {low}..{high} ({label}), "
+            f"{path}: row {first + row}: {what} must be in {low}..{high} ({label}), "
             f"not {out[which][row]}"
         )
-    return out[0], out[1]
+    return out[0], out[1], (out[2] if len(out) > 2 else None)
 
 
 # --- command files -----------------------------------------------------------------------

@@ -26,12 +26,11 @@ from pathlib import Path
 from nrcgen._files import directory_lock, write_atomically
 from nrcgen._json import to_json
 from nrcgen.codegen import render
-from nrcgen.controller.sections import discretize
 from nrcgen.design import load_design
 from nrcgen.errors import VerificationError
-from nrcgen.fixed.quantize import quantize
+from nrcgen.fixed.banks import fixed_design
 from nrcgen.sim.engine import simulate_bittrue
-from nrcgen.sim.stimulus import read_stimulus
+from nrcgen.sim.stimulus import read_stimulus_banks
 from nrcgen.verify.vectors import format_expected, format_vectors
 
 C_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2")
@@ -331,19 +330,22 @@ def _verify_locked(build_dir: Path, stimulus: Path | None) -> VerificationResult
     if not design_file.is_file():
         raise VerificationError(f"{build_dir}: not an nrcgen build (no design.yaml)")
     design = load_design(design_file)
-    fixed = quantize(discretize(design))
+    fixed = fixed_design(design)
     sources = verify_sources(build_dir, render(fixed))
     stimulus_file = stimulus or build_dir / "vectors" / "stimulus.txt"
-    reference, measured = read_stimulus(stimulus_file, fixed)
-    expected = [int(code) for code in simulate_bittrue(fixed, reference, measured).command]
+    reference, measured, banks = read_stimulus_banks(stimulus_file, fixed)
+    simulated = simulate_bittrue(fixed, reference, measured, banks=banks)
+    expected = [int(code) for code in simulated.command]
     results = []
     with tempfile.TemporaryDirectory(prefix="nrcgen-verify-") as tmp:
         expected_file = Path(tmp) / "expected.txt"
         expected_file.write_text(format_expected(expected), encoding="utf-8")
-        # the parsed vectors, one 'reference measured' pair per line, for both targets:
-        # the testbench reads integers only (no comments or blank lines)
+        # the parsed vectors, one 'reference measured' pair per line (a design with banks:
+        # 'reference measured bank' on every line), for every target: the testbenches read
+        # integers only (no comments or blank lines)
         vectors = Path(tmp) / "stimulus.txt"
-        vectors.write_text(format_vectors(reference, measured), encoding="utf-8")
+        banked = banks if fixed.bank_count > 1 else None
+        vectors.write_text(format_vectors(reference, measured, banks=banked), encoding="utf-8")
         if stimulus is None:
             shipped = build_dir / "vectors" / "expected.txt"
             try:
