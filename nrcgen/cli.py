@@ -26,12 +26,11 @@ from nrcgen._json import to_json
 from nrcgen.analysis.continuous import Analysis, OuterLoop
 from nrcgen.analysis.sampled import SampledAnalysis, SampledInnerLoop
 from nrcgen.analysis.tuning import PAPER_PHASE_MARGIN_DEG
-from nrcgen.controller.sections import discretize
 from nrcgen.design import load_design
 from nrcgen.design.schema import MAX_MODES, NOMINAL, Design
 from nrcgen.errors import DesignError, NrcgenError, QuantizationError
 from nrcgen.fixed.gamma import GammaMatching
-from nrcgen.fixed.quantize import FixedDesign, quantize
+from nrcgen.fixed.quantize import FixedDesign
 from nrcgen.report import numbers
 from nrcgen.report.data import (
     analysis_damping_rows,
