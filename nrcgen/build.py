@@ -58,6 +58,9 @@ def canonical_design(design: Design) -> str:
     """The validated design as YAML (sorted keys): what verify rebuilds the model from. A
     measured plant's file is the build's copy (:data:`FRF_FILE`), named with its digest."""
     data = design.model_dump(mode="json")
+    # a bank gives what it changes: a key it leaves out is the nominal's, a null it gives
+    # is a change (the low-pass removed, say)
+    data["banks"] = [bank.model_dump(mode="json", exclude_unset=True) for bank in design.banks]
     for path, (keys, _) in measured_files(design).items():
         entry = data
         for key in keys:

@@ -16,6 +16,7 @@ import yaml
 from nrcgen.cli import main
 from nrcgen.controller.program import INPUTS
 from nrcgen.controller.sections import discretize
+from nrcgen.design import load_design
 from nrcgen.fixed.banks import BankSet, analyze_banks, codes_model, shared_nodes, switch_term
 from nrcgen.fixed.quantize import LinearModel, quantize
 from tests.conftest import design_from, example_dict
@@ -234,9 +235,15 @@ def test_a_bank_gain_replaces_the_other_form() -> None:
 
 
 def test_a_design_with_banks_builds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code, _ = _cli(tmp_path, capsys, _data(N_BANKS[:1]), "build")
+    data = _data(N_BANKS[:1]) | {"targets": ["c"]}  # the HDL: tests/test_verify.py
+    code, _ = _cli(tmp_path, capsys, data, "build")
     assert code == 0
     report = json.loads((tmp_path / "out" / "p621_nrc" / "report" / "report.json").read_text())
     assert report["banks"]["count"] == 2
     assert [b["name"] for b in report["banks"]["banks"]] == ["nominal", "n4"]
     assert report["banks"]["dwell_samples"] >= 1
+    # the build's design.yaml is the design (verify rebuilds the banks from it) and every
+    # target of the build is bit-exact on its vectors
+    build = tmp_path / "out" / "p621_nrc"
+    assert load_design(build / "design.yaml") == design_from(data)
+    assert main(["verify", str(build)]) == 0

@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from nrcgen.controller.sections import discretize
-from nrcgen.fixed.banks import fixed_design
+from nrcgen.fixed.banks import fixed_design, shared_nodes
 from nrcgen.fixed.quantize import FixedDesign, quantize
 from nrcgen.sim.engine import simulate_bittrue, simulate_float
 from nrcgen.verify import mutation, vectors
@@ -158,17 +158,42 @@ def test_every_bank_runs_the_whole_stream(fixed: FixedDesign, built: vectors.Sti
     assert len(built.banks) == len(built.reference) == len(built.measured)
     ends = [s.start for s in built.segments[1:]] + [len(built.reference)]
     assert [s.stop for s in built.segments] == ends and built.segments[0].start == 0
+    shared = shared_nodes([_alone(fixed, b) for b in range(fixed.bank_count)])
+    assert shared and "pi" not in shared  # the soft bank changes the PI
     for bank, name in enumerate(fixed.bank_names):
         own = [s for s in built.segments if s.name.startswith(f"{name}:")]
         kinds = {s.name.split(":")[1] for s in own}
-        assert kinds == set(STRUCTURED)
         start, stop = own[0].start, own[-1].stop
         assert set(built.banks[start:stop]) == {bank}
-        # the same codes as the bank's own stream of that length (a design without banks)
-        alone = vectors.build_stimulus(_alone(fixed, bank), stop - start)
-        assert built.reference[start:stop] == alone.reference
-        assert built.measured[start:stop] == alone.measured
-        assert [s.name for s in own] == [f"{name}:{s.name}" for s in alone.segments]
+        if bank == 0:
+            # the same codes as the bank's own stream of that length (without banks)
+            assert kinds == set(STRUCTURED)
+            alone = vectors.build_stimulus(_alone(fixed, bank), stop - start)
+            assert built.reference[start:stop] == alone.reference
+            assert built.measured[start:stop] == alone.measured
+            assert [s.name for s in own] == [f"{name}:{s.name}" for s in alone.segments]
+            continue
+        # a later bank's lean part: no chirp, no worst-case window of a shared node, each
+        # segment the same codes as in the bank's own stream
+        assert kinds == set(STRUCTURED) - {"chirp"}
+        windows = {s.name.split(":", 2)[2] for s in own if ":worst_case:" in s.name}
+        assert windows and not windows & shared
+        alone = vectors.build_stimulus(_alone(fixed, bank), 100_000)
+        assert (
+            windows
+            == {s.name.split(":", 1)[1] for s in alone.segments if s.name.startswith("worst_case")}
+            - shared
+        )
+        by_name = {s.name: s for s in alone.segments}
+        for segment in own:
+            kind = segment.name.split(":", 1)[1]
+            if kind in ("random", "small", "quiet"):
+                continue
+            twin = by_name[kind]
+            assert (
+                built.reference[segment.start : segment.stop]
+                == alone.reference[twin.start : twin.stop]
+            ), segment.name
     for segment in built.segments:
         if segment.name.startswith("mutant:"):
             assert len(set(built.banks[segment.start : segment.stop])) == 1

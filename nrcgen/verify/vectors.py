@@ -40,6 +40,7 @@ import numpy as np
 
 from nrcgen.controller.program import INPUTS, OUTPUT
 from nrcgen.errors import DesignError, QuantizationError
+from nrcgen.fixed.banks import shared_nodes
 from nrcgen.fixed.quantize import FixedDesign
 from nrcgen.sim.engine import BitTrueStepper, bank_switches, simulate_bittrue, simulate_float
 from nrcgen.verify import mutation
@@ -169,17 +170,32 @@ def build_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus:
 
 
 def _structured(
-    fixed: FixedDesign, model: _WindowModel, samples: int | None
+    fixed: FixedDesign,
+    model: _WindowModel,
+    samples: int | None,
+    shared: frozenset[str] | None = None,
 ) -> list[tuple[str, list[int], list[int]]]:
     """The segments of :func:`build_stimulus` before the mutant search (``samples`` as
-    its), cut to the stream's length: (name, reference, measured) of each that is left."""
+    its), cut to the stream's length: (name, reference, measured) of each that is left.
+
+    ``shared``: a later coefficient bank's part (:func:`_banked_stimulus`), the nodes no
+    switch touches (:func:`nrcgen.fixed.banks.shared_nodes`): their worst-case windows
+    were run in bank 0 with the same codes and are left out, so is the chirp, and the fill
+    is :data:`MIN_FILL` (the mutant search adds what a bank's own mutants still need)."""
     parts: list[tuple[str, list[int], list[int]]] = [("zeros", [0] * ZEROS, [0] * ZEROS)]
     parts.append(("steps", *_steps(fixed)))
-    parts.append(("chirp", *_chirp(fixed, CHIRP_SAMPLES)))
+    if shared is None:
+        parts.append(("chirp", *_chirp(fixed, CHIRP_SAMPLES)))
     parts.append(("full_scale", *_full_scale(fixed, model)))
-    parts.extend(_worst_case(fixed, model))
+    parts.extend(
+        part
+        for part in _worst_case(fixed, model)
+        if shared is None or part[0].split(":", 1)[1] not in shared
+    )
     structured = sum(len(r) for _, r, _ in parts)
-    if samples is None:
+    if samples is None and shared is not None:
+        total = structured + MIN_FILL
+    elif samples is None:
         total = max(DEFAULT_SAMPLES, structured + MIN_FILL)
     else:
         total = int(samples)
@@ -236,7 +252,9 @@ def _banked_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus
 
     First each bank in turn (bank 0 first) runs the whole stream of a design without banks
     (:func:`_structured`, segments ``<bank>:steps`` ...; ``samples`` is the length of each
-    bank's part) and the mutant search in that bank (segments ``mutant:<name>``), starting
+    bank's part; without it, banks 1.. run a lean part: no chirp, no worst-case window of a
+    node no switch touches, the shortest fill) and the mutant search in that bank
+    (segments ``mutant:<name>``), starting
     from the state the stream leaves: every mutant of every bank's coefficients and clamps
     (:func:`nrcgen.verify.mutation.mutants`) runs along. A mutant of one bank's table entry
     is the original until that bank's part starts, so its search there starts from the
@@ -255,10 +273,11 @@ def _banked_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus
     count = len(designs)
     names = fixed.bank_names or ("nominal",)
     search = None if samples is not None else _Search.of(fixed, models)
+    shared = shared_nodes(list(designs)) if count > 1 and samples is None else None
     stream = _Stream()
     for bank, (design, model) in enumerate(zip(designs, models, strict=True)):
         start = len(stream.reference)
-        for name, r, y in _structured(design, model, samples):
+        for name, r, y in _structured(design, model, samples, shared if bank else None):
             stream.add(f"{names[bank]}:{name}" if count > 1 else name, [bank] * len(r), r, y)
         if search is not None:
             search.run(bank, stream.reference[start:], stream.measured[start:])
