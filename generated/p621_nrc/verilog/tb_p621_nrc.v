@@ -68,7 +68,7 @@ module tb_p621_nrc;
         $finish;
       end
       got = command;
-      if (got != e) begin
+      if (got !== e) begin  // an X or Z command fails too
         $display("FAIL: MISMATCH at sample %0d: command %0d, expected %0d", n, got, e);
         $finish;
       end
