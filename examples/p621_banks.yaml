@@ -80,3 +80,15 @@ banks:                      # (extension, issue 17) run-time coefficient banks: 
   - {name: n4,  damping: {n: 4.0}}
   - {name: n6,  damping: {n: 6.0}}
   - {name: n10, damping: {n: 10.0}}
+                            # `nrcgen analyze` (sampled loop, quantized controller, shared-mac
+                            # latency): GM / PM / +-3 dB of n = 8 (nominal) 5.64 dB / 57.27 deg /
+                            # 857.4 Hz, n = 4 5.04 / 63.64 / 886.9, n = 6 5.65 / 59.69 / 869.1,
+                            # n = 10 5.57 / 55.64 / 849.7; error bounds 0.813-0.845 LSB. Only
+                            # nrc_alpha differs between the banks: the tracking chain is shared (its
+                            # formats as p621_nrc's), the NRC nodes grow 1-2 bits; switches at least
+                            # 2 samples apart are proven (the dwell), |u_fixed - u_float| <= 0.94
+                            # LSB across them. Switching in the loop on a 107 Hz sine: the largest
+                            # command jump 440 LSB (n4 -> nominal). Synthesis (bench/hardware.py,
+                            # yosys synth_xilinx) against bank 0 alone: shared-mac 4 DSP48E1, 179
+                            # LUT, 218 FF, 3 BRAM (172 / 216 / 4); node-per-cycle 46 DSP, 2264 LUT,
+                            # 506 FF (2260 / 504).

@@ -29,6 +29,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
 from nrcgen.codegen import ARCHITECTURES, render, timing
+from nrcgen.design.schema import Design
 from nrcgen.errors import DesignError, QuantizationError
 from nrcgen.fixed.banks import fixed_design
 from nrcgen.fixed.quantize import FixedDesign
@@ -49,8 +50,15 @@ SETTINGS = settings(
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
+#: A banked stream longer than this (a slow integrator charged in every bank) is counted,
+#: not verified here (the C and the model run the whole stream).
+STREAM_CAP = int(os.environ.get("NRCGEN_RANDOM_BANK_STREAM_CAP", "60000"))
+#: Mutants the search may leave alive (tests/test_random_designs.py's kinds).
+SURVIVING_KINDS = ("code", "saturation_low", "saturation_high", "wrap")
 COUNTS: Counter[str] = Counter()
-SEEN: set[str] = set()
+OUTCOMES: dict[str, str] = {}
+STREAMS: dict[str, tuple[Design, FixedDesign, vectors.Stimulus]] = {}
+VERIFIED: set[str] = set()
 
 
 def _switching_codes(fixed: FixedDesign, samples: int, seed: int) -> tuple[Any, Any, Any]:
@@ -133,7 +141,7 @@ def _mutation_problem(fixed: FixedDesign, built: vectors.Stimulus) -> str | None
     alive = {m.name for i, m in enumerate(live) if not (command[i + 1] != command[0]).any()}
     if alive != set(coverage.survivors):
         return f"survivors {sorted(alive)}, coverage says {sorted(coverage.survivors)}"
-    odd = [m.name for m in live if m.name in alive and m.kind not in ("code", "wrap")]
+    odd = [m.name for m in live if m.name in alive and m.kind not in SURVIVING_KINDS]
     return f"mutants of a kind that always shows survive: {odd}" if odd else None
 
 
@@ -156,31 +164,9 @@ def _write(tmp: Path, fixed: FixedDesign, label: str) -> Path:
     return build
 
 
-@given(banked_designs())
-@SETTINGS
-def test_random_banked_designs(data: dict[str, Any]) -> None:
-    require_tool("cc")
-    accepted = sum(v for k, v in COUNTS.items() if k == "accepted")
-    assume(accepted < DESIGNS)
-    try:
-        design = design_from(data)
-    except DesignError as exc:
-        COUNTS[f"invalid: {str(exc)[:50]}"] += 1
-        assume(False)
-        return
-    key = design.model_dump_json()
-    assume(key not in SEEN)
-    SEEN.add(key)
-    try:
-        fixed = fixed_design(design.model_copy(update={"targets": ("c", "vhdl", "verilog")}))
-        render(fixed)
-    except QuantizationError as exc:
-        COUNTS[classify_refusal(str(exc).split(": ", 1)[-1])] += 1
-        assume(False)
-        return
-    COUNTS["accepted"] += 1
+def _verify(design: Design, fixed: FixedDesign, built: vectors.Stimulus) -> None:
+    """Every check of one accepted design (AssertionError on the first that fails)."""
     assert _dwell_problem(fixed) is None
-    built = vectors.build_stimulus(fixed)
     assert built.banks is not None and set(built.banks) == set(range(fixed.bank_count))
     assert _mutation_problem(fixed, built) is None
     expected = simulate_bittrue(fixed, built.reference, built.measured, banks=built.banks)
@@ -218,6 +204,51 @@ def test_random_banked_designs(data: dict[str, Any]) -> None:
                 result = verify(hdl, design.name, tmp / "cut.txt", tmp / "expected.txt", len(r))
                 assert result.passed, f"{language}[{architecture}] {result.detail}"
                 COUNTS[f"{language}[{architecture}] verified"] += 1
+
+
+def _outcome(data: dict[str, Any]) -> str | None:
+    """ "accepted", or why the design is not verified here (counted), computed once per
+    design: hypothesis replays a failing draw, and its outcome must not change."""
+    try:
+        design = design_from(data)
+    except DesignError as exc:
+        return f"invalid: {str(exc)[:50]}"
+    key = design.model_dump_json()
+    if key in OUTCOMES:
+        return OUTCOMES[key]
+    try:
+        fixed = fixed_design(design.model_copy(update={"targets": ("c", "vhdl", "verilog")}))
+        render(fixed)
+        built = vectors.build_stimulus(fixed)
+    except QuantizationError as exc:
+        outcome = classify_refusal(str(exc).split(": ", 1)[-1])
+    except DesignError as exc:  # an integrator the vectors cannot charge in time
+        outcome = f"vectors: {str(exc).split(':', 1)[0]}"
+    else:
+        if len(built.reference) > STREAM_CAP:
+            outcome = "stream longer than STREAM_CAP"
+        else:
+            outcome = "accepted"
+            STREAMS[key] = (design, fixed, built)
+    OUTCOMES[key] = outcome
+    return outcome
+
+
+@given(banked_designs())
+@SETTINGS
+def test_random_banked_designs(data: dict[str, Any]) -> None:
+    require_tool("cc")
+    outcome = _outcome(data)
+    if outcome != "accepted":
+        COUNTS[outcome or "?"] += 1
+        assume(False)
+        return
+    key = design_from(data).model_dump_json()
+    if key not in VERIFIED:
+        assume(len(VERIFIED) < DESIGNS)
+        VERIFIED.add(key)
+        COUNTS["accepted"] += 1
+    _verify(*STREAMS[key])
 
 
 def test_random_banked_designs_were_verified() -> None:

@@ -1,4 +1,4 @@
-"""Coefficient banks: several proven controllers on one datapath (issue 17, items 1-3).
+"""Coefficient banks: several proven controllers on one datapath (issue 17; docs/banks.md).
 
 Bank 0 is the nominal design (named ``nominal``), ``banks[i]`` is bank i + 1: the nominal
 design with that entry's ``damping:`` / ``tracking:`` overrides (:meth:`Bank.resolve`).
@@ -12,20 +12,22 @@ gamma_eff <= gamma). One datapath then needs one format per coefficient and per 
 * a node's integer bits: the most any bank needs for its proven range *after a switch*.
 
 The proof is redone per bank under those formats with the bank's own codes: its WCPG
-bound of every node (the sources' bounds: inputs, the rounding errors of the common
-fraction bits, the clamps), its command error bound, and the switch term. A switch keeps
-the states (a switch is a new controller started from the current state); before it, each
-state is inside the box of the banks' proven bounds (the most any bank's range proof gives
-the delayed node), so after a switch to bank B a node n obeys
+bound of every node (inputs, the rounding errors of the common fraction bits, the
+clamps), its command error bound, and what a switch adds. A switch keeps the states (a
+switch is a new controller started from the current state). A node no switch touches
+(:func:`shared_nodes`: its codes, clamp and operands the same in every bank) keeps its
+own bound. Any other node n after a switch into bank B from a state in a box X obeys
 
-    |n[k]| <= sum_s WCPG_B(s -> n) bound_s + sup_k |C_B A_B^k| x_box
+    |n[k]| <= own_B(n) + min(sup_k |C_B A_B^k| X, sup_k |C_B A_B^k| (X + own_B) unshared)
 
-(superposition: the state's free response plus the input-driven one from a zero state).
-The switch term :func:`switch_term` is computed with a rigorous tail bound. The box is the
-banks' steady-state one: a switch from a state inside it is covered (a switch well after
-the previous one, once that one's transient has decayed into the box); a switch during
-another switch's transient is not (yet) part of the proof. Code generation of banks is
-not implemented yet (the build refuses a design with banks).
+(:func:`_switched`: the free response from the box plus the response from a zero state;
+or the difference from the run that stayed in bank B, in which the shared states are
+equal), each with a rigorous tail bound (:class:`_FreePeaks`). Back-to-back switches:
+:func:`dwell_samples` finds the fewest samples D between switches for which an
+invariant box X exists (:func:`_invariant_box`: every switch at least D after the
+previous one starts inside X again) and every bound fits the formats; the banked
+FixedDesign's node ranges are those bounds, and :func:`switching_error_bound` applies the
+same argument to the difference of the bit-true and the float controller.
 """
 
 from __future__ import annotations
