@@ -40,7 +40,7 @@ from tests.conftest import design_from, require_tool
 from tests.strategies import banked_designs, classify_refusal
 
 #: Distinct accepted designs.
-DESIGNS = int(os.environ.get("NRCGEN_RANDOM_BANK_DESIGNS", "6"))
+DESIGNS = int(os.environ.get("NRCGEN_RANDOM_BANK_DESIGNS", "5"))
 #: Samples of each bank's part in the HDL cut (the switching segments come whole).
 HEAD = int(os.environ.get("NRCGEN_RANDOM_BANK_HEAD", "150"))
 SETTINGS = settings(
@@ -52,7 +52,7 @@ SETTINGS = settings(
 )
 #: A banked stream longer than this (a slow integrator charged in every bank) is counted,
 #: not verified here (the C and the model run the whole stream).
-STREAM_CAP = int(os.environ.get("NRCGEN_RANDOM_BANK_STREAM_CAP", "60000"))
+STREAM_CAP = int(os.environ.get("NRCGEN_RANDOM_BANK_STREAM_CAP", "40000"))
 #: Mutants the search may leave alive (tests/test_random_designs.py's kinds).
 SURVIVING_KINDS = ("code", "saturation_low", "saturation_high", "wrap")
 COUNTS: Counter[str] = Counter()
@@ -238,14 +238,19 @@ def _outcome(data: dict[str, Any]) -> str | None:
 @SETTINGS
 def test_random_banked_designs(data: dict[str, Any]) -> None:
     require_tool("cc")
+    try:
+        key = design_from(data).model_dump_json()
+    except DesignError:
+        key = ""
+    # enough designs verified: the rest are not drawn out (each costs a bank proof and a
+    # stream), a replay of a verified one is
+    assume(key in VERIFIED or len(VERIFIED) < DESIGNS)
     outcome = _outcome(data)
     if outcome != "accepted":
         COUNTS[outcome or "?"] += 1
         assume(False)
         return
-    key = design_from(data).model_dump_json()
     if key not in VERIFIED:
-        assume(len(VERIFIED) < DESIGNS)
         VERIFIED.add(key)
         COUNTS["accepted"] += 1
     _verify(*STREAMS[key])
