@@ -356,3 +356,23 @@ def test_the_build_s_md_and_html_list_the_architectures_alike(name: str) -> None
     assert md_rows == html_rows
     assert md_rows[0][0] == f"{built} (built)"
     assert [row[0] for row in md_rows[1:]] == sorted(row[0] for row in md_rows[1:])
+
+
+def test_a_banked_core_shows_its_cost_beside_bank_0_alone(report: dict[str, Any]) -> None:
+    """A synthesis with banks (``banks``, ``one_bank`` per architecture): the built row says
+    the bank count, a second row gives the same datapath with bank 0 alone."""
+    synthesis = copy.deepcopy(SYNTHESIS)
+    shared = synthesis["architectures"]["shared-mac"]
+    alone = copy.deepcopy(shared)
+    alone["xilinx"].update({"lut": 170, "ff": 214, "bram": 4})
+    shared["xilinx"].update({"lut": 181, "ff": 219, "bram": 3})
+    shared["banks"] = 4
+    shared["one_bank"] = alone
+    section = hardware_md(render_markdown(with_synthesis(report, synthesis)))
+    (_, _), (_, rows) = md_tables(section)
+    by_name = {row[0]: row for row in rows}
+    assert by_name["shared-mac (built), 4 banks"][5:10] == ["4", "181", "219", "19", "3"]
+    assert by_name["shared-mac, bank 0 alone"][5:10] == ["4", "170", "214", "19", "4"]
+    # the latency is the datapath's, the same in both rows
+    assert by_name["shared-mac, bank 0 alone"][1:5] == by_name["shared-mac (built), 4 banks"][1:5]
+    assert "node-per-cycle" in by_name  # an architecture without banks keeps one row
