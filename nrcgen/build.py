@@ -87,7 +87,8 @@ Progress = Callable[[str], None]
 
 
 def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float]:
-    """u_fixed - u_float on the build's vectors: max, RMS (LSB and command units), SQNR."""
+    """u_fixed - u_float on the build's vectors: max, RMS (LSB and command units), SQNR, and
+    the peak over the trace's bound (with coefficient banks the one across switches)."""
     error = np.asarray(trace["error"], dtype=float)
     reference = np.asarray(trace["float"], dtype=float)
     lsb = float(fixed.command_format.lsb)
@@ -100,7 +101,7 @@ def measured_error(trace: dict[str, Any], fixed: FixedDesign) -> dict[str, float
         "rms": rms,
         "rms_lsb": rms / lsb,
         "sqnr_db": 10.0 * math.log10(signal / rms**2) if rms > 0 else math.inf,
-        "measured_over_bound": peak / fixed.error_bound_command,
+        "measured_over_bound": peak / float(trace["bound"]),
         "samples": int(error.size),
     }
 

@@ -10,6 +10,7 @@ import itertools
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import pytest
 
 from nrcgen.controller.sections import discretize
@@ -251,9 +252,13 @@ def test_every_node_stays_within_its_proven_range(
     assert list(trace["float"]) == list(floating)
     # a stream that switches differs from the one that does not
     assert trace["codes"] != simulate_bittrue(fixed, *runs).command
-    assert trace["bound"] == max(
+    # the bound across switches at least the dwell apart: at least every bank's own
+    assert trace["bound"] == fixed.switching_error_bound_command
+    assert trace["bound"] >= max(
         _alone(fixed, b).error_bound_command for b in range(fixed.bank_count)
     )
+    # the whole stream (its rapid switches too) stays within it here
+    assert float(np.max(np.abs(trace["error"]))) <= trace["bound"]
 
 
 def test_the_banked_stream_is_deterministic(fixed: FixedDesign, built: vectors.Stimulus) -> None:

@@ -742,11 +742,12 @@ def gamma_plot(analysis: DesignAnalysis) -> str:
 
 def command_error_plot(analysis: DesignAnalysis, trace: Mapping[str, Any]) -> str:
     """u_fixed - u_float over time, its histogram and amplitude spectrum (command LSB),
-    with the proven bound +-error_bound_command."""
+    with the proven bound (the trace's: error_bound_command, with coefficient banks the one
+    across switches)."""
     fixed = analysis.fixed
     design = fixed.design
     lsb = float(fixed.command_format.lsb)
-    bound = fixed.error_bound_command / lsb
+    bound = float(trace["bound"]) / lsb
     time_s = np.asarray(trace["time_s"], dtype=float)
     error = np.asarray(trace["error"], dtype=float) / lsb
     fig, cells = _figure("command_error", 10.0, 7.5, 2, 2, top=0.6, hgap=0.8, wgap=0.85)

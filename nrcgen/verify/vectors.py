@@ -1298,7 +1298,9 @@ def error_trace(
 
     Keys: ``codes`` (bit-true command codes: what ``vectors/expected.txt`` holds) and
     ``float`` (float-engine command values), ``time_s`` and ``error`` (arrays), ``bound``
-    (the proven bound, command units; with coefficient banks the largest bank's), ``lsb``
+    (the proven bound, command units; with coefficient banks the one across switches at
+    least the dwell apart, ``switching_error_bound_command``: ``switch:rapid`` switches
+    faster, its error is measured, not covered), ``lsb``
     (one command LSB), ``segments`` (name, start_s, stop_s of the stimulus parts). Both
     runs switch banks as the stream's ``banks`` say.
     """
@@ -1315,7 +1317,11 @@ def error_trace(
     return {
         "time_s": np.arange(error.size) * t,
         "error": error,
-        "bound": max(b.error_bound_command for b in _bank_designs(fixed)),
+        "bound": (
+            fixed.switching_error_bound_command
+            if fixed.bank_count > 1
+            else fixed.error_bound_command
+        ),
         "lsb": lsb,
         "segments": [
             {"name": s.name, "start_s": s.start * t, "stop_s": s.stop * t} for s in built.segments
