@@ -33,7 +33,7 @@ from nrcgen.codegen import (
     timing,
 )
 from nrcgen.design.schema import Design
-from nrcgen.errors import NrcgenError
+from nrcgen.errors import DesignError, NrcgenError
 from nrcgen.fixed.banks import BankSet, design_analysis
 from nrcgen.fixed.design_analysis import DesignAnalysis, analyze_design, refuse_unstable_dual_loop
 from nrcgen.fixed.quantize import FixedDesign, fixed_controller
@@ -224,6 +224,11 @@ def build_files(
     say("analysis (continuous, sampled, fixed point)")
     analysis, banks = build_analysis(design)
     refuse_unstable_dual_loop(analysis)  # analyze reports such a loop; a build refuses it
+    for bank in () if banks is None else banks.banks[1:]:
+        try:
+            refuse_unstable_dual_loop(bank.analysis)
+        except DesignError as exc:
+            raise DesignError(f"banks[{bank.index - 1}] ({bank.name!r}): {exc}") from None
     fixed = analysis.fixed
     say("code generation")
     files = render(fixed)

@@ -284,10 +284,13 @@ def format_banks(banks: Any) -> str:
     )
     lines.append(f"  common node formats (word/integer): {widths}")
     dwell = banks.dwell_samples
+    lsb = float(banks.fixed.command_format.lsb)
     lines.append(
         f"  dwell: switches at least {dwell} samples "
         f"({numbers.seconds(dwell * banks.fixed.design.sample_time_s)} s) apart are covered "
-        "by the range proof"
+        "by the range proof; across them |u_fixed - u_float| <= "
+        f"{numbers.lsb(banks.fixed.switching_error_bound_command / lsb)} LSB (each bank's own "
+        "bound: the table)"
     )
     return "\n".join(lines) + "\n"
 

@@ -247,3 +247,27 @@ def test_a_design_with_banks_builds(tmp_path: Path, capsys: pytest.CaptureFixtur
     build = tmp_path / "out" / "p621_nrc"
     assert load_design(build / "design.yaml") == design_from(data)
     assert main(["verify", str(build)]) == 0
+
+
+def test_a_bank_with_an_unstable_dual_loop_is_not_built(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _data([{"name": "hot", "tracking": {"kp": 3.0}}]) | {"targets": ["c"]}
+    code, err = _cli(tmp_path, capsys, data, "build")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "banks[0] ('hot'): " in err and "dual loop" in err and "unstable" in err
+    assert not (tmp_path / "out").exists()
+    # analyze reports it (the bank's row), without refusing
+    code, err = _cli(tmp_path, capsys, data, "analyze")
+    assert code == 0
+
+
+def test_the_reported_bounds_are_the_built_ones(n_banks: BankSet) -> None:
+    """report.json's per-bank bound after a switch and state box are what the build's
+    datapath holds (the dwell's invariant box, not the single switch's)."""
+    assert n_banks.state_box == n_banks.fixed.bank_state_box
+    for bank in n_banks.banks:
+        built = n_banks.fixed.bank(bank.index)
+        for node in built.nodes:
+            assert bank.node_bound(node.name) == pytest.approx(node.range_bound, rel=1e-12)
+            assert node.range_bound <= float(node.fmt.max_value) or node.name == "command"

@@ -64,7 +64,7 @@ def test_dwell_box_meets_its_inequality() -> None:
     design = design_from(example_dict() | {"banks": N_BANKS})
     path = banking._datapath(design)
     banks = [banking.quantize(banking.discretize(d), path.shared) for _, d in path.designs]
-    dwell, _ = banking.dwell_samples(banks)
+    dwell, _, _ = banking.dwell_samples(banks)
     assert dwell == banking.quantize_banks(design).bank_dwell_samples
     models = [banking.codes_model(b) for b in banks]
     forced = [banking._forced(b) for b in banks]

@@ -209,11 +209,13 @@ def _switched(
     bounds, 0 for a shared node (:func:`shared_nodes`).
 
     * The state's free response plus the response from a zero state: sup_k |C A^k| box.
-    * Against the run that stayed in this bank from the start (whose every node is within
-      its own bound): the shared states are the same in both (no switch touches them), the
-      other states differ by at most box + forced, and that difference evolves freely
-      (a shared node does not depend on the others): sup_k |C A^k| (box + forced) over the
-      unshared states only.
+    * Against the run that stayed in this bank from the start: the shared states are the
+      same in both (no switch touches them), the others differ by at most box + forced at
+      the switch; after it the switched run is C A^k times that difference plus this
+      bank's response to a source sequence within every source's bound (the stayed run's
+      rounding errors and clamps before the switch, its own after: own bound), so
+      sup_k |C A^k| (box + forced) over the unshared states only (a shared node does not
+      depend on the others).
     """
     whole = switch_term(model, box)
     unshared = switch_term(model, np.where(pinned, 0.0, box + forced))
@@ -498,12 +500,12 @@ def _invariant_box(
     return None
 
 
-def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray]]:
+def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray], np.ndarray]:
     """The fewest samples D between two switches for which every bank's every node stays
-    in its format (the range proof of back-to-back switches), and per bank its switch term
-    per node from that D's invariant box X (:func:`_invariant_box`): |node| <= WCPG bound +
-    sup_k |C_B A_B^k| X inside the node's integer bits in every bank. QuantizationError
-    when no D up to :data:`DWELL_MAX` does (the formats leave no room for a second switch).
+    in its format (the range proof of back-to-back switches), per bank its switch term per
+    node from that D's invariant box X (:func:`_invariant_box`), and X: |node| <= own bound
+    + switch term inside the node's integer bits in every bank. QuantizationError when no
+    D up to :data:`DWELL_MAX` does (the formats leave no room for a second switch).
     """
     models = [codes_model(f) for f in banks]
     for model in models:
@@ -511,14 +513,16 @@ def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray]]:
     keys = _state_keys(banks[0].program)
     forced = [_forced(f) for f in banks]
     if not keys:
-        return 1, [np.zeros(len(m.nodes)) for m in models]
+        return 1, [np.zeros(len(m.nodes)) for m in models], np.zeros(0)
     shared = shared_nodes(banks)
     pinned = _pinned(banks[0].program, shared)
+    boxes: dict[int, np.ndarray] = {}
 
     def terms(dwell: int) -> list[np.ndarray] | None:
         box = _invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
         if box is None:
             return None
+        boxes[dwell] = box
         out = []
         for fixed, model, own in zip(banks, models, forced, strict=True):
             term = _switched(model, box, own, pinned, shared)
@@ -548,7 +552,7 @@ def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray]]:
             high, found = middle, more
         else:
             low = middle
-    return high, found
+    return high, found, boxes[high]
 
 
 def _banked(design: Design, names: tuple[str, ...], banks: list[FixedDesign]) -> FixedDesign:
@@ -558,7 +562,7 @@ def _banked(design: Design, names: tuple[str, ...], banks: list[FixedDesign]) ->
     accumulators = {
         n.name: max(b.node(n.name).accumulator_bits for b in banks) for n in banks[0].nodes
     }
-    dwell, switch = dwell_samples(banks)
+    dwell, switch, box = dwell_samples(banks)
     common = []
     for fixed, term in zip(banks, switch, strict=True):
         nodes = tuple(
@@ -577,6 +581,10 @@ def _banked(design: Design, names: tuple[str, ...], banks: list[FixedDesign]) ->
         bank_names=names,
         bank_dwell_samples=dwell,
         switching_error_bound_command=switching_error_bound(banks, dwell),
+        bank_state_box={
+            f"{name}[-{d}]": float(value)
+            for (name, d), value in zip(_state_keys(banks[0].program), box, strict=True)
+        },
     )
 
 
@@ -609,8 +617,11 @@ def switching_error_bound(banks: list[FixedDesign], dwell: int) -> float:
     shared = shared_nodes(banks)
     pinned = _pinned(banks[0].program, shared)
     box = _invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
-    if box is None:  # the range proof's box settled with this dwell: so does this one
-        raise AssertionError("the error state's invariant box did not settle")
+    if box is None:
+        raise QuantizationError(
+            f"banks: the error state's invariant box does not settle at the dwell of {dwell} "
+            "samples: no command error bound across switches can be proven"
+        )
     worst = 0.0
     for fixed, model, own in zip(banks, models, forced, strict=True):
         term = _switched(model, box, own, pinned, shared)[model.nodes.index(OUTPUT)]
@@ -659,14 +670,21 @@ def analyze_banks(
     naming the bank for one that is refused, or for a bank set that needs a node wider than
     fixed_point.signals.max_word after a switch."""
     path = _datapath(design)
-    banks = []
+    analyses = []
     for index, (name, bank_design) in enumerate(path.designs):
         try:
             analysis = analyze_design(bank_design, computation_delay_s, path.shared)
         except QuantizationError as exc:
             raise QuantizationError(f"{_at(index, name)}: {exc}") from None
         _checked(index, name, bank_design, analysis.fixed)
-        model = codes_model(analysis.fixed)
+        analyses.append(analysis)
+    names = tuple(name for name, _ in path.designs)
+    banked = _banked(design, names, [a.fixed for a in analyses])
+    banks = []
+    for index, ((name, bank_design), analysis) in enumerate(
+        zip(path.designs, analyses, strict=True)
+    ):
+        after = banked.bank(index)
         banks.append(
             BankAnalysis(
                 index=index,
@@ -674,19 +692,10 @@ def analyze_banks(
                 design=bank_design,
                 own=path.own[index],
                 analysis=analysis,
+                # what the build's proof adds after a switch (from the dwell's box)
                 switch_terms={
-                    n: float(v)
-                    for n, v in zip(
-                        model.nodes,
-                        _switched(
-                            model,
-                            path.box,
-                            _forced(analysis.fixed),
-                            _pinned(analysis.fixed.program, path.shared_set),
-                            path.shared_set,
-                        ),
-                        strict=True,
-                    )
+                    n.name: max(n.range_bound - own.range_bound, 0.0)
+                    for n, own in zip(after.nodes, analysis.fixed.nodes, strict=True)
                 },
                 requirements=check_requirements(analysis),
             )
@@ -699,12 +708,14 @@ def analyze_banks(
     accumulators = {
         n.name: max(b.fixed.node(n.name).accumulator_bits for b in banks) for n in program.nodes
     }
-    state_box = {
-        f"{name}[-{d}]": float(value)
-        for (name, d), value in zip(_state_keys(program), path.box, strict=True)
-    }
-    banked = _banked(design, tuple(b.name for b in banks), [b.fixed for b in banks])
-    return BankSet(tuple(banks), formats, path.shared.coefficients, accumulators, state_box, banked)
+    return BankSet(
+        tuple(banks),
+        formats,
+        path.shared.coefficients,
+        accumulators,
+        dict(banked.bank_state_box),
+        banked,
+    )
 
 
 def _state_keys(program: Program) -> list[tuple[str, int]]:

@@ -16,7 +16,7 @@ integer bits come from the range bound. docs/fixed-point.md states the contract.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 
 import numpy as np
@@ -92,6 +92,9 @@ class FixedDesign:
     #: With banks: the command error bound that holds across switches at least the dwell
     #: apart (the largest bank's own bound plus the free response of the error state).
     switching_error_bound_command: float = 0.0
+    #: With banks: the dwell's invariant box, per state ``node[-d]``: every switch at
+    #: least the dwell after the previous one starts inside it.
+    bank_state_box: dict[str, float] = field(default_factory=dict)
 
     @property
     def bank_count(self) -> int:
