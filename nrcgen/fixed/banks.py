@@ -231,19 +231,27 @@ def codes_model(fixed: FixedDesign) -> LinearModel:
 class BankAnalysis:
     """One bank: ``own`` quantized as a design of its own, ``analysis`` every analysis
     under the common formats (its ``fixed`` node ranges are the bank's input-driven WCPG
-    bounds), ``switch_terms`` per node (a switch into this bank from the state box)."""
+    bounds), ``built`` the bank on the build's datapath (node ranges after a switch)."""
 
     index: int
     name: str
     design: Design
     own: FixedDesign
     analysis: DesignAnalysis
-    switch_terms: dict[str, float]
+    built: FixedDesign
     requirements: RequirementsResult
 
     @property
     def fixed(self) -> FixedDesign:
         return self.analysis.fixed
+
+    @property
+    def switch_terms(self) -> dict[str, float]:
+        """Per node, what the build's proof adds after a switch (from the dwell's box)."""
+        return {
+            n.name: max(n.range_bound - own.range_bound, 0.0)
+            for n, own in zip(self.built.nodes, self.fixed.nodes, strict=True)
+        }
 
     def node_bound(self, node: str) -> float:
         """The node's proven bound in this bank after a switch: WCPG bound + switch term."""
@@ -300,17 +308,30 @@ class BankAnalysis:
 
 @dataclass(frozen=True)
 class BankSet:
-    """Every bank and the one datapath they share: ``formats`` per node (the command's is
-    the design's), ``coefficient_formats``, ``accumulator_bits`` per node (the widest any
-    bank's codes need), ``state_box`` per (node, delay) state."""
+    """Every bank and the one datapath they share, ``fixed``: the banked FixedDesign the
+    build generates (bank 0 carrying the others)."""
 
     banks: tuple[BankAnalysis, ...]
-    formats: dict[str, FxFormat]
-    coefficient_formats: dict[str, FxFormat]
-    accumulator_bits: dict[str, int]
-    state_box: dict[str, float]
-    #: The banked FixedDesign the build generates (bank 0 carrying the others).
     fixed: FixedDesign
+
+    @property
+    def formats(self) -> dict[str, FxFormat]:
+        """Per node, its common format (the command's is the design's)."""
+        return {n.name: n.fmt for n in self.fixed.nodes}
+
+    @property
+    def coefficient_formats(self) -> dict[str, FxFormat]:
+        return {c.name: c.fmt for c in self.fixed.coefficients.values()}
+
+    @property
+    def accumulator_bits(self) -> dict[str, int]:
+        """Per node, the widest accumulator any bank's codes need."""
+        return {n.name: n.accumulator_bits for n in self.fixed.nodes}
+
+    @property
+    def state_box(self) -> dict[str, float]:
+        """Per (node, delay) state, the dwell's invariant box."""
+        return self.fixed.bank_state_box
 
     @property
     def dwell_samples(self) -> int:
@@ -432,8 +453,7 @@ def _forced(fixed: FixedDesign) -> np.ndarray:
 
 def _steady_box(banks: list[FixedDesign]) -> np.ndarray:
     """Per state (:func:`_state_keys`), the most any bank's range proof gives its node."""
-    states = [name for name, _ in _state_keys(banks[0].program)]
-    return np.array([max(_bound(f, name) for f in banks) for name in states])
+    return np.max([_forced(f) for f in banks], axis=0)
 
 
 def _checked(index: int, name: str, design: Design, fixed: FixedDesign) -> None:
@@ -519,7 +539,7 @@ def dwell_samples(banks: list[FixedDesign]) -> tuple[int, list[np.ndarray], np.n
     boxes: dict[int, np.ndarray] = {}
 
     def terms(dwell: int) -> list[np.ndarray] | None:
-        box = _invariant_box(models, forced, np.max(forced, axis=0), dwell, pinned)
+        box = _invariant_box(models, forced, _steady_box(banks), dwell, pinned)
         if box is None:
             return None
         boxes[dwell] = box
@@ -680,42 +700,24 @@ def analyze_banks(
         analyses.append(analysis)
     names = tuple(name for name, _ in path.designs)
     banked = _banked(design, names, [a.fixed for a in analyses])
-    banks = []
-    for index, ((name, bank_design), analysis) in enumerate(
-        zip(path.designs, analyses, strict=True)
-    ):
-        after = banked.bank(index)
-        banks.append(
-            BankAnalysis(
-                index=index,
-                name=name,
-                design=bank_design,
-                own=path.own[index],
-                analysis=analysis,
-                # what the build's proof adds after a switch (from the dwell's box)
-                switch_terms={
-                    n.name: max(n.range_bound - own.range_bound, 0.0)
-                    for n, own in zip(after.nodes, analysis.fixed.nodes, strict=True)
-                },
-                requirements=check_requirements(analysis),
-            )
+    banks = tuple(
+        BankAnalysis(
+            index=index,
+            name=name,
+            design=bank_design,
+            own=path.own[index],
+            analysis=analysis,
+            built=banked.bank(index),
+            requirements=check_requirements(analysis),
         )
-    formats = {n.name: n.fmt for n in banks[0].fixed.nodes}
-    for bank in banks[1:]:
-        if {n.name: n.fmt for n in bank.fixed.nodes} != formats:
-            raise AssertionError(f"bank {bank.name!r}: node formats differ from the common ones")
-    program = banks[0].fixed.program
-    accumulators = {
-        n.name: max(b.fixed.node(n.name).accumulator_bits for b in banks) for n in program.nodes
-    }
-    return BankSet(
-        tuple(banks),
-        formats,
-        path.shared.coefficients,
-        accumulators,
-        dict(banked.bank_state_box),
-        banked,
+        for index, ((name, bank_design), analysis) in enumerate(
+            zip(path.designs, analyses, strict=True)
+        )
     )
+    for bank in banks[1:]:
+        if [n.fmt for n in bank.fixed.nodes] != [n.fmt for n in banks[0].fixed.nodes]:
+            raise AssertionError(f"bank {bank.name!r}: node formats differ from the common ones")
+    return BankSet(banks, banked)
 
 
 def _state_keys(program: Program) -> list[tuple[str, int]]:

@@ -105,6 +105,28 @@ class _InputCheck:
         _check_codes(self._limits, ((reference,), (measured,)))
 
 
+class _BankedStepper(_InputCheck):
+    """A stepper with one compiled plan per coefficient bank: :meth:`select` picks the one
+    the next samples run (the state is kept: a switch is a new controller started from
+    the current state, docs/banks.md)."""
+
+    _plans: list[Any]
+    _plan: Any
+    _bank: int
+
+    @property
+    def bank(self) -> int:
+        """The coefficient bank the next sample runs with."""
+        return self._bank
+
+    def select(self, bank: int) -> None:
+        """Run the next samples with coefficient bank ``bank``."""
+        if not 0 <= bank < len(self._plans):
+            raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
+        self._bank = bank
+        self._plan = self._plans[bank]
+
+
 #: a BitTrueStepper node: (index, name, terms as (state slot, pre-shifted gain), clamped,
 #: clamp high, clamp low, shift, half, odd, raw_min, raw_max, wraps, word mask)
 _BitTrueNode = tuple[
@@ -136,7 +158,7 @@ def _flat_index(signal: int, delay: int, size: int) -> int:
     return delay * size + signal
 
 
-class BitTrueStepper(_InputCheck):
+class BitTrueStepper(_BankedStepper):
     """The bit-true engine one sample at a time (the batch engine and the closed loop use it).
 
     The compiled schedule (``_compile``), statement by statement: exact products and
@@ -159,7 +181,6 @@ class BitTrueStepper(_InputCheck):
         self._size = len(names)
         #: one plan per coefficient bank (:meth:`select`); bank 0's runs after a reset
         self._plans = [self._planned(fixed, fixed.bank(b)) for b in range(fixed.bank_count)]
-        self._plan = self._plans[0]
         self._out_index = names.index(OUTPUT)
         self._limits = _input_limits(fixed)
         #: called as (node, exact accumulator, rounded value, shift) at every rounding, so
@@ -200,19 +221,6 @@ class BitTrueStepper(_InputCheck):
                 )
             )
         return plan
-
-    @property
-    def bank(self) -> int:
-        """The coefficient bank the next sample runs with."""
-        return self._bank
-
-    def select(self, bank: int) -> None:
-        """Run the next samples with coefficient bank ``bank`` (the state is kept: a switch
-        is a new controller started from the current state, docs/banks.md)."""
-        if not 0 <= bank < len(self._plans):
-            raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
-        self._bank = bank
-        self._plan = self._plans[bank]
 
     def copy(self) -> BitTrueStepper:
         """A stepper in this one's state (state words, bank, event counts) that steps on by
@@ -315,7 +323,7 @@ def float_plan(fixed: FixedDesign) -> FloatPlan:
     return plan
 
 
-class FloatStepper(_InputCheck):
+class FloatStepper(_BankedStepper):
     """The float engine one sample at a time (the batch engine and the closed loop use it).
 
     Same flat state vector as :class:`BitTrueStepper`; the float operations are those of the
@@ -342,7 +350,6 @@ class FloatStepper(_InputCheck):
                 acc_start = float(start.get(names[signal], 0.0))
                 plan.append((signal, flat, acc_start, clamp_value is not None, clamp, -clamp))
             self._plans.append(plan)
-        self._plan = self._plans[0]
         self._saturate = saturate
         cmd = fixed.command_format
         self._low, self._high = float(cmd.min_value), float(cmd.max_value)
@@ -358,13 +365,6 @@ class FloatStepper(_InputCheck):
         self.events: dict[str, int] = {OUTPUT: 0}
         self.values: list[float] = [0.0] * size
         self.select(0)
-
-    def select(self, bank: int) -> None:
-        """Run the next samples with coefficient bank ``bank`` (the state is kept)."""
-        if not 0 <= bank < len(self._plans):
-            raise ValueError(f"bank {bank} is not one of the {len(self._plans)} banks")
-        self._bank = bank
-        self._plan = self._plans[bank]
 
     def step(self, reference: int, measured: int, check: bool = True) -> float:
         """The command value (saturated to the command format) for one sample's raw codes."""
