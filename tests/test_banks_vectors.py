@@ -5,7 +5,6 @@ again on the reference engine, bank by bank."""
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 from collections.abc import Sequence
 from typing import Any
@@ -42,7 +41,7 @@ def built(fixed: FixedDesign) -> vectors.Stimulus:
 def _alone(fixed: FixedDesign, bank: int) -> FixedDesign:
     """Bank ``bank`` as a design without banks (the common formats, its codes)."""
     if bank == 0:
-        return dataclasses.replace(fixed, banks=(), bank_names=(), bank_dwell_samples=0)
+        return fixed.alone()
     return fixed.bank(bank)
 
 

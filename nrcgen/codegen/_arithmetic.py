@@ -171,5 +171,4 @@ def arithmetic(fixed: FixedDesign) -> Arithmetic:
         for d in range(1, depth + 1)
     ]
     history.sort(key=lambda h: -h.delay)  # stable: by name within one depth
-    names = fixed.bank_names or ("nominal",)
-    return Arithmetic(tuple(nodes), tuple(history), names)
+    return Arithmetic(tuple(nodes), tuple(history), fixed.bank_labels)

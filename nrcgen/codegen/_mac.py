@@ -843,7 +843,7 @@ def accumulate(
     return acc_next, (total if f["a_last"] else None)
 
 
-def _bits_for(count: int) -> int:
+def bits_for(count: int) -> int:
     """Bits of an unsigned field holding 0..count-1 (at least 1)."""
     return max(1, (count - 1).bit_length())
 
@@ -858,7 +858,7 @@ def _encode(
     m = s.multiplier
     banked = s.bank_count > 1
     any_clamp = any(p.clamp is not None for p in s.posts)
-    widths = {"r_word": _bits_for(len(s.regwords)), "r_delay": 2}
+    widths = {"r_word": bits_for(len(s.regwords)), "r_delay": 2}
     if not banked:
         widths["coef"] = m.a_bits
     widths |= {"a_valid": 1, "a_last": 1}
@@ -867,20 +867,20 @@ def _encode(
     if any_clamp:
         widths |= {"a_cmin": 1, "a_cmax": 1}
     if len(s.offsets) > 1:
-        widths["a_offset"] = _bits_for(len(s.offsets))
+        widths["a_offset"] = bits_for(len(s.offsets))
     widths |= {
         "c_meas": 1,
         "w_en": 1,
         "w_out": 1,
-        "w_word": _bits_for(len(s.regwords)),
+        "w_word": bits_for(len(s.regwords)),
         "w_mask": m.b_bits,
         "w_lower": 1,
-        "w_group": _bits_for(len(s.thresholds) + 1),
+        "w_group": bits_for(len(s.thresholds) + 1),
     }
     if len(s.positions) > 1:
-        widths["w_position"] = _bits_for(len(s.positions))
+        widths["w_position"] = bits_for(len(s.positions))
     if len(s.extensions) > 1:
-        widths["w_extension"] = _bits_for(len(s.extensions))
+        widths["w_extension"] = bits_for(len(s.extensions))
     if s.half_even:
         widths["w_tie"] = 1
     fields = {}

@@ -19,6 +19,7 @@ from typing import Any
 from nrcgen.codegen._arithmetic import arithmetic
 from nrcgen.codegen._environment import header
 from nrcgen.codegen._hardware import timing
+from nrcgen.codegen._mac import bits_for
 from nrcgen.controller.program import INPUTS
 from nrcgen.fixed.quantize import FixedDesign
 
@@ -41,7 +42,7 @@ def _signal(name: str, delay: int) -> str:
 
 def bank_bits(count: int) -> int:
     """The ``bank`` port's width for ``count`` banks: max(1, ceil(log2 count))."""
-    return max(1, (count - 1).bit_length())
+    return bits_for(count)
 
 
 def bank_context(names: tuple[str, ...]) -> dict[str, Any]:

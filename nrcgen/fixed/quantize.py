@@ -16,7 +16,7 @@ integer bits come from the range bound. docs/fixed-point.md states the contract.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 
 import numpy as np
@@ -28,7 +28,7 @@ from nrcgen.controller.sections import (
     section_cascade,
     section_system,
 )
-from nrcgen.design.schema import Design, FormatSpec
+from nrcgen.design.schema import NOMINAL, Design, FormatSpec
 from nrcgen.errors import QuantizationError
 from nrcgen.fixed.arithmetic import FxFormat, Overflow, Rounding, integer_bits_for, quantize_value
 from nrcgen.fixed.gamma import directed_gain
@@ -104,6 +104,22 @@ class FixedDesign:
     def bank(self, index: int) -> FixedDesign:
         """Bank ``index``'s quantized design (0: this one)."""
         return self if index == 0 else self.banks[index - 1]
+
+    @property
+    def bank_labels(self) -> tuple[str, ...]:
+        """Every bank's name, bank 0's first (``nominal`` alone without banks)."""
+        return self.bank_names or (NOMINAL,)
+
+    def alone(self) -> FixedDesign:
+        """This datapath with bank 0 alone (the same formats and codes, no other bank)."""
+        return replace(
+            self,
+            banks=(),
+            bank_names=(),
+            bank_dwell_samples=0,
+            switching_error_bound_command=0.0,
+            bank_state_box={},
+        )
 
     @property
     def command_format(self) -> FxFormat:

@@ -261,7 +261,7 @@ def one_bank(fixed: FixedDesign) -> FixedDesign:
     """A banked design's datapath with bank 0 alone (the same formats and widths): what the
     banks cost in hardware is the difference."""
     design = fixed.design.model_copy(update={"banks": ()})
-    return replace(fixed, design=design, banks=(), bank_names=(), bank_dwell_samples=0)
+    return replace(fixed.alone(), design=design)
 
 
 def synthesize(

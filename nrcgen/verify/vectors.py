@@ -227,7 +227,7 @@ def _bank_designs(fixed: FixedDesign) -> list[FixedDesign]:
     common formats, the bank's codes, clamps and bounds after a switch."""
     if fixed.bank_count == 1:
         return [fixed]
-    return [replace(fixed, banks=(), bank_names=(), bank_dwell_samples=0), *fixed.banks]
+    return [fixed.alone(), *fixed.banks]
 
 
 class _Stream:
@@ -271,7 +271,7 @@ def _banked_stimulus(fixed: FixedDesign, samples: int | None = None) -> Stimulus
     designs = _bank_designs(fixed)
     models = [_window_model(design) for design in designs]
     count = len(designs)
-    names = fixed.bank_names or ("nominal",)
+    names = fixed.bank_labels
     search = None if samples is not None else _Search.of(fixed, models)
     shared = shared_nodes(list(designs)) if count > 1 and samples is None else None
     stream = _Stream()
